@@ -1,0 +1,29 @@
+"""Physics core: the paper's single crawler with Hunt-Crossley / Coulomb belt contacts (batch-first, compiled)."""
+
+from .geometry import (
+    build_orbit,
+    geometric_limit_pitch,
+    geometric_step_limit,
+    numeric_step_limit,
+    paper_step_limit,
+    static_limit_curve,
+)
+from .parameters import (
+    CONCRETE,
+    DEFAULT_PARAMS,
+    TILE,
+    ContactLaw,
+    CrawlerGeometry,
+    CrawlerParams,
+    Friction,
+    MotorLimits,
+)
+from .simulate import Trajectory, climb_threshold, climbs, simulate
+from .simulator import BatchSimulator, NonFiniteStateError, settled_pose
+
+__all__ = [
+    "BatchSimulator", "CONCRETE", "ContactLaw", "CrawlerGeometry", "CrawlerParams", "DEFAULT_PARAMS", "Friction",
+    "MotorLimits", "NonFiniteStateError", "TILE", "Trajectory", "build_orbit", "climb_threshold", "climbs",
+    "geometric_limit_pitch", "geometric_step_limit", "numeric_step_limit", "paper_step_limit", "settled_pose",
+    "simulate", "static_limit_curve",
+]  # fmt: skip

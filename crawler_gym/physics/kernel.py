@@ -1,0 +1,417 @@
+"""The compiled substep loop: belt contacts against the terrain, forces, rigid-body update.
+
+All arrays are batch-first (``B`` crawlers, ``N`` reference points each). One call advances every crawler by
+``n_sub`` substeps of ``dt``; one crawler is a batch of one, so the single env and the vector env share this code.
+
+Per substep and crawler (paper Fig. 4 flowchart):
+
+1. belt speed follows the command, rate-limited (``max_accel``) and bounded (``max_speed``);
+2. reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position ``r0 + A r_i`` (Eq. 1),
+   velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
+3. contacts: every reference point against the ground, the step top and the step face (nearest-face normal),
+   plus one contact of the step's rounded edge against the belt surface (the edge is a convex corner: it meets
+   the belt between reference points, with the belt's normal; points ignore the edge's rounding square);
+4. per contact, normal force ``f_n = max(0, k d^n + b d^p d_dot)`` (Eq. 5; clamped: the over-damped contact would
+   pull); tangential stick force ``-(k |xi|^n sgn xi + b |xi|^p xi_dot)`` on the displacement ``xi`` since contact
+   began (Eq. 6); above ``mu_s f_n`` the contact slips at ``mu_d f_n`` (Eq. 7) and ``xi`` is reset so the spring
+   alone equals ``mu_d f_n`` (a reversal then leaves slip at once). Lengths enter the law in ``length_unit``;
+5. forces and torques about the CG are summed (Eqs. 8-11) and the planar equations of motion (Eq. 12) are
+   integrated by linearly implicit Euler: ``(M + dt D + dt^2 K) dv = dt (F - dt K v_c)`` with ``D`` and ``K`` the
+   summed damping and stiffness of the active contacts and ``v_c`` their current closing speeds; then positions
+   move with the new velocities. The stiff, heavily damped contacts are thereby stable at the paper's 1 ms.
+
+A crawler whose state turns non-finite is frozen and flagged in ``status`` (1), never propagated.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+# Indices into the constants vector ``cst`` (see ``pack_constants``).
+(C_MASS, C_INERTIA, C_GX, C_GZ, C_K, C_B, C_N, C_PG, C_PW, C_RHO, C_LEN, C_UMAX, C_AMAX, C_DT, C_UNIT, C_RMAX) = range(16)
+N_CONST = 16
+
+# Channels of the per-contact output ``out`` (written on the last substep of a call).
+O_FN, O_FT, O_NX, O_NZ, O_DEPTH, O_XI, O_X, O_Z = range(8)
+N_OUT = 8
+
+# Contact states of ``contact``.
+FREE, STICK, SLIP = 0, 1, 2
+
+# Accumulator slots (force, torque, damping+stiffness matrix, predictor).
+A_FX, A_FZ, A_TQ, A_M00, A_M01, A_M02, A_M11, A_M12, A_M22, A_PX, A_PZ, A_PT = range(12)
+N_ACC = 12
+
+
+@nb.njit(cache=True, inline="always")
+def _pow(x: float, e: float) -> float:
+    # Table 2's exponents are 0.5 and 1.5: sqrt is several times cheaper than a general pow.
+    if e == 0.5:
+        return math.sqrt(x)
+    if e == 1.5:
+        return x * math.sqrt(x)
+    if e == 1.0:
+        return x
+    if e == 0.0:
+        return 1.0
+    return x**e
+
+
+@nb.njit(cache=True, inline="always")
+def _terrain(px: float, pz: float, sx: float, sh: float, rho: float):
+    """Depth, outward normal (nx, nz) and surface (0 ground, 1 step top, 2 step face) of a reference point against
+    flat ground ``z < 0`` and the step ``x > sx, z < sh``. Depth <= 0: no contact. Inside the step the normal is
+    that of the nearest face; the square of the edge's rounding belongs to the edge contact, not to points."""
+    if sh > 0.0 and px > sx and pz < sh:
+        dtop = sh - pz
+        dface = px - sx
+        if dtop < rho and dface < rho:
+            return 0.0, 0.0, 1.0, 1
+        if dtop <= dface:
+            return dtop, 0.0, 1.0, 1
+        return dface, -1.0, 0.0, 2
+    if pz < 0.0:
+        return -pz, 0.0, 1.0, 0
+    return 0.0, 0.0, 1.0, 0
+
+
+@nb.njit(cache=True, inline="always")
+def _belt_closest(qx: float, qz: float, feats):
+    """Signed distance of body-frame point q to the belt surface (positive outside), the belt's outward normal,
+    the closest belt point and the belt's travel direction there."""
+    best = 1e30
+    inside = 1e30
+    bnx = bnz = bpx = bpz = btx = btz = 0.0
+    inx = inz = ipx = ipz = itx = itz = 0.0
+    for f in range(feats.shape[0]):
+        if feats[f, 0] == 0.0:  # segment a -> b, outward normal n, direction t
+            ax, az = feats[f, 1], feats[f, 2]
+            nx, nz, tx, tz, ln = feats[f, 5], feats[f, 6], feats[f, 7], feats[f, 8], feats[f, 9]
+            along = (qx - ax) * tx + (qz - az) * tz
+            off = (qx - ax) * nx + (qz - az) * nz
+            if -off < inside:  # distance to the supporting line (interior points)
+                inside = -off
+                inx, inz, itx, itz = nx, nz, tx, tz
+                ipx, ipz = qx - off * nx, qz - off * nz
+            a = min(max(along, 0.0), ln)
+            cx, cz = ax + a * tx, az + a * tz
+            d = math.sqrt((qx - cx) ** 2 + (qz - cz) ** 2)
+            if d < best:
+                best = d
+                bnx, bnz, bpx, bpz, btx, btz = nx, nz, cx, cz, tx, tz
+        else:  # arc: centre c, radius r, clockwise from phi0 by sweep
+            cx, cz, r, phi0, sweep = feats[f, 1], feats[f, 2], feats[f, 3], feats[f, 4], feats[f, 5]
+            dx, dz = qx - cx, qz - cz
+            dl = math.sqrt(dx * dx + dz * dz)
+            if dl < 1e-12:
+                continue
+            ux, uz = dx / dl, dz / dl
+            off = (phi0 - math.atan2(uz, ux)) % (2.0 * math.pi)
+            if off <= sweep + 1e-9:
+                d = abs(dl - r)
+                if d < best:
+                    best = d
+                    bnx, bnz, bpx, bpz, btx, btz = ux, uz, cx + r * ux, cz + r * uz, uz, -ux
+                if dl < r and r - dl < inside:
+                    inside = r - dl
+                    inx, inz, ipx, ipz, itx, itz = ux, uz, cx + r * ux, cz + r * uz, uz, -ux
+    # Outside the convex belt: the nearest feature; inside: the nearest supporting feature.
+    is_in = True
+    for f in range(feats.shape[0]):
+        if feats[f, 0] == 0.0:
+            if (qx - feats[f, 1]) * feats[f, 5] + (qz - feats[f, 2]) * feats[f, 6] > 0.0:
+                is_in = False
+                break
+        else:
+            dx, dz = qx - feats[f, 1], qz - feats[f, 2]
+            ux, uz = dx, dz
+            dl = math.sqrt(dx * dx + dz * dz)
+            if dl > feats[f, 3]:
+                off = (feats[f, 4] - math.atan2(uz, ux)) % (2.0 * math.pi)
+                if off <= feats[f, 5] + 1e-9:
+                    is_in = False
+                    break
+    if is_in:
+        return -inside, inx, inz, ipx, ipz, itx, itz
+    return best, bnx, bnz, bpx, bpz, btx, btz
+
+
+@nb.njit(cache=True, inline="always")
+def _contact_force(
+    depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt, acc
+):
+    """Forces of one contact (Eqs. 5-7) on the crawler, accumulated with their implicit terms into ``acc``.
+
+    (nx, nz): terrain outward normal; (rx, rz): contact point relative to the CG; (pvx, pvz): velocity of the belt
+    material there; xi: tangential displacement so far (state FREE starts it at 0). Returns fn, ft, new xi, new
+    state."""
+    inv_u = 1.0 / unit
+    du = depth * inv_u
+    sq = _pow(du, nexp - 1.0) if nexp != 1.5 else math.sqrt(du)
+    cn = bd * _pow(du, pexp) * inv_u  # damping [N s/m]
+    vn = pvx * nx + pvz * nz  # closing speed is -vn
+    fel = k * du * sq
+    fn = fel - cn * vn
+    ex, ez = nz, -nx
+    vt = pvx * ex + pvz * ez
+    if state == 0:
+        xi = 0.0
+    if fn <= 0.0:
+        return 0.0, 0.0, xi + vt * dt, 1
+    kn = nexp * k * sq * inv_u  # stiffness [N/m]
+    g2 = rx * nz - rz * nx
+    ceff = cn + dt * kn
+    acc[A_FX] += fn * nx
+    acc[A_FZ] += fn * nz
+    acc[A_TQ] += fn * g2
+    acc[A_M00] += ceff * nx * nx
+    acc[A_M01] += ceff * nx * nz
+    acc[A_M02] += ceff * nx * g2
+    acc[A_M11] += ceff * nz * nz
+    acc[A_M12] += ceff * nz * g2
+    acc[A_M22] += ceff * g2 * g2
+    # Predictor: the spring at the end of the step sees the current closing speed.
+    pr = -dt * kn * vn
+    acc[A_PX] += pr * nx
+    acc[A_PZ] += pr * nz
+    acc[A_PT] += pr * g2
+
+    axi = abs(xi)
+    xu = axi * inv_u
+    sgn = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
+    ct = bd * _pow(xu, pexp) * inv_u
+    ft = -(sgn * k * _pow(xu, nexp) + ct * vt)
+    g2 = rx * ez - rz * ex
+    # Coulomb bound on the elastic normal force: the damper's share would enter the explicit friction force as an
+    # impact spike (b = 15000 makes it dominate any closing speed) and pump energy at dt = 1 ms.
+    fc = min(fn, fel)
+    if abs(ft) > mus * fc:
+        fsgn = 1.0 if ft > 0.0 else -1.0
+        ft = fsgn * mud * fc
+        xi_new = -fsgn * unit * (mud * fc / k) ** (1.0 / nexp)
+        new_state = 2
+    else:
+        kt = nexp * k * _pow(xu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
+        ceff = ct + dt * kt
+        acc[A_M00] += ceff * ex * ex
+        acc[A_M01] += ceff * ex * ez
+        acc[A_M02] += ceff * ex * g2
+        acc[A_M11] += ceff * ez * ez
+        acc[A_M12] += ceff * ez * g2
+        acc[A_M22] += ceff * g2 * g2
+        pr = -dt * kt * vt
+        acc[A_PX] += pr * ex
+        acc[A_PZ] += pr * ez
+        acc[A_PT] += pr * g2
+        xi_new = xi
+        new_state = 1
+    acc[A_FX] += ft * ex
+    acc[A_FZ] += ft * ez
+    acc[A_TQ] += ft * g2
+    return fn, ft, xi_new + vt * dt, new_state
+
+
+@nb.njit(cache=True)
+def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc):
+    if status[b] != 0:
+        return
+    m = cst[C_MASS]
+    inertia = cst[C_INERTIA]
+    k = cst[C_K]
+    bd = cst[C_B]
+    nexp = cst[C_N]
+    p_hor = cst[C_PG]
+    p_wall = cst[C_PW]
+    length = cst[C_LEN]
+    umax = cst[C_UMAX]
+    dt = cst[C_DT]
+    unit = cst[C_UNIT]
+    dumax = cst[C_AMAX] * dt
+    n_pts = contact.shape[1] - 1  # the last slot is the step edge
+    m_tab = table.shape[0] - 1
+    scale = m_tab / length
+    spacing = length / n_pts
+
+    x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
+    phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
+    sx, sh = scen[b, 0], scen[b, 1]
+    rho = min(cst[C_RHO], 0.5 * sh) if sh > 0.0 else 0.0
+    fr = fric[b]
+
+    for it in range(n_sub):
+        last = it == n_sub - 1
+        du = cmd - u
+        if du > dumax:
+            du = dumax
+        elif du < -dumax:
+            du = -dumax
+        u = min(max(u + du, -umax), umax)
+        c = math.cos(th)
+        s = math.sin(th)
+        for q in range(N_ACC):
+            acc[q] = 0.0
+
+        for i in range(n_pts):
+            si = phase + i * spacing
+            if si >= length:
+                si -= length
+            ui = si * scale
+            j = int(ui)
+            if j >= m_tab:
+                j = m_tab - 1
+            f = ui - j
+            g = 1.0 - f
+            lx = table[j, 0] * g + table[j + 1, 0] * f
+            lz = table[j, 1] * g + table[j + 1, 1] * f
+            rx = c * lx - s * lz
+            rz = s * lx + c * lz
+            depth, nx, nz, surf = _terrain(x + rx, z + rz, sx, sh, rho)
+            if depth <= 0.0:
+                contact[b, i] = FREE
+                if last:
+                    for q in range(N_OUT):
+                        out[b, i, q] = 0.0
+                continue
+            ltx = table[j, 2] * g + table[j + 1, 2] * f
+            ltz = table[j, 3] * g + table[j + 1, 3] * f
+            pvx = vx - w * rz + u * (c * ltx - s * ltz)
+            pvz = vz + w * rx + u * (s * ltx + c * ltz)
+            pexp = p_wall if surf == 2 else p_hor
+            fn, ft, xi, st = _contact_force(
+                depth, nx, nz, rx, rz, pvx, pvz, xis[b, i], contact[b, i], pexp, fr[surf, 0], fr[surf, 1],
+                k, bd, nexp, unit, dt, acc,
+            )  # fmt: skip
+            xis[b, i] = xi
+            contact[b, i] = st
+            if last:
+                out[b, i, O_FN] = fn
+                out[b, i, O_FT] = ft
+                out[b, i, O_NX] = nx
+                out[b, i, O_NZ] = nz
+                out[b, i, O_DEPTH] = depth
+                out[b, i, O_XI] = xi
+                out[b, i, O_X] = x + rx
+                out[b, i, O_Z] = z + rz
+
+        # The step edge (a circle of radius rho at the rounded corner) against the belt surface.
+        ie = n_pts
+        hit = False
+        ccx = sx + rho - x
+        ccz = sh - rho - z
+        if sh > 0.0 and ccx * ccx + ccz * ccz < (cst[C_RMAX] + rho) ** 2:  # edge near the belt at all
+            qx = c * ccx + s * ccz  # edge centre in the body frame
+            qz = -s * ccx + c * ccz
+            dist, bnx, bnz, bpx, bpz, btx, btz = _belt_closest(qx, qz, feats)
+            depth = rho - dist
+            if depth > 0.0:
+                hit = True
+                nx = -(c * bnx - s * bnz)  # terrain normal = the belt's inward normal, in the world
+                nz = -(s * bnx + c * bnz)
+                rx = c * bpx - s * bpz
+                rz = s * bpx + c * bpz
+                pvx = vx - w * rz + u * (c * btx - s * btz)
+                pvz = vz + w * rx + u * (s * btx + c * btz)
+                wt = nz * nz  # mostly horizontal edge normal: the top's law; mostly vertical: the wall's
+                pexp = wt * p_hor + (1.0 - wt) * p_wall
+                mus = wt * fr[1, 0] + (1.0 - wt) * fr[2, 0]
+                mud = wt * fr[1, 1] + (1.0 - wt) * fr[2, 1]
+                fn, ft, xi, st = _contact_force(
+                    depth, nx, nz, rx, rz, pvx, pvz, xis[b, ie], contact[b, ie], pexp, mus, mud,
+                    k, bd, nexp, unit, dt, acc,
+                )  # fmt: skip
+                xis[b, ie] = xi
+                contact[b, ie] = st
+                if last:
+                    out[b, ie, O_FN] = fn
+                    out[b, ie, O_FT] = ft
+                    out[b, ie, O_NX] = nx
+                    out[b, ie, O_NZ] = nz
+                    out[b, ie, O_DEPTH] = depth
+                    out[b, ie, O_XI] = xi
+                    out[b, ie, O_X] = x + rx
+                    out[b, ie, O_Z] = z + rz
+        if not hit:
+            contact[b, ie] = FREE
+            if last:
+                for q in range(N_OUT):
+                    out[b, ie, q] = 0.0
+
+        # (M + dt D + dt^2 K) dv = dt (F + predictor), symmetric 3x3 solved by cofactors.
+        a00 = m + dt * acc[A_M00]
+        a01 = dt * acc[A_M01]
+        a02 = dt * acc[A_M02]
+        a11 = m + dt * acc[A_M11]
+        a12 = dt * acc[A_M12]
+        a22 = inertia + dt * acc[A_M22]
+        r0 = dt * (acc[A_FX] + m * cst[C_GX] + acc[A_PX])
+        r1 = dt * (acc[A_FZ] + m * cst[C_GZ] + acc[A_PZ])
+        r2 = dt * (acc[A_TQ] + acc[A_PT])
+        c00 = a11 * a22 - a12 * a12
+        c01 = a02 * a12 - a01 * a22
+        c02 = a01 * a12 - a02 * a11
+        c11 = a00 * a22 - a02 * a02
+        c12 = a01 * a02 - a00 * a12
+        c22 = a00 * a11 - a01 * a01
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        vx += (c00 * r0 + c01 * r1 + c02 * r2) / det
+        vz += (c01 * r0 + c11 * r1 + c12 * r2) / det
+        w += (c02 * r0 + c12 * r1 + c22 * r2) / det
+        x += dt * vx
+        z += dt * vz
+        th += dt * w
+        phase += u * dt
+        phase -= length * math.floor(phase / length)
+        if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(th) and math.isfinite(vx + vz + w)):
+            status[b] = 1
+            return
+
+    state[b, 0] = x
+    state[b, 1] = z
+    state[b, 2] = th
+    state[b, 3] = vx
+    state[b, 4] = vz
+    state[b, 5] = w
+    belt[b, 0] = phase
+    belt[b, 1] = u
+
+
+@nb.njit(cache=True, parallel=True)
+def advance_parallel(n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status):
+    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores."""
+    for b in nb.prange(state.shape[0]):
+        acc = np.zeros(N_ACC)
+        _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc)
+
+
+@nb.njit(cache=True)
+def advance_serial(n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status):
+    """Advance all crawlers ``n_sub`` substeps on one thread (no thread start-up cost for small batches)."""
+    acc = np.zeros(N_ACC)
+    for b in range(state.shape[0]):
+        _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc)
+
+
+def pack_constants(params, orbit_length: float, orbit_radius: float, incline: float = 0.0) -> np.ndarray:
+    """The constants vector of ``params``; ``incline`` tilts gravity (rad, positive = ground rising forward)."""
+    g = params.geometry
+    cst = np.zeros(N_CONST)
+    cst[C_MASS] = g.mass
+    cst[C_INERTIA] = g.pitch_inertia
+    cst[C_GX] = -params.gravity * math.sin(incline)
+    cst[C_GZ] = -params.gravity * math.cos(incline)
+    cst[C_K] = params.contact.k
+    cst[C_B] = params.contact.b
+    cst[C_N] = params.contact.n
+    cst[C_PG] = params.contact.p_ground
+    cst[C_PW] = params.contact.p_wall
+    cst[C_RHO] = params.contact.corner_radius
+    cst[C_LEN] = orbit_length
+    cst[C_UMAX] = params.motor.max_speed
+    cst[C_AMAX] = params.motor.max_accel
+    cst[C_DT] = params.dt
+    cst[C_UNIT] = params.contact.length_unit
+    cst[C_RMAX] = orbit_radius
+    return cst

@@ -1,0 +1,275 @@
+"""Every physical number of crawler_gym, in one place.
+
+Values printed in the paper cite their table or equation; values the paper leaves open are chosen here, each
+with a one-line reason. All dataclasses are frozen and validate themselves on construction: an invalid field
+raises ``ValueError`` naming the field and its allowed range.
+
+Source: "Fundamental Contact Dynamics Model of a Crawler-Type Vehicle Simulation" (single crawler, Hunt-Crossley
+normal force, stick-spring / Coulomb tangential force, Tables 1-2, Eqs. 1-17).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+# ---------------------------------------------------------------------------------------------------------------
+# Validation helpers
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def check_range(
+    name: str,
+    value: float,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
+    """Return ``float(value)`` or raise ``ValueError`` naming ``name`` and the allowed range."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    lo_b, hi_b = ("(" if low_open else "["), (")" if high_open else "]")
+    allowed = f"{lo_b}{low:g}, {high:g}{hi_b}"
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite and in {allowed}, got {v!r}")
+    if v < low or v > high or (low_open and v == low) or (high_open and v == high):
+        raise ValueError(f"{name} must be in {allowed}, got {v!r}")
+    return v
+
+
+def _validate_all(obj: object, ranges: dict[str, tuple]) -> None:
+    for f in fields(obj):  # type: ignore[arg-type]
+        if f.name in ranges:
+            spec = ranges[f.name]
+            lo, hi = spec[0], spec[1]
+            opts = spec[2] if len(spec) > 2 else {}
+            check_range(f"{type(obj).__name__}.{f.name}", getattr(obj, f.name), lo, hi, **opts)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Friction (Table 2)
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Friction:
+    """A Coulomb friction pair: static ``mu_s`` >= dynamic ``mu_d`` >= 0."""
+
+    mu_s: float
+    mu_d: float
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        check_range(f"{name}.mu_s", self.mu_s, 0.0, 5.0)
+        check_range(f"{name}.mu_d", self.mu_d, 0.0, 5.0)
+        if self.mu_d > self.mu_s:
+            raise ValueError(
+                f"{name}.mu_d must be in [0, mu_s={self.mu_s:g}] (dynamic friction cannot exceed static), "
+                f"got {self.mu_d:g}"
+            )
+
+    @classmethod
+    def coerce(cls, value: Friction | tuple[float, float] | list[float], name: str = "friction") -> Friction:
+        """Accept a ``Friction`` or a ``(mu_s, mu_d)`` pair; raise ``ValueError`` naming ``name`` otherwise."""
+        if isinstance(value, Friction):
+            return value
+        try:
+            mu_s, mu_d = (float(x) for x in value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a (mu_s, mu_d) pair, got {value!r}") from None
+        try:
+            return cls(mu_s, mu_d)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+
+
+#: Table 2, "Concrete friction": the step the crawler climbs.
+CONCRETE = Friction(mu_s=1.44, mu_d=1.2)
+#: Table 2, "Initial contact surface friction": the plastic tile the crawler starts on (Sec. 3).
+TILE = Friction(mu_s=0.6, mu_d=0.5)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Contact law (Eqs. 5-7, Table 2)
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """Hunt-Crossley normal law ``f_n = max(0, k d^n + b d^p d_dot)`` (Eq. 5) and the same law on the tangential
+    deformation while sticking (Eq. 6), Coulomb slip at ``mu_d f_n`` otherwise (Eq. 7). Units: N, m, s.
+    """
+
+    k: float = 11_000.0  # Table 2: elastic coefficient [N/m^n]
+    b: float = 15_000.0  # Table 2: damping coefficient [N s/m^(p+1)]
+    n: float = 1.5  # Table 2: stiffness exponent
+    p_ground: float = 0.5  # Table 2: damping exponent of horizontal surfaces (ground, step top)
+    p_wall: float = 1.5  # Table 2: damping exponent of the wall (the step's vertical face)
+    # Open: the concrete step edge is rounded with this radius so the normal turns smoothly from face to top
+    # (a sharp corner makes the normal, and the friction anchor frame, jump by 90 degrees).
+    corner_radius: float = 0.005
+    # Open: the length unit in which Table 2's law is evaluated (the paper prints no units): metres, i.e. SI.
+    # (0.01 reads d in cm: 1000x stiffer springs, 1e3-1e5x stronger dampers; docs/physics.md says why not.)
+    length_unit: float = 1.0
+
+    def __post_init__(self) -> None:
+        _validate_all(
+            self,
+            {
+                "k": (0.0, 1e9, {"low_open": True}),
+                "b": (0.0, 1e9),
+                "n": (1.0, 3.0),
+                "p_ground": (0.0, 3.0),
+                "p_wall": (0.0, 3.0),
+                "corner_radius": (0.0, 0.05),
+                "length_unit": (1e-4, 1.0),
+            },
+        )
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Crawler body and belt (Table 1 + open values)
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CrawlerGeometry:
+    """Planar crawler: two sprockets joined by straight belt runs; body frame x forward, z up, origin at the CG."""
+
+    length: float = 0.660  # Table 1: "All length" [m]
+    width: float = 0.265  # Table 1: "Over width" [m] (planar model: used only for drawing)
+    height: float = 0.195  # Table 1: "Height" [m]
+    mass: float = 25.0  # Table 1: "Weight" [kg]
+    # Open: rear sprocket spans the full body height (Table 1: 195 mm); it carries the crawler on the step edge.
+    rear_radius: float = 0.0975
+    # Open: small raised front sprocket (r = 30 mm, top 166.5 mm above the ground) with a 42 deg approach run down
+    # to a front idler: the usual crawler nose. Its height is calibrated to the paper's observation that at 165 mm
+    # "the front sprocket did not move to the step side" (Sec. 4, Figs. 10, 12, 14): a slow crawler cannot put its
+    # belt over an edge higher than its nose, less ~4 mm of belt sinkage.
+    front_radius: float = 0.030
+    front_raise: float = 0.039  # front axle height above the rear axle [m]: top at 0.0975 + 0.039 + 0.03 = 0.1665
+    # Open: front idler (r = 50 mm) on the ground line 400 mm ahead of the rear axle: ends the flat lower run.
+    idler_radius: float = 0.050
+    idler_forward: float = 0.40
+    # Open: CG 0.2835 m ahead of the rear axle (the motor and transmission sit in the front, Sec. 3, Fig. 6),
+    # chosen so the static "CG over the edge" limit of this geometry is the paper's 163 mm at ~50 deg (Eq. 17).
+    cg_forward: float = 0.2835
+    # Open: CG on the rear axle line, half the body height above the ground (no data in the paper).
+    cg_up: float = 0.0
+    # Open: 48 belt reference points (32 mm pitch on the 1.54 m orbit): ~15 on the ground; fewer make the step
+    # edge sink between points, more cost time linearly.
+    n_points: int = 48
+    # Open: pitch inertia of a uniform 660 x 195 mm box of 25 kg about its centre, m (L^2 + H^2) / 12.
+    inertia: float | None = None
+    # "sprockets" (two circles joined by tangents) or "ellipse" (the paper's Fig. 1 elliptic orbit, same box).
+    orbit: str = "sprockets"
+
+    def __post_init__(self) -> None:
+        _validate_all(
+            self,
+            {
+                "length": (0.05, 10.0),
+                "width": (0.01, 10.0),
+                "height": (0.01, 5.0),
+                "mass": (0.0, 1e5, {"low_open": True}),
+                "rear_radius": (0.0, 2.0, {"low_open": True}),
+                "front_radius": (0.0, 2.0, {"low_open": True}),
+                "front_raise": (-1.0, 1.0),
+                "idler_radius": (0.0, 1.0),
+                "idler_forward": (0.0, 10.0),
+                "cg_up": (-1.0, 1.0),
+            },
+        )
+        if isinstance(self.n_points, bool) or not isinstance(self.n_points, int) or not 4 <= self.n_points <= 4096:
+            raise ValueError(f"CrawlerGeometry.n_points must be an int in [4, 4096], got {self.n_points!r}")
+        if self.orbit not in ("sprockets", "ellipse"):
+            raise ValueError(f"CrawlerGeometry.orbit must be 'sprockets' or 'ellipse', got {self.orbit!r}")
+        if self.wheelbase <= abs(self.rear_radius - self.front_radius):
+            raise ValueError(
+                "CrawlerGeometry.length must exceed rear_radius + front_radius + |rear_radius - front_radius| "
+                f"(sprockets would overlap), got length={self.length:g}"
+            )
+        check_range("CrawlerGeometry.cg_forward", self.cg_forward, 0.0, self.wheelbase)
+        if self.inertia is not None:
+            check_range("CrawlerGeometry.inertia", self.inertia, 0.0, 1e6, low_open=True)
+
+    @property
+    def wheelbase(self) -> float:
+        """Horizontal distance between the sprocket axles [m]."""
+        return self.length - self.rear_radius - self.front_radius
+
+    @property
+    def pitch_inertia(self) -> float:
+        """Pitch moment of inertia about the CG [kg m^2]."""
+        if self.inertia is not None:
+            return float(self.inertia)
+        return self.mass * (self.length**2 + self.height**2) / 12.0
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Track drive (open in the paper)
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MotorLimits:
+    """Kinematic belt drive: the belt speed follows the command, rate-limited and bounded."""
+
+    # Open: 0.6 m/s, the order of small tracked rescue robots of this size (the paper gives no speed).
+    max_speed: float = 0.6
+    # Open: 1.5 m/s^2, reaching full speed in 0.4 s; a 25 kg crawler on tile (mu_s 0.6) cannot use more anyway.
+    max_accel: float = 1.5
+
+    def __post_init__(self) -> None:
+        _validate_all(
+            self,
+            {"max_speed": (0.0, 20.0, {"low_open": True}), "max_accel": (0.0, 1000.0, {"low_open": True})},
+        )
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Everything together
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CrawlerParams:
+    """All physics parameters of one crawler and its world."""
+
+    geometry: CrawlerGeometry = field(default_factory=CrawlerGeometry)
+    contact: ContactLaw = field(default_factory=ContactLaw)
+    motor: MotorLimits = field(default_factory=MotorLimits)
+    ground_friction: Friction = TILE  # Sec. 3: the crawler starts on a plastic tile
+    step_friction: Friction = CONCRETE  # Sec. 3: the step is concrete
+    gravity: float = 9.81  # standard gravity [m/s^2]
+    dt: float = 0.001  # Sec. 4: "The sampling time of simulation examination is 1 ms"
+    # Open: 0.12 m/s, a slow, quasi-static approach like the paper's experiment (Figs. 11-14 show no speed).
+    baseline_speed: float = 0.12
+
+    def __post_init__(self) -> None:
+        for name, typ in (
+            ("geometry", CrawlerGeometry),
+            ("contact", ContactLaw),
+            ("motor", MotorLimits),
+            ("ground_friction", Friction),
+            ("step_friction", Friction),
+        ):
+            if not isinstance(getattr(self, name), typ):
+                raise ValueError(f"CrawlerParams.{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
+        _validate_all(self, {"gravity": (0.0, 100.0), "dt": (1e-6, 0.01)})
+        check_range("CrawlerParams.baseline_speed", self.baseline_speed, 0.0, self.motor.max_speed, low_open=True)
+
+
+#: Paper Sec. 1 / Eq. 17: the static geometric step limit of the prototype [m].
+PAPER_STATIC_LIMIT = 0.163
+#: Paper Sec. 3-4: the step heights of the experiment and the simulation [m]: climbed, failed.
+PAPER_CLIMBED_HEIGHT = 0.160
+PAPER_FAILED_HEIGHT = 0.165
+#: Paper Sec. 3: "When the tilt angle theta of a single crawler is about 50 deg, the limitation ... is about 163 mm".
+PAPER_LIMIT_TILT_DEG = 50.0
+
+DEFAULT_PARAMS = CrawlerParams()

@@ -1,0 +1,196 @@
+"""Constant-speed runs of one crawler into one step: the paper's Sec. 4 simulation examination."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .parameters import DEFAULT_PARAMS, CrawlerParams, Friction, check_range
+from .simulator import BatchSimulator
+
+#: Gap between the crawler's front and the step face at the start [m] (the paper does not give it).
+DEFAULT_START_GAP = 0.20
+#: Pitch beyond which a run counts as tipped over [rad].
+TIPPED_PITCH = math.radians(100.0)
+
+
+@dataclass
+class Trajectory:
+    """One run, sampled every ``record_dt``; positions in metres (x forward, z up), step face at ``step_x``.
+
+    ``climbed`` is the geometric success criterion: every point of the belt is beyond the step face and above
+    ``step_height - 3 cm``, the crawler is level (|pitch| < 10 deg) and settled (|pitch rate| < 0.5 rad/s,
+    |vertical speed| < 0.1 m/s), i.e. it rests on the step top."""
+
+    t: np.ndarray
+    cog: np.ndarray
+    front_sprocket: np.ndarray
+    rear_sprocket: np.ndarray
+    pitch: np.ndarray
+    belt_speed: np.ndarray
+    climbed: bool
+    step_height: float
+    step_x: float
+    speed: float
+    climb_time: float | None = None
+    params: CrawlerParams = field(default=DEFAULT_PARAMS, repr=False)
+
+    @property
+    def max_pitch(self) -> float:
+        return float(np.max(self.pitch))
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write t, CG, front and rear sprocket positions, pitch and belt speed, one row per sample."""
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t_s", "cog_x_m", "cog_z_m", "front_x_m", "front_z_m", "rear_x_m", "rear_z_m", "pitch_rad",
+                        "belt_speed_m_s"])  # fmt: skip
+            for row in zip(self.t, *self.cog.T, *self.front_sprocket.T, *self.rear_sprocket.T, self.pitch,
+                           self.belt_speed):  # fmt: skip
+                w.writerow([f"{v:.6g}" for v in row])
+
+
+def default_duration(speed: float, params: CrawlerParams = DEFAULT_PARAMS, gap: float = DEFAULT_START_GAP) -> float:
+    """Time to drive the gap plus two body lengths at ``speed``, plus 5 s to settle [s]."""
+    return (gap + 2.0 * params.geometry.length) / abs(speed) + 5.0
+
+
+def simulate(
+    step_height: float,
+    speed: float | None = None,
+    duration: float | None = None,
+    dt: float = 0.001,
+    step_friction: Friction | tuple[float, float] | None = None,
+    ground_friction: Friction | tuple[float, float] | None = None,
+    params: CrawlerParams | None = None,
+    start_gap: float = DEFAULT_START_GAP,
+    record_dt: float = 0.01,
+    stop_on_climb: bool = True,
+) -> Trajectory:
+    """Run the crawler at constant belt speed from rest on the ground into a step.
+
+    Args:
+        step_height: step height [m], in [0, 1].
+        speed: belt speed command [m/s], in (0, max_speed]; None: ``params.baseline_speed``.
+        duration: simulated time [s]; None: ``default_duration(speed)``.
+        dt: physics step [s] (the paper's 1 ms by default).
+        step_friction, ground_friction: (mu_s, mu_d) of the step (concrete) and the ground (tile); None: the
+            paper's values from ``params``.
+        params: physics parameters (default ``DEFAULT_PARAMS``).
+        start_gap: distance from the crawler's front to the step face at the start [m].
+        record_dt: sampling period of the returned trajectory [s] (a multiple of ``dt``).
+        stop_on_climb: end the run one second after the crawler meets the climb criterion.
+    """
+    p = params or DEFAULT_PARAMS
+    if dt != p.dt:
+        p = CrawlerParams(**{**p.__dict__, "dt": dt})
+    speed = p.baseline_speed if speed is None else speed
+    check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)
+    check_range("step_height", step_height, 0.0, 1.0)
+    check_range("start_gap", start_gap, 0.0, 10.0)
+    duration = default_duration(speed, p, start_gap) if duration is None else duration
+    check_range("duration", duration, 0.0, 1e5, low_open=True)
+    check_range("record_dt", record_dt, p.dt, 10.0)
+    every = max(1, int(round(record_dt / p.dt)))
+
+    sim = BatchSimulator(1, p)
+    sim.set_friction(ground_friction or p.ground_friction, step_friction or p.step_friction)
+    front = float(sim.outline_world(512)[0, :, 0].max()) if False else float(sim.orbit.table[:, 0].max())
+    sim.place(step_x=front + start_gap, step_height=step_height, x0=0.0)
+    sim.set_command(speed)
+    n = int(math.ceil(duration / (every * p.dt)))
+    rec = np.empty((n + 1, 9))
+    k_end = n
+    climb_time = None
+
+    def record(i: int) -> None:
+        rec[i, 0] = sim.time[0]
+        rec[i, 1:3] = sim.state[0, :2]
+        rec[i, 3:5] = sim.front_sprocket[0]
+        rec[i, 5:7] = sim.rear_sprocket[0]
+        rec[i, 7] = sim.state[0, 2]
+        rec[i, 8] = sim.belt[0, 1]
+
+    record(0)
+    for i in range(1, n + 1):
+        sim.advance(every)
+        record(i)
+        if climb_time is None and sim.climbed()[0]:
+            climb_time = float(sim.time[0])
+        if stop_on_climb and climb_time is not None and sim.time[0] >= climb_time + 1.0:
+            k_end = i
+            break
+        if abs(sim.state[0, 2]) > TIPPED_PITCH:
+            k_end = i
+            break
+    rec = rec[: k_end + 1]
+    return Trajectory(
+        t=rec[:, 0],
+        cog=rec[:, 1:3],
+        front_sprocket=rec[:, 3:5],
+        rear_sprocket=rec[:, 5:7],
+        pitch=rec[:, 7],
+        belt_speed=rec[:, 8],
+        climbed=bool(sim.climbed()[0]) or climb_time is not None and stop_on_climb,
+        step_height=float(step_height),
+        step_x=float(sim.scen[0, 0]),
+        speed=float(speed),
+        climb_time=climb_time,
+        params=p,
+    )
+
+
+def climbs(step_heights: np.ndarray, speed: float | None = None, params: CrawlerParams | None = None,
+           dt: float = 0.001, **kw) -> np.ndarray:  # fmt: skip
+    """(len(step_heights),) bool: does the constant-speed crawler climb each height (batched run)."""
+    p = params or DEFAULT_PARAMS
+    if dt != p.dt:
+        p = CrawlerParams(**{**p.__dict__, "dt": dt})
+    speed = p.baseline_speed if speed is None else speed
+    hs = np.atleast_1d(np.asarray(step_heights, dtype=float))
+    gap = kw.get("start_gap", DEFAULT_START_GAP)
+    sim = BatchSimulator(len(hs), p)
+    sim.set_friction(kw.get("ground_friction") or p.ground_friction, kw.get("step_friction") or p.step_friction)
+    sim.place(step_x=float(sim.orbit.table[:, 0].max()) + gap, step_height=hs)
+    sim.set_command(speed)
+    duration = kw.get("duration") or default_duration(speed, p, gap)
+    every = max(1, int(round(0.05 / p.dt)))
+    done = np.zeros(len(hs), dtype=bool)
+    for _ in range(int(math.ceil(duration / (every * p.dt)))):
+        sim.advance(every, check=False)
+        done |= sim.climbed()
+    if np.any(sim.status):
+        raise FloatingPointError(f"non-finite crawler state at step heights {hs[sim.status != 0]}")
+    return done
+
+
+def climb_threshold(
+    speed: float | None = None,
+    lo: float = 0.10,
+    hi: float = 0.25,
+    tol: float = 0.0005,
+    params: CrawlerParams | None = None,
+    dt: float = 0.001,
+    **kw,
+) -> float:
+    """Bisected constant-speed climb threshold [m]: the lowest step height that is not climbed, to ``tol``.
+
+    Each round evaluates 8 heights in one batch, so the bracket shrinks 9-fold per round."""
+    check_range("lo", lo, 0.0, 1.0)
+    check_range("hi", hi, lo, 1.0, low_open=True)
+    ok = climbs(np.array([lo, hi]), speed, params, dt, **kw)
+    if not ok[0]:
+        return lo
+    if ok[1]:
+        return hi
+    while hi - lo > tol:
+        hs = np.linspace(lo, hi, 10)[1:-1]
+        ok = climbs(hs, speed, params, dt, **kw)
+        fail = np.flatnonzero(~ok)
+        j = int(fail[0]) if len(fail) else len(hs)
+        lo, hi = (hs[j - 1] if j > 0 else lo), (hs[j] if j < len(hs) else hi)
+    return 0.5 * (lo + hi)
