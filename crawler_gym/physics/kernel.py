@@ -185,14 +185,27 @@ def _contact_force(
     ct = bd * _pow(xu, pexp) * inv_u
     ft = -(sgn * k * _pow(xu, nexp) + ct * vt)
     g2 = rx * ez - rz * ex
-    # Coulomb bound on the elastic normal force: the damper's share would enter the explicit friction force as an
-    # impact spike (b = 15000 makes it dominate any closing speed) and pump energy at dt = 1 ms.
-    fc = min(fn, fel)
+    # Coulomb bound on the whole normal force, damper included: with Table 2's law (relaxation time b / (n k) =
+    # 0.9 s) the damper carries a real share of the load whenever the body moves.
+    fc = fn
     if abs(ft) > mus * fc:
         fsgn = 1.0 if ft > 0.0 else -1.0
         ft = fsgn * mud * fc
-        xi_new = -fsgn * unit * (mud * fc / k) ** (1.0 / nexp)
+        # Move the anchor so the spring is at most mud f_n (a reversal then leaves slip at once), never stretching
+        # it: slip releases stored energy, it cannot add any.
+        target = unit * (mud * fc / k) ** (1.0 / nexp)
+        xi_new = -fsgn * min(target, axi) if xi * fsgn < 0.0 else 0.0
         new_state = 2
+        # Slip opposing the sliding speed is applied as the damper mud f_n / |v_t| (implicit): an explicit
+        # Coulomb force could reverse the sliding within one step and pump energy.
+        if fsgn * vt < 0.0:
+            cs = mud * fc / max(abs(vt), 1e-4)
+            acc[A_M00] += cs * ex * ex
+            acc[A_M01] += cs * ex * ez
+            acc[A_M02] += cs * ex * g2
+            acc[A_M11] += cs * ez * ez
+            acc[A_M12] += cs * ez * g2
+            acc[A_M22] += cs * g2 * g2
     else:
         kt = nexp * k * _pow(xu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
         ceff = ct + dt * kt

@@ -147,17 +147,17 @@ class CrawlerGeometry:
     # Open: rear sprocket spans the full body height (Table 1: 195 mm); it carries the crawler on the step edge.
     rear_radius: float = 0.0975
     # Open: small raised front sprocket (r = 30 mm, top 166.5 mm above the ground) with a 42 deg approach run down
-    # to a front idler: the usual crawler nose. Its height is calibrated to the paper's observation that at 165 mm
-    # "the front sprocket did not move to the step side" (Sec. 4, Figs. 10, 12, 14): a slow crawler cannot put its
-    # belt over an edge higher than its nose, less ~4 mm of belt sinkage.
+    # to a front idler: the usual crawler nose, so the step edge meets an inclined belt, not a vertical wheel face.
     front_radius: float = 0.030
     front_raise: float = 0.039  # front axle height above the rear axle [m]: top at 0.0975 + 0.039 + 0.03 = 0.1665
     # Open: front idler (r = 50 mm) on the ground line 400 mm ahead of the rear axle: ends the flat lower run.
     idler_radius: float = 0.050
     idler_forward: float = 0.40
-    # Open: CG 0.2835 m ahead of the rear axle (the motor and transmission sit in the front, Sec. 3, Fig. 6),
-    # chosen so the static "CG over the edge" limit of this geometry is the paper's 163 mm at ~50 deg (Eq. 17).
-    cg_forward: float = 0.2835
+    # Open, calibrated: CG 0.236 m ahead of the rear axle (59 % of the lower run; the motor and transmission sit in
+    # the front, Sec. 3, Fig. 6). Chosen so that the simulated constant-speed crawler climbs 160 mm and fails 165 mm,
+    # the paper's experimental and simulated result (Sec. 4); see docs/physics.md for why the rigid static limit of
+    # this geometry (127 mm) lies below the paper's 163 mm.
+    cg_forward: float = 0.236
     # Open: CG on the rear axle line, half the body height above the ground (no data in the paper).
     cg_up: float = 0.0
     # Open: 48 belt reference points (32 mm pitch on the 1.54 m orbit): ~15 on the ground; fewer make the step

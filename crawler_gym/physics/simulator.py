@@ -243,7 +243,8 @@ _SETTLED: dict[CrawlerParams, tuple[float, float]] = {}
 def settled_pose(params: CrawlerParams | None = None) -> tuple[float, float]:
     """(CG height, pitch) of the crawler at rest on flat ground with the belt stopped (cached per parameters).
 
-    Found by dropping it from first touch and letting the contacts settle for 2 s (belt phase 0)."""
+    Found by dropping it from first touch and letting the contacts settle for 10 s, eleven times the contact law's
+    relaxation time b / (n k) = 0.9 s (belt phase 0)."""
     p = params or DEFAULT_PARAMS
     key = replace(p, ground_friction=DEFAULT_PARAMS.ground_friction, step_friction=DEFAULT_PARAMS.step_friction)
     if key in _SETTLED:
@@ -253,7 +254,7 @@ def settled_pose(params: CrawlerParams | None = None) -> tuple[float, float]:
     sim.state[:] = 0.0
     sim.state[0, 1] = z_touch
     sim.scen[0] = (1e3, 0.0)
-    sim.advance(int(round(2.0 / p.dt)))
+    sim.advance(int(round(10.0 / p.dt)))
     pose = (float(sim.state[0, 1]), float(sim.state[0, 2]))
     _SETTLED[key] = pose
     return pose
