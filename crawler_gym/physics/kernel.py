@@ -227,7 +227,11 @@ def _contact_force(
     return fn, ft, xi_new + vt * dt, new_state
 
 
-@nb.njit(cache=True)
+# Fast-math without the no-NaN/no-inf assumptions, so the finiteness check below still works.
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+@nb.njit(cache=True, fastmath=_FAST)
 def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc):
     if status[b] != 0:
         return
