@@ -227,8 +227,9 @@ def _contact_force(
     return fn, ft, xi_new + vt * dt, new_state
 
 
-# Fast-math without the no-NaN/no-inf assumptions, so the finiteness check below still works.
-_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# Fast-math without no-NaN/no-inf (the finiteness check must survive) and without reassociation or FMA
+# contraction (the serial and the parallel build must give bitwise-identical results).
+_FAST = {"nsz", "arcp", "afn"}
 
 
 @nb.njit(cache=True, fastmath=_FAST)
