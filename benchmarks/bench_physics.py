@@ -78,7 +78,8 @@ def second_process_startup() -> float:
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # warm the cache
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     ref = subprocess.run(
-        [sys.executable, "-c", "import time; t = time.perf_counter(); import numba, numpy; print(time.perf_counter() - t)"],
+        [sys.executable, "-c", "import time; t = time.perf_counter(); import numba, numpy; "
+         "print(time.perf_counter() - t)"],
         check=True, capture_output=True, text=True,
     )  # fmt: skip
     return float(out.stdout.strip().splitlines()[-1]), float(ref.stdout.strip().splitlines()[-1])

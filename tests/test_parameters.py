@@ -57,7 +57,8 @@ def test_friction_coerce_names_the_parameter():
 
 def test_paper_values_have_one_home():
     p = CrawlerParams()
-    assert (p.contact.k, p.contact.b, p.contact.n, p.contact.p_ground, p.contact.p_wall) == (11000, 15000, 1.5, 0.5, 1.5)
+    c = p.contact
+    assert (c.k, c.b, c.n, c.p_ground, c.p_wall) == (11000, 15000, 1.5, 0.5, 1.5)
     assert (p.geometry.length, p.geometry.width, p.geometry.height, p.geometry.mass) == (0.660, 0.265, 0.195, 25.0)
     assert (TILE.mu_s, TILE.mu_d, CONCRETE.mu_s, CONCRETE.mu_d) == (0.6, 0.5, 1.44, 1.2)
     assert p.dt == 0.001

@@ -118,7 +118,7 @@ def belt_features(g: CrawlerGeometry) -> np.ndarray:
     if len(cyc) < 2 or len(set(cyc)) != len(cyc):
         raise ValueError("CrawlerGeometry: the wheels must not lie inside one another")
     segs = []
-    for a, b in zip(cyc, cyc[1:] + cyc[:1]):
+    for a, b in zip(cyc, cyc[1:] + cyc[:1], strict=True):
         (xa, za, ra), (xb, zb, rb) = ws[a], ws[b]
         d = np.array([xb - xa, zb - za])
         dist = float(np.hypot(*d))

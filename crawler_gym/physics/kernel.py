@@ -31,7 +31,8 @@ import numba as nb
 import numpy as np
 
 # Indices into the constants vector ``cst`` (see ``pack_constants``).
-(C_MASS, C_INERTIA, C_GX, C_GZ, C_K, C_B, C_N, C_PG, C_PW, C_RHO, C_LEN, C_UMAX, C_AMAX, C_DT, C_UNIT, C_RMAX) = range(16)
+(C_MASS, C_INERTIA, C_GX, C_GZ, C_K, C_B, C_N, C_PG, C_PW, C_RHO, C_LEN, C_UMAX, C_AMAX, C_DT, C_UNIT,
+ C_RMAX) = range(16)
 N_CONST = 16
 
 # Channels of the per-contact output ``out`` (written on the last substep of a call).

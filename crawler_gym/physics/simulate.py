@@ -50,7 +50,7 @@ class Trajectory:
             w.writerow(["t_s", "cog_x_m", "cog_z_m", "front_x_m", "front_z_m", "rear_x_m", "rear_z_m", "pitch_rad",
                         "belt_speed_m_s"])  # fmt: skip
             for row in zip(self.t, *self.cog.T, *self.front_sprocket.T, *self.rear_sprocket.T, self.pitch,
-                           self.belt_speed):  # fmt: skip
+                           self.belt_speed, strict=True):  # fmt: skip
                 w.writerow([f"{v:.6g}" for v in row])
 
 
@@ -99,7 +99,7 @@ def simulate(
 
     sim = BatchSimulator(1, p)
     sim.set_friction(ground_friction or p.ground_friction, step_friction or p.step_friction)
-    front = float(sim.outline_world(512)[0, :, 0].max()) if False else float(sim.orbit.table[:, 0].max())
+    front = float(sim.orbit.table[:, 0].max())  # the belt's front-most point, body frame
     sim.place(step_x=front + start_gap, step_height=step_height, x0=0.0)
     sim.set_command(speed)
     n = int(math.ceil(duration / (every * p.dt)))
