@@ -141,6 +141,17 @@ def _belt_closest(qx: float, qz: float, feats):
 
 
 @nb.njit(cache=True, inline="always")
+def _implicit(acc, coef: float, ux: float, uz: float, g2: float) -> None:
+    """Add ``coef g g^T`` to the implicit matrix, ``g = (ux, uz, g2)`` the generalised direction of a contact."""
+    acc[A_M00] += coef * ux * ux
+    acc[A_M01] += coef * ux * uz
+    acc[A_M02] += coef * ux * g2
+    acc[A_M11] += coef * uz * uz
+    acc[A_M12] += coef * uz * g2
+    acc[A_M22] += coef * g2 * g2
+
+
+@nb.njit(cache=True, inline="always")
 def _contact_force(
     depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt, acc
 ):
@@ -168,12 +179,7 @@ def _contact_force(
     acc[A_FX] += fn * nx
     acc[A_FZ] += fn * nz
     acc[A_TQ] += fn * g2
-    acc[A_M00] += ceff * nx * nx
-    acc[A_M01] += ceff * nx * nz
-    acc[A_M02] += ceff * nx * g2
-    acc[A_M11] += ceff * nz * nz
-    acc[A_M12] += ceff * nz * g2
-    acc[A_M22] += ceff * g2 * g2
+    _implicit(acc, ceff, nx, nz, g2)
     # Predictor: the spring at the end of the step sees the current closing speed.
     pr = -dt * kn * vn
     acc[A_PX] += pr * nx
@@ -201,21 +207,11 @@ def _contact_force(
         # Coulomb force could reverse the sliding within one step and pump energy.
         if fsgn * vt < 0.0:
             cs = mud * fc / max(abs(vt), 1e-4)
-            acc[A_M00] += cs * ex * ex
-            acc[A_M01] += cs * ex * ez
-            acc[A_M02] += cs * ex * g2
-            acc[A_M11] += cs * ez * ez
-            acc[A_M12] += cs * ez * g2
-            acc[A_M22] += cs * g2 * g2
+            _implicit(acc, cs, ex, ez, g2)
     else:
         kt = nexp * k * _pow(xu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
         ceff = ct + dt * kt
-        acc[A_M00] += ceff * ex * ex
-        acc[A_M01] += ceff * ex * ez
-        acc[A_M02] += ceff * ex * g2
-        acc[A_M11] += ceff * ez * ez
-        acc[A_M12] += ceff * ez * g2
-        acc[A_M22] += ceff * g2 * g2
+        _implicit(acc, ceff, ex, ez, g2)
         pr = -dt * kt * vt
         acc[A_PX] += pr * ex
         acc[A_PZ] += pr * ez
