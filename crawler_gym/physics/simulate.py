@@ -23,8 +23,8 @@ class Trajectory:
     """One run, sampled every ``record_dt``; positions in metres (x forward, z up), step face at ``step_x``.
 
     ``climbed`` is the geometric success criterion: every point of the belt is beyond the step face and above
-    ``step_height - 3 cm``, the crawler is level (|pitch| < 10 deg) and settled (|pitch rate| < 0.5 rad/s,
-    |vertical speed| < 0.1 m/s), i.e. it rests on the step top."""
+    ``step_height - 3 cm``, the crawler is level (|pitch| < 6 deg) and settled (|pitch rate| < 0.3 rad/s,
+    |vertical speed| < 0.05 m/s), i.e. it rests on the step top."""
 
     t: np.ndarray
     cog: np.ndarray

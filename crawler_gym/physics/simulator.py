@@ -204,7 +204,7 @@ class BatchSimulator:
         return self.out[:, :, kernel.O_FT].copy()
 
     def contact_forces_world(self) -> np.ndarray:
-        """(B, N, 2) world contact force vectors of the last substep [N]."""
+        """(B, N + 1, 2) world contact force vectors of the last substep [N] (reference points, then the edge)."""
         o = self.out
         fn, ft, nx, nz = o[..., kernel.O_FN], o[..., kernel.O_FT], o[..., kernel.O_NX], o[..., kernel.O_NZ]
         return np.stack([fn * nx + ft * nz, fn * nz - ft * nx], axis=-1)
@@ -232,8 +232,8 @@ class BatchSimulator:
         sx, sh = self.scen[:, 0], self.scen[:, 1]
         beyond = outline[..., 0].min(axis=1) > sx
         on_top = outline[..., 1].min(axis=1) > sh - tol
-        level = np.abs(self.state[:, 2]) < math.radians(10.0)
-        settled = (np.abs(self.state[:, 5]) < 0.5) & (np.abs(self.state[:, 4]) < 0.1)
+        level = np.abs(self.state[:, 2]) < math.radians(6.0)
+        settled = (np.abs(self.state[:, 5]) < 0.3) & (np.abs(self.state[:, 4]) < 0.05)
         return beyond & on_top & level & settled & (sh > 0)
 
 

@@ -1,0 +1,544 @@
+"""CrawlerStep-v0: a planar tracked crawler drives from rest on the ground into one step and has to climb it.
+
+## Description
+
+The crawler of "Fundamental Contact Dynamics Model of a Crawler-Type Vehicle Simulation" (660 mm, 25 kg, belt
+contacts with Hunt-Crossley normal and stick-spring / Coulomb tangential forces, ``crawler_gym.physics``) starts
+at rest on a plastic tile floor in front of a concrete step. The agent sets the belt speed. Driven slowly (the
+paper's quasi-static 0.12 m/s), the crawler climbs steps up to about 161-163 mm: above that its CG never gets
+over the step edge. Momentum helps, so a policy that times its speed can climb higher, and one that rushes can
+tip over backwards. The physics runs at the paper's 1 ms; the agent acts every ``frame_skip`` substeps (default
+20: 50 Hz control).
+
+The task logic (scenario draws, observation, reward, termination) is written once, batch-first, in
+``CrawlerStepTask``; this single env is its batch of one and ``CrawlerStepVectorEnv`` its batch of ``num_envs``,
+so both produce the same trajectory for the same scenario and actions.
+
+## Action Space
+
+``Box(-1, 1, (1,), float32)``: the belt speed command as a fraction of ``params.motor.max_speed`` (0.6 m/s),
+positive forward. The belt follows the command rate-limited by ``max_accel`` (1.5 m/s^2). Finite actions
+outside [-1, 1] are clipped; NaN or infinite actions and actions of another shape raise ``ValueError``.
+
+## Observation Space
+
+``Box(low, high, (9,), float32)`` of what the crawler's own sensors give (IMU, belt encoder, a forward range
+sensor, its height sensor):
+
+| Num | Observation                                                   | Unit  | Min   | Max  |
+|-----|---------------------------------------------------------------|-------|-------|------|
+| 0   | pitch (nose up positive)                                      | rad   | -pi   | pi   |
+| 1   | pitch rate                                                    | rad/s | -10   | 10   |
+| 2   | CG velocity along the body x axis (forward)                   | m/s   | -2    | 2    |
+| 3   | CG velocity along the body z axis (up)                        | m/s   | -2    | 2    |
+| 4   | belt speed command / max_speed                                | -     | -1    | 1    |
+| 5   | actual belt speed / max_speed                                 | -     | -1    | 1    |
+| 6   | horizontal distance from the belt's front-most point to the step face (negative once past it) | m | -1 | 1 |
+| 7   | step height (the range sensor's reading of the edge)          | m     | 0     | 0.5  |
+| 8   | CG height above the ground                                    | m     | 0     | 1    |
+
+Values are clipped to these bounds (e.g. the front distance saturates at -1 m, beyond any successful climb,
+and at +1 m). With ``obs_noise > 0`` zero-mean Gaussian noise of that standard deviation, in each component's
+own unit, is added to every sensed component (all but the command, index 4) before clipping.
+
+## Rewards
+
+``reward = forward + height + ctrl + success + failure``, each term also in ``info`` as ``reward_<term>``:
+
+- ``forward = forward_reward_weight * dx``: forward progress of the CG during the step [m] (default 10 per m,
+  about +10 over a whole climb). A difference of positions, so backing up for a run-up is not lost.
+- ``height = height_reward_weight * dz``: gain of CG height [m] (default 10 per m).
+- ``ctrl = -ctrl_cost_weight * a^2``: a small drive-energy cost of the normalised command (default 0.01).
+- ``success = success_reward`` on the step that meets the climb criterion (default +10).
+- ``failure = -failure_penalty`` on tipping over or backing away (default -10).
+
+## Starting State
+
+At rest on flat ground (the settled pose of ``crawler_gym.physics.settled_pose``), CG at x = 0, belt stopped.
+Every reset draws, independently and uniformly, from the env's generator:
+
+- the step height from ``step_height_range`` (default 0.10-0.20 m, both sides of the 163 mm limit),
+- the dynamic friction of the step from ``step_mu_d_range`` (default 1.0-1.4 around Table 2's concrete 1.2)
+  and of the ground from ``ground_mu_d_range`` (default 0.4-0.6 around the tile's 0.5); in both the static
+  coefficient is ``mu_s = 1.2 mu_d``, the ratio of both of the paper's pairs (1.44/1.2, 0.6/0.5),
+- the gap from the belt's front-most point to the step face from ``start_gap_range`` (default 0.10-0.35 m).
+
+All four are always drawn (so the generator advances alike); ``reset(options=...)`` overrides any of them:
+``step_height`` [m] in [0, 0.4], ``step_friction`` and ``ground_friction`` as ``(mu_s, mu_d)`` with
+0 <= mu_d <= mu_s <= 5, ``start_gap`` [m] in [0, 1]. An unknown key or out-of-range value raises ``ValueError``.
+
+## Episode End
+
+1. Termination (success): the physics' climb criterion ``BatchSimulator.climbed()``: the whole belt is beyond
+   the step face and on top, level and settled. ``info["is_success"]`` is True.
+2. Termination (failure): tipped, ``|pitch| > max_pitch_deg`` (default 80 deg: the climb itself peaks near 50);
+   or backed away, the CG more than ``max_backoff`` (default 0.3 m) behind its start; or a non-finite physics
+   state (``info["diverged"]``; never seen with the default parameters).
+3. Truncation: the registered time limit, ``max_episode_steps = 1500`` steps (30 s at the default 50 Hz, enough
+   for the 0.12 m/s baseline to climb from the largest gap: it needs about 10 s).
+
+## Arguments
+
+```python
+>>> import gymnasium as gym
+>>> env = gym.make("crawler_gym:CrawlerStep-v0", render_mode="rgb_array", obs_noise=0.0)
+>>> obs, info = env.reset(seed=0, options={"step_height": 0.16, "start_gap": 0.2})
+>>> envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=64)  # CrawlerStepVectorEnv, one physics batch
+```
+
+| Parameter               | Type          | Default         | Description                                              |
+|-------------------------|---------------|-----------------|----------------------------------------------------------|
+| `frame_skip`            | int           | 20              | physics substeps (of `params.dt` = 1 ms) per action      |
+| `step_height_range`     | (float,float) | (0.10, 0.20)    | step height draw [m], within [0, 0.4]                    |
+| `step_mu_d_range`       | (float,float) | (1.0, 1.4)      | dynamic friction draw of the step; mu_s = 1.2 mu_d       |
+| `ground_mu_d_range`     | (float,float) | (0.4, 0.6)      | dynamic friction draw of the ground; mu_s = 1.2 mu_d     |
+| `start_gap_range`       | (float,float) | (0.10, 0.35)    | front-to-step-face gap draw [m], within [0, 1]           |
+| `forward_reward_weight` | float         | 10.0            | reward per metre of CG progress                          |
+| `height_reward_weight`  | float         | 10.0            | reward per metre of CG height gain                       |
+| `ctrl_cost_weight`      | float         | 0.01            | cost per step of the squared normalised command          |
+| `success_reward`        | float         | 10.0            | bonus on success                                         |
+| `failure_penalty`       | float         | 10.0            | penalty on tipping over or backing away                  |
+| `max_pitch_deg`         | float         | 80.0            | tipping threshold [deg]                                  |
+| `max_backoff`           | float         | 0.3             | allowed retreat of the CG behind its start [m]           |
+| `obs_noise`             | float         | 0.0             | std of the Gaussian sensor noise (component units)       |
+| `params`                | CrawlerParams | DEFAULT_PARAMS  | all physics parameters                                   |
+| `render_mode`           | str or None   | None            | "rgb_array" (640x400x3 uint8 frames) or "human" (pygame) |
+| `width`, `height`       | int           | 640, 400        | frame size [px]                                          |
+
+``metadata["render_fps"]`` is the control rate ``1 / (frame_skip * params.dt)`` (50 by default), so recorded
+videos (gymnasium's ``RecordVideo``, needs the ``video`` extra: ``pip install crawler_gym[video]``) play in real
+time.
+
+## Version History
+
+* v0: Initial version.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numba as nb
+import numpy as np
+from gymnasium import spaces, utils
+
+from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams, Friction
+from ..physics.geometry import wheels
+from ..physics.parameters import check_range
+
+#: Registered episode limit [steps] (30 s at the default 50 Hz control).
+MAX_EPISODE_STEPS = 1500
+#: mu_s / mu_d of both of the paper's friction pairs (Table 2: concrete 1.44 / 1.2, tile 0.6 / 0.5).
+MU_S_PER_MU_D = 1.2
+
+#: Observation bounds, see the module docstring's table.
+OBS_NAMES = (
+    "pitch", "pitch_rate", "forward_velocity", "vertical_velocity", "belt_command", "belt_speed",
+    "step_distance", "step_height", "cg_height",
+)  # fmt: skip
+OBS_LOW = np.array([-math.pi, -10.0, -2.0, -2.0, -1.0, -1.0, -1.0, 0.0, 0.0])
+OBS_HIGH = np.array([math.pi, 10.0, 2.0, 2.0, 1.0, 1.0, 1.0, 0.5, 1.0])
+#: Components that get sensor noise: all but the command (the controller knows what it sent).
+OBS_NOISY = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
+
+#: Allowed values of the reset options (and of the draw ranges).
+STEP_HEIGHT_LIMITS = (0.0, 0.4)
+START_GAP_LIMITS = (0.0, 1.0)
+MU_D_LIMITS = (0.0, 5.0 / MU_S_PER_MU_D)  # so that mu_s = 1.2 mu_d stays within Friction's [0, 5]
+RESET_OPTIONS = ("step_height", "step_friction", "ground_friction", "start_gap")
+
+#: Reward terms, in the order of ``CrawlerStepTask.step``'s ``terms`` columns.
+REWARD_TERMS = ("forward", "height", "ctrl", "success", "failure")
+_TERM_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
+#: Flags of ``CrawlerStepTask.step`` (besides success).
+FAIL_FLAGS = ("tipped", "backed_off", "diverged")
+#: Scenario of an episode, the reset ``info`` (and part of every step's ``info``).
+SCENARIO_KEYS = ("step_height", "step_mu_s", "step_mu_d", "ground_mu_s", "ground_mu_d", "start_gap")
+#: ``climbed()`` tests a 128-point sample of the belt outline; the exact belt (hull of the wheels) lies less than
+#: a millimetre outside that sample, so "exact belt beyond the face minus this margin [m]" is a safe pre-check.
+_BEYOND_MARGIN = 0.01
+
+
+def _range(name: str, value: Sequence[float], limits: tuple[float, float]) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be a (low, high) pair within [{limits[0]:g}, {limits[1]:g}], got {value!r}"
+        ) from None
+    check_range(f"{name}[0]", lo, *limits)
+    check_range(f"{name}[1]", hi, lo, limits[1])
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class CrawlerStepConfig:
+    """The validated constructor arguments shared by the single and the vector env (see the module docstring)."""
+
+    frame_skip: int = 20
+    step_height_range: tuple[float, float] = (0.10, 0.20)
+    step_mu_d_range: tuple[float, float] = (1.0, 1.4)
+    ground_mu_d_range: tuple[float, float] = (0.4, 0.6)
+    start_gap_range: tuple[float, float] = (0.10, 0.35)
+    forward_reward_weight: float = 10.0
+    height_reward_weight: float = 10.0
+    ctrl_cost_weight: float = 0.01
+    success_reward: float = 10.0
+    failure_penalty: float = 10.0
+    max_pitch_deg: float = 80.0
+    max_backoff: float = 0.3
+    obs_noise: float = 0.0
+    params: CrawlerParams = field(default=DEFAULT_PARAMS)
+
+    def __post_init__(self) -> None:
+        fs = self.frame_skip
+        if isinstance(fs, bool) or not isinstance(fs, (int, np.integer)) or not 1 <= fs <= 10_000:
+            raise ValueError(f"frame_skip must be an int in [1, 10000], got {fs!r}")
+        object.__setattr__(self, "frame_skip", int(fs))
+        for name, limits in (
+            ("step_height_range", STEP_HEIGHT_LIMITS),
+            ("step_mu_d_range", MU_D_LIMITS),
+            ("ground_mu_d_range", MU_D_LIMITS),
+            ("start_gap_range", START_GAP_LIMITS),
+        ):
+            object.__setattr__(self, name, _range(name, getattr(self, name), limits))
+        for name in ("forward_reward_weight", "height_reward_weight", "ctrl_cost_weight", "success_reward",
+                     "failure_penalty"):  # fmt: skip
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 1e6))
+        object.__setattr__(self, "max_pitch_deg", check_range("max_pitch_deg", self.max_pitch_deg, 1.0, 180.0))
+        object.__setattr__(self, "max_backoff", check_range("max_backoff", self.max_backoff, 0.0, 10.0))
+        object.__setattr__(self, "obs_noise", check_range("obs_noise", self.obs_noise, 0.0, 10.0))
+        if not isinstance(self.params, CrawlerParams):
+            raise ValueError(f"params must be a CrawlerParams, got {type(self.params).__name__}")
+
+    @property
+    def control_dt(self) -> float:
+        """Seconds of simulated time per env step."""
+        return self.frame_skip * self.params.dt
+
+    @property
+    def render_fps(self) -> int | float:
+        fps = 1.0 / self.control_dt
+        return int(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps
+
+
+def make_spaces() -> tuple[spaces.Box, spaces.Box]:
+    """The single env's (observation_space, action_space)."""
+    obs = spaces.Box(OBS_LOW.astype(np.float32), OBS_HIGH.astype(np.float32), dtype=np.float32)
+    act = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+    return obs, act
+
+
+def parse_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Validated reset options: floats for heights and gaps, ``Friction`` for the pairs."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options must be a dict with keys from {RESET_OPTIONS}, got {options!r}")
+    out: dict[str, Any] = {}
+    for key, value in options.items():
+        if key == "step_height":
+            out[key] = check_range("options['step_height']", value, *STEP_HEIGHT_LIMITS)
+        elif key == "start_gap":
+            out[key] = check_range("options['start_gap']", value, *START_GAP_LIMITS)
+        elif key in ("step_friction", "ground_friction"):
+            out[key] = Friction.coerce(value, f"options['{key}']")
+        else:
+            raise ValueError(f"unknown reset option {key!r}; allowed options: {', '.join(RESET_OPTIONS)}")
+    return out
+
+
+def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """(n,) float64 normalised commands from an action of ``shape``: finite values are clipped to [-1, 1]."""
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be a float array of shape {shape}, got {action!r}") from None
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got shape {a.shape}: {action!r}")
+    out = np.empty(a.size)
+    if not _clip_unit(a.reshape(-1), out):
+        raise ValueError(f"action must be finite (a normalised belt speed in [-1, 1]), got {action!r}")
+    return out
+
+
+@nb.njit(cache=True)
+def _clip_unit(a, out):
+    """Clip ``a`` to [-1, 1] into ``out``; False if any value is NaN or infinite."""
+    for i in range(a.shape[0]):
+        v = a[i]
+        if not math.isfinite(v):
+            return False
+        out[i] = min(max(v, -1.0), 1.0)
+    return True
+
+
+@nb.njit(cache=True)
+def _observe(state, belt, scen, whl, inv_umax, obs):
+    """Raw observations (B, 9), unclipped. The belt is the convex hull of the wheels, so its front-most point is
+    the front-most point of a wheel."""
+    for b in range(state.shape[0]):
+        x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
+        c, s = math.cos(th), math.sin(th)
+        front = -1e30
+        for k in range(whl.shape[0]):
+            front = max(front, x + c * whl[k, 0] - s * whl[k, 1] + whl[k, 2])
+        obs[b, 0] = th
+        obs[b, 1] = w
+        obs[b, 2] = c * vx + s * vz
+        obs[b, 3] = -s * vx + c * vz
+        obs[b, 4] = belt[b, 2] * inv_umax
+        obs[b, 5] = belt[b, 1] * inv_umax
+        obs[b, 6] = scen[b, 0] - front
+        obs[b, 7] = scen[b, 1]
+        obs[b, 8] = z
+
+
+@nb.njit(cache=True)
+def _clip32(raw, low, high, out):
+    for b in range(raw.shape[0]):
+        for j in range(raw.shape[1]):
+            out[b, j] = min(max(raw[b, j], low[j]), high[j])
+
+
+@nb.njit(cache=True)
+def _assess(state, scen, status, whl, act, prev, x_start, weights, max_pitch, max_backoff, terms, flags, reward):
+    """Per crawler: reward terms (forward, height, ctrl, success = 0, failure), reward and flags (climb candidate,
+    tipped, backed off, diverged, failed) as if not climbed (``CrawlerStepTask.step`` corrects climbed rows);
+    updates ``prev`` (B, 2) to the current CG. ``weights``: forward, height, ctrl, success, failure."""
+    for b in range(state.shape[0]):
+        x, z, th = state[b, 0], state[b, 1], state[b, 2]
+        terms[b, 0] = weights[0] * (x - prev[b, 0])
+        terms[b, 1] = weights[1] * (z - prev[b, 1])
+        terms[b, 2] = -weights[2] * act[b] * act[b]
+        terms[b, 3] = 0.0
+        prev[b, 0] = x
+        prev[b, 1] = z
+        c, s = math.cos(th), math.sin(th)
+        rear = 1e30
+        for k in range(whl.shape[0]):
+            rear = min(rear, x + c * whl[k, 0] - s * whl[k, 1] - whl[k, 2])
+        flags[b, 0] = status[b] == 0 and rear > scen[b, 0] - _BEYOND_MARGIN
+        flags[b, 1] = abs(th) > max_pitch
+        flags[b, 2] = x < x_start[b] - max_backoff
+        flags[b, 3] = status[b] != 0
+        flags[b, 4] = flags[b, 1] or flags[b, 2] or flags[b, 3]
+        terms[b, 4] = -weights[4] if flags[b, 4] else 0.0
+        reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2] + terms[b, 4]
+
+
+class CrawlerStepTask:
+    """Scenario draws, observation, reward and termination of ``B`` crawlers, batch-first, on one
+    ``BatchSimulator(B)``. Used by ``CrawlerStepEnv`` (B = 1) and ``CrawlerStepVectorEnv`` (B = num_envs)."""
+
+    def __init__(self, num: int, config: CrawlerStepConfig) -> None:
+        self.config = config
+        self.num = int(num)
+        self.sim = BatchSimulator(self.num, config.params)
+        p = config.params
+        self.max_speed = p.motor.max_speed
+        self.wheels = np.ascontiguousarray(np.array(wheels(p.geometry), dtype=np.float64))
+        # The front-most orbit point in the body frame: the start gap is measured from it (as ``simulate`` does).
+        self.front_body = float(self.sim.orbit.table[:, 0].max())
+        self.prev = np.zeros((self.num, 2))
+        self.x_start = np.zeros(self.num)
+        # Scenario per crawler: step height, step (mu_s, mu_d), ground (mu_s, mu_d), start gap.
+        self.scenario = np.zeros((self.num, 6))
+        self._weights = np.array([config.forward_reward_weight, config.height_reward_weight, config.ctrl_cost_weight,
+                                  config.success_reward, config.failure_penalty])  # fmt: skip
+        self._max_pitch = math.radians(config.max_pitch_deg)
+        self._raw = np.zeros((self.num, len(OBS_NAMES)))
+        self._terms = np.zeros((self.num, len(REWARD_TERMS)))
+        self._flags = np.zeros((self.num, 5), dtype=np.bool_)
+        self._reward = np.zeros(self.num)
+        self._success = np.zeros(self.num, dtype=np.bool_)
+        self._act = np.zeros(self.num)
+
+    # ------------------------------------------------------------------------------------------------ reset
+    def draw(self, rng: np.random.Generator, options: Mapping[str, Any]) -> np.ndarray:
+        """One scenario row (h, step mu_s, step mu_d, ground mu_s, ground mu_d, gap) from ``rng``; all four
+        draws happen even where ``options`` (already parsed) fix the value, so the generator advances alike."""
+        c = self.config
+        h = rng.uniform(*c.step_height_range)
+        mu_step = rng.uniform(*c.step_mu_d_range)
+        mu_ground = rng.uniform(*c.ground_mu_d_range)
+        gap = rng.uniform(*c.start_gap_range)
+        step = options.get("step_friction") or Friction(MU_S_PER_MU_D * mu_step, mu_step)
+        ground = options.get("ground_friction") or Friction(MU_S_PER_MU_D * mu_ground, mu_ground)
+        return np.array([options.get("step_height", h), step.mu_s, step.mu_d, ground.mu_s, ground.mu_d,
+                         options.get("start_gap", gap)])  # fmt: skip
+
+    def reset(self, ids: np.ndarray, rows: np.ndarray) -> None:
+        """Place crawlers ``ids`` at rest before their scenarios ``rows`` (len(ids), 6)."""
+        sim = self.sim
+        for i, row in zip(ids, rows, strict=True):
+            sim.set_friction((row[3], row[4]), (row[1], row[2]), idx=[int(i)])
+        sim.place(step_x=self.front_body + rows[:, 5], step_height=rows[:, 0], idx=ids, x0=0.0)
+        self.scenario[ids] = rows
+        self.x_start[ids] = sim.state[ids, 0]
+        self.prev[ids] = sim.state[ids, :2]
+
+    def scenario_info(self, i: int) -> dict[str, float]:
+        """The reset ``info`` of crawler ``i``: its scenario."""
+        return dict(zip(SCENARIO_KEYS, self.scenario[i].tolist(), strict=True))
+
+    # ---------------------------------------------------------------------------------------- observation
+    def observe(self, rngs: Sequence[np.random.Generator] | None = None, ids: np.ndarray | None = None) -> np.ndarray:
+        """(B, 9) float32 observations, or (len(ids), 9) of crawlers ``ids``; ``rngs[j]`` draws the sensor noise
+        of the j-th returned row (needed if ``obs_noise > 0``)."""
+        sim = self.sim
+        _observe(sim.state, sim.belt, sim.scen, self.wheels, 1.0 / self.max_speed, self._raw)
+        raw = self._raw if ids is None else self._raw[ids]
+        sigma = self.config.obs_noise
+        if sigma > 0.0:
+            if rngs is None or len(rngs) != raw.shape[0]:
+                raise ValueError("observe: obs_noise > 0 needs one generator per returned observation")
+            for j, rng in enumerate(rngs):
+                raw[j] += rng.normal(0.0, sigma, size=raw.shape[1]) * OBS_NOISY
+        out = np.empty(raw.shape, dtype=np.float32)
+        _clip32(raw, OBS_LOW, OBS_HIGH, out)
+        return out
+
+    # ----------------------------------------------------------------------------------------------- step
+    def step(self, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Apply the clipped normalised commands ``act`` (B,), advance ``frame_skip`` substeps.
+
+        Returns reward (B,), terminated (B,), success (B,), terms (B, 5) as in ``REWARD_TERMS`` and flags
+        (B, 3) as in ``FAIL_FLAGS`` (reused buffers: copy what you keep)."""
+        sim = self.sim
+        c = self.config
+        self._act[:] = act
+        # Validated and clipped by check_action, so the command is within max_speed (what set_command checks).
+        sim.belt[:, 2] = self._act * self.max_speed
+        sim.advance(c.frame_skip, check=False)  # a diverged crawler fails its episode instead of raising
+        terms, flags, reward = self._terms, self._flags, self._reward
+        _assess(sim.state, sim.scen, sim.status, self.wheels, self._act, self.prev, self.x_start, self._weights,
+                self._max_pitch, c.max_backoff, terms, flags, reward)  # fmt: skip
+        success = self._success
+        success[:] = False
+        if flags[:, 0].any():  # the climb criterion is costly: only where the belt may be past the face
+            success[:] = flags[:, 0] & sim.climbed()
+            if success.any():
+                flags[success, 4] = False  # success wins over a simultaneous failure
+                terms[success, 3] = c.success_reward
+                terms[success, 4] = 0.0
+                reward[success] = terms[success, :4].sum(axis=1)
+        if flags[:, 3].any():
+            bad = np.flatnonzero(flags[:, 3]).tolist()
+            gym.logger.warn(f"CrawlerStep: non-finite physics state in batch entries {bad}; ending their episodes")
+        return reward, success | flags[:, 4], success, terms, flags[:, 1:4]
+
+    def step_info(self, i: int, success: np.ndarray, terms: np.ndarray, flags: np.ndarray) -> dict[str, Any]:
+        """The single-env ``info`` of crawler ``i`` after ``step``."""
+        sim = self.sim
+        x, z, th = sim.state[i, :3].tolist()
+        info: dict[str, Any] = {"x_position": x, "z_position": z, "pitch": th, "belt_speed": float(sim.belt[i, 1]),
+                                "time": float(sim.time[i])}  # fmt: skip
+        info.update(zip(_TERM_KEYS, terms[i].tolist(), strict=True))
+        info["is_success"] = bool(success[i])
+        info.update(zip(FAIL_FLAGS, flags[i].tolist(), strict=True))
+        info.update(zip(SCENARIO_KEYS, self.scenario[i].tolist(), strict=True))
+        return info
+
+
+class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
+    """The crawler-climbs-a-step task, one crawler; see the module docstring."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # 1 / (20 * 1 ms), set in __init__
+
+    def __init__(
+        self,
+        frame_skip: int = 20,
+        step_height_range: tuple[float, float] = (0.10, 0.20),
+        step_mu_d_range: tuple[float, float] = (1.0, 1.4),
+        ground_mu_d_range: tuple[float, float] = (0.4, 0.6),
+        start_gap_range: tuple[float, float] = (0.10, 0.35),
+        forward_reward_weight: float = 10.0,
+        height_reward_weight: float = 10.0,
+        ctrl_cost_weight: float = 0.01,
+        success_reward: float = 10.0,
+        failure_penalty: float = 10.0,
+        max_pitch_deg: float = 80.0,
+        max_backoff: float = 0.3,
+        obs_noise: float = 0.0,
+        params: CrawlerParams | None = None,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 400,
+    ) -> None:
+        utils.EzPickle.__init__(
+            self, frame_skip, step_height_range, step_mu_d_range, ground_mu_d_range, start_gap_range,
+            forward_reward_weight, height_reward_weight, ctrl_cost_weight, success_reward, failure_penalty,
+            max_pitch_deg, max_backoff, obs_noise, params, render_mode, width, height,
+        )  # fmt: skip
+        self.config = CrawlerStepConfig(
+            frame_skip, step_height_range, step_mu_d_range, ground_mu_d_range, start_gap_range,
+            forward_reward_weight, height_reward_weight, ctrl_cost_weight, success_reward, failure_penalty,
+            max_pitch_deg, max_backoff, obs_noise, params or DEFAULT_PARAMS,
+        )  # fmt: skip
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps}
+        self.observation_space, self.action_space = make_spaces()
+        self.task = CrawlerStepTask(1, self.config)
+        self.width, self.height = int(width), int(height)
+        self._renderer = None
+        self._last_info: dict[str, Any] = {}
+
+    @property
+    def sim(self) -> BatchSimulator:
+        """The underlying ``BatchSimulator(1)``."""
+        return self.task.sim
+
+    @property
+    def dt(self) -> float:
+        """Simulated seconds per step (``frame_skip * params.dt``), as gymnasium's MuJoCo envs define it."""
+        return self.config.control_dt
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        opts = parse_options(options)
+        self.task.reset(np.zeros(1, dtype=int), self.task.draw(self.np_random, opts)[None])
+        obs = self.task.observe((self.np_random,))[0]
+        info = self.task.scenario_info(0)
+        self._last_info = info
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not self._last_info:
+            raise RuntimeError("CrawlerStepEnv: call reset() before step()")
+        act = check_action(action, (1,))
+        reward, terminated, success, terms, flags = self.task.step(act)
+        obs = self.task.observe((self.np_random,))[0]
+        info = self.task.step_info(0, success, terms, flags)
+        self._last_info = info
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward[0]), bool(terminated[0]), False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. You can specify the render_mode "
+                'at initialization, e.g. gym.make("crawler_gym:CrawlerStep-v0", render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            from .rendering import CrawlerRenderer
+
+            self._renderer = CrawlerRenderer(self.width, self.height, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.render(self.task.sim, 0, self._last_info)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,252 @@
+"""CrawlerStepVectorEnv: ``num_envs`` CrawlerStep crawlers advanced by one ``BatchSimulator(num_envs)`` call.
+
+The native vector version of ``CrawlerStepEnv`` (``gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=N)``
+creates it through the registered ``vector_entry_point``). Observation, reward and termination are the same
+``CrawlerStepTask`` code as the single env's, batch-first, so sub-env ``i`` reset with seed ``s + i`` follows the
+trajectory of ``gym.make("crawler_gym:CrawlerStep-v0")`` reset with seed ``s + i`` under the same actions.
+
+- Spaces: ``single_observation_space`` / ``single_action_space`` are the single env's; ``observation_space`` is
+  ``(num_envs, 9)`` float32 and ``action_space`` ``(num_envs, 1)`` float32 in [-1, 1].
+- Seeding: each sub-env has its own generator; ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i`` (a list seeds
+  them one by one, ``None`` entries keep their generator). Scenarios and sensor noise of sub-env ``i`` come from
+  its generator only, so they do not depend on ``num_envs`` or on the other sub-envs' episode ends.
+- ``reset(options=...)`` takes the single env's options, applied to every sub-env (or a list of ``num_envs``
+  option dicts, one per sub-env). Autoresets draw new scenarios without options.
+- Time limit: the vector env truncates itself after ``max_episode_steps`` steps (make_vec passes the registered
+  1500), as ``TimeLimit`` does for the single env.
+- Autoreset: ``AutoresetMode.SAME_STEP``. A sub-env whose episode ends is reset within the same ``step``; its
+  last observation is ``infos["final_obs"][i]`` and its last info (with ``is_success``) is in
+  ``infos["final_info"]``, masked by ``infos["_final_obs"]`` / ``infos["_final_info"]``; the returned
+  observation and info of that sub-env are those of the new episode. The infos have exactly the layout that
+  ``gymnasium.vector.SyncVectorEnv`` in SAME_STEP mode builds from the single env's infos.
+- Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams
+from .crawler_step import (
+    FAIL_FLAGS,
+    MAX_EPISODE_STEPS,
+    REWARD_TERMS,
+    SCENARIO_KEYS,
+    CrawlerStepConfig,
+    CrawlerStepTask,
+    check_action,
+    make_spaces,
+    parse_options,
+)
+
+
+class CrawlerStepVectorEnv(VectorEnv):
+    """``num_envs`` crawlers, one physics batch; see the module docstring and ``CrawlerStepEnv`` for the task."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int = MAX_EPISODE_STEPS,
+        frame_skip: int = 20,
+        step_height_range: tuple[float, float] = (0.10, 0.20),
+        step_mu_d_range: tuple[float, float] = (1.0, 1.4),
+        ground_mu_d_range: tuple[float, float] = (0.4, 0.6),
+        start_gap_range: tuple[float, float] = (0.10, 0.35),
+        forward_reward_weight: float = 10.0,
+        height_reward_weight: float = 10.0,
+        ctrl_cost_weight: float = 0.01,
+        success_reward: float = 10.0,
+        failure_penalty: float = 10.0,
+        max_pitch_deg: float = 80.0,
+        max_backoff: float = 0.3,
+        obs_noise: float = 0.0,
+        params: CrawlerParams | None = None,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 400,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.config = CrawlerStepConfig(
+            frame_skip, step_height_range, step_mu_d_range, ground_mu_d_range, start_gap_range,
+            forward_reward_weight, height_reward_weight, ctrl_cost_weight, success_reward, failure_penalty,
+            max_pitch_deg, max_backoff, obs_noise, params or DEFAULT_PARAMS,
+        )  # fmt: skip
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = int(max_episode_steps)
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps}
+        self.single_observation_space, self.single_action_space = make_spaces()
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.task = CrawlerStepTask(self.num_envs, self.config)
+        self.width, self.height = int(width), int(height)
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._rng_seeds: list[int | None] = [None] * self.num_envs
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._needs_reset = True
+        self._renderer = None
+        self._action_shape = (self.num_envs, 1)
+
+    # ------------------------------------------------------------------------------------------ properties
+    @property
+    def sim(self) -> BatchSimulator:
+        """The underlying ``BatchSimulator(num_envs)``."""
+        return self.task.sim
+
+    @property
+    def dt(self) -> float:
+        """Simulated seconds per step of every sub-env."""
+        return self.config.control_dt
+
+    @property
+    def np_random_seeds(self) -> list[int | None]:
+        """The seed of every sub-env's generator (-1 / None where unknown / not yet created)."""
+        return list(self._rng_seeds)
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:
+            self._rngs[i], self._rng_seeds[i] = seeding.np_random()
+        return self._rngs[i]  # type: ignore[return-value]
+
+    # ---------------------------------------------------------------------------------------------- reset
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | Sequence[dict[str, Any]] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+            # The vector env's own generator too, as gymnasium's VectorEnv.reset does.
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed must be None, an int or a list of {n} ints / None, got {seed!r}")
+        if options is None or isinstance(options, dict):
+            parsed = [parse_options(options)] * n
+        else:
+            opts = list(options)
+            if len(opts) != n:
+                raise ValueError(f"options must be a dict or a list of {n} dicts, got {options!r}")
+            parsed = [parse_options(o) for o in opts]
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._rngs[i], self._rng_seeds[i] = seeding.np_random(s)
+        ids = np.arange(n)
+        rows = np.stack([self.task.draw(self._rng(i), parsed[i]) for i in ids])
+        self.task.reset(ids, rows)
+        self._steps[:] = 0
+        self._needs_reset = False
+        obs = self.task.observe([self._rng(i) for i in ids])
+        return obs, self._scenario_infos(ids, {})
+
+    def _scenario_infos(self, ids: np.ndarray, infos: dict[str, Any]) -> dict[str, Any]:
+        """Set the scenario keys of ``ids`` in ``infos`` (masks included)."""
+        n = self.num_envs
+        for k, key in enumerate(SCENARIO_KEYS):
+            arr = infos.get(key)
+            if arr is None:
+                arr, mask = np.zeros(n), np.zeros(n, dtype=bool)
+            else:
+                mask = infos[f"_{key}"]
+            arr[ids] = self.task.scenario[ids, k]
+            mask[ids] = True
+            infos[key], infos[f"_{key}"] = arr, mask
+        return infos
+
+    # ----------------------------------------------------------------------------------------------- step
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("CrawlerStepVectorEnv: call reset() before step()")
+        act = check_action(actions, self._action_shape)
+        task = self.task
+        reward, terminated, success, terms, flags = task.step(act)
+        self._steps += 1
+        truncated = self._steps >= self.max_episode_steps
+        done = terminated | truncated
+        rngs = [self._rng(i) for i in range(self.num_envs)] if self.config.obs_noise > 0 else None
+        obs = task.observe(rngs)
+        infos = self._step_infos(success, terms, flags, ~done)
+        if done.any():
+            ids = np.flatnonzero(done)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in ids:
+                final_obs[i] = obs[i].copy()
+            final_info = self._step_infos(success, terms, flags, done)
+            # Autoreset (SAME_STEP): new scenarios from each sub-env's own generator, no options.
+            rows = np.stack([task.draw(self._rng(i), {}) for i in ids])
+            task.reset(ids, rows)
+            self._steps[ids] = 0
+            obs[ids] = task.observe(None if rngs is None else [rngs[i] for i in ids], ids)
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
+            self._scenario_infos(ids, infos)
+        return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
+
+    def _step_infos(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray, mask: np.ndarray) -> dict:
+        """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos."""
+        sim = self.task.sim
+        infos: dict[str, Any] = {}
+        if not mask.any():  # SyncVectorEnv has no key that no sub-env reported
+            return infos
+
+        def put(key: str, values: np.ndarray) -> None:
+            infos[key], infos[f"_{key}"] = values, mask.copy()
+
+        put("x_position", sim.state[:, 0].copy())
+        put("z_position", sim.state[:, 1].copy())
+        put("pitch", sim.state[:, 2].copy())
+        put("belt_speed", sim.belt[:, 1].copy())
+        put("time", sim.time.copy())
+        for k, name in enumerate(REWARD_TERMS):
+            put(f"reward_{name}", terms[:, k].copy())
+        put("is_success", success.copy())
+        for k, name in enumerate(FAIL_FLAGS):
+            put(name, flags[:, k].copy())
+        for k, key in enumerate(SCENARIO_KEYS):
+            put(key, self.task.scenario[:, k].copy())
+        if not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
+            for key in list(infos):
+                if not key.startswith("_"):
+                    infos[key][~mask] = 0
+        return infos
+
+    # --------------------------------------------------------------------------------------------- render
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from .rendering import CrawlerRenderer
+
+            self._renderer = CrawlerRenderer(self.width, self.height, "rgb_array", self.metadata["render_fps"])
+        return tuple(self._renderer.render(self.task.sim, i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __repr__(self) -> str:
+        spec_id = self.spec.id if getattr(self, "spec", None) is not None else "CrawlerStep"
+        return f"CrawlerStepVectorEnv({spec_id}, num_envs={self.num_envs})"

@@ -1,0 +1,155 @@
+"""Stable-Baselines3 adapter: ``CrawlerVecEnv``, an SB3 ``VecEnv`` over the native ``CrawlerStepVectorEnv``.
+
+SB3 takes its own ``VecEnv``, not a gymnasium ``VectorEnv`` (SB3 issue #1745), and wrapping ``num_envs``
+single envs in a ``DummyVecEnv`` would step the physics one crawler at a time. ``CrawlerVecEnv`` steps all
+crawlers in one ``BatchSimulator`` call and translates the API:
+
+- ``step_wait`` returns ``(obs, rewards, dones, infos)`` with ``dones = terminated | truncated`` and a list of
+  one info dict per env. At an episode end the info is the ended episode's last info (with ``is_success``, the
+  reward terms, ...), plus ``terminal_observation`` and ``TimeLimit.truncated`` (truncated and not terminated),
+  as SB3's ``DummyVecEnv`` gives them; the returned observation is already the next episode's (the native env
+  autoresets in the same step), and that episode's reset info goes to ``reset_infos``.
+- ``seed(s)`` / ``set_options(...)`` apply at the next ``reset()``, per env as SB3 prescribes.
+- ``get_attr`` / ``set_attr`` / ``env_method`` act on the one native vector env, which all sub-envs share:
+  ``get_attr`` returns its attribute once per requested index, ``env_method`` calls the method once and returns
+  the result once per index. ``env_is_wrapped`` is False (there are no per-env gymnasium wrappers).
+
+```python
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+from crawler_gym.sb3 import make_sb3_vec_env
+
+venv = VecNormalize(VecMonitor(make_sb3_vec_env(8, seed=0)))
+PPO("MlpPolicy", venv).learn(10_000)
+```
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from .envs.crawler_step import MAX_EPISODE_STEPS
+from .envs.crawler_step_vector import CrawlerStepVectorEnv
+
+
+def _unbatch(infos: dict[str, Any], n: int, skip: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+    """A gymnasium vector info dict (arrays with ``_key`` masks) as ``n`` per-env dicts of Python scalars."""
+    out: list[dict[str, Any]] = [{} for _ in range(n)]
+    for key, value in infos.items():
+        if key.startswith("_") or key in skip:
+            continue
+        mask = infos.get(f"_{key}")
+        if isinstance(value, dict):
+            continue  # nested infos (final_info) are unbatched by the caller
+        values = value.tolist() if isinstance(value, np.ndarray) and value.dtype != object else list(value)
+        for i in np.flatnonzero(mask) if mask is not None else range(n):
+            out[i][key] = values[i]
+    return out
+
+
+class CrawlerVecEnv(VecEnv):
+    """SB3 ``VecEnv`` of ``num_envs`` CrawlerStep crawlers (one native vector env, one physics batch).
+
+    Args:
+        num_envs: number of crawlers.
+        seed: seed of the first reset (env ``i`` gets ``seed + i``); None: random.
+        max_episode_steps: time limit [steps] (default: the registered 1500).
+        env: an existing ``CrawlerStepVectorEnv`` to wrap instead (then ``num_envs`` and ``env_kwargs`` are
+            ignored).
+        env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges, ...).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 8,
+        seed: int | None = None,
+        max_episode_steps: int = MAX_EPISODE_STEPS,
+        env: CrawlerStepVectorEnv | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        self.venv = env if env is not None else CrawlerStepVectorEnv(num_envs, max_episode_steps, **env_kwargs)
+        super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)
+        self._actions: np.ndarray | None = None
+        if seed is not None:
+            self.seed(seed)
+
+    # ----------------------------------------------------------------------------------------------- api
+    def reset(self) -> VecEnvObs:
+        seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
+        opts = self._options
+        if all(not o for o in opts):
+            options: Any = None
+        elif all(o == opts[0] for o in opts):
+            options = opts[0]
+        else:
+            options = [o or {} for o in opts]
+        obs, infos = self.venv.reset(seed=seeds, options=options)
+        self.reset_infos = _unbatch(infos, self.num_envs)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 1)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("CrawlerVecEnv: step_async() must come before step_wait()")
+        obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        self._actions = None
+        dones = terminated | truncated
+        n = self.num_envs
+        step_infos = _unbatch(infos, n, skip=("final_obs",))
+        if not dones.any():
+            for info in step_infos:
+                info["TimeLimit.truncated"] = False
+            return obs, rewards.astype(np.float32), dones, step_infos
+        final = _unbatch(infos["final_info"], n)
+        final_obs = infos["final_obs"]
+        out: list[dict[str, Any]] = []
+        for i in range(n):
+            if dones[i]:
+                info = final[i]
+                info["terminal_observation"] = final_obs[i]
+                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                self.reset_infos[i] = step_infos[i]  # the new episode's reset info (scenario)
+            else:
+                info = step_infos[i]
+                info["TimeLimit.truncated"] = False
+            out.append(info)
+        return obs, rewards.astype(np.float32), dones, out
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        return list(self.venv.render() or [None] * self.num_envs)
+
+    # ------------------------------------------------------------------------------------ attributes
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self.venv, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        # One native env serves every index: the attribute is shared by all sub-envs.
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs: Any) -> CrawlerVecEnv:
+    """``CrawlerVecEnv(num_envs, seed, **env_kwargs)``; wrap it in ``VecMonitor`` (episode statistics, success
+    rate) and ``VecNormalize`` as usual."""
+    return CrawlerVecEnv(num_envs=num_envs, seed=seed, **env_kwargs)
