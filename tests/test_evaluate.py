@@ -1,0 +1,222 @@
+"""training.evaluate: Wilson intervals, the --heights parser, the sweep files against a hand-run count."""
+
+import csv
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crawler_gym  # noqa: F401  (registers CrawlerStep-v0)
+from crawler_gym.policies import ConstantSpeedPolicy
+from training import evaluate
+from training.evaluate import height_at_rate, parse_heights, wilson_interval
+
+
+# ------------------------------------------------------------------------------------------------- Wilson
+@pytest.mark.parametrize(
+    "k, n, lo, hi",
+    [
+        (0, 10, 0.0, 0.277533),
+        (5, 10, 0.236593, 0.763407),
+        (10, 10, 0.722467, 1.0),
+        (1, 100, 0.001767, 0.054486),
+        (81, 100, 0.722212, 0.874852),
+    ],
+)
+def test_wilson_interval_reference_values(k, n, lo, hi):
+    a, b = wilson_interval(k, n)
+    assert a == pytest.approx(lo, abs=2e-6) and b == pytest.approx(hi, abs=2e-6)
+
+
+def test_wilson_interval_properties():
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    for n in (1, 7, 100, 1000):
+        for k in range(0, n + 1, max(1, n // 7)):
+            lo, hi = wilson_interval(k, n)
+            assert 0.0 <= lo <= k / n <= hi <= 1.0
+    # Wider at 99 % than at 95 %; narrower with more data.
+    assert wilson_interval(30, 100, z=2.576)[0] < wilson_interval(30, 100)[0]
+    assert np.diff(wilson_interval(300, 1000)) < np.diff(wilson_interval(30, 100))
+    with pytest.raises(ValueError):
+        wilson_interval(5, 4)
+    with pytest.raises(ValueError):
+        wilson_interval(-1, 4)
+
+
+def test_height_at_rate_interpolates_the_first_fall_through_half():
+    h = np.array([0.15, 0.16, 0.17, 0.18])
+    assert height_at_rate(h, np.array([1.0, 1.0, 0.0, 0.0])) == pytest.approx(0.165)
+    assert height_at_rate(h, np.array([1.0, 0.8, 0.2, 0.0])) == pytest.approx(0.165)
+    assert height_at_rate(h, np.array([1.0, 0.5, 0.25, 0.0])) == pytest.approx(0.16 + 0.01 * 0.0 / 0.25)
+    assert height_at_rate(h[::-1], np.array([0.0, 0.0, 1.0, 1.0])) == pytest.approx(0.165)  # any order
+    assert height_at_rate(h, np.ones(4)) is None  # never falls below
+    assert height_at_rate(h, np.zeros(4)) is None  # below from the start
+
+
+# ------------------------------------------------------------------------------------------------ --heights
+def test_parse_heights_good_specs():
+    h = parse_heights("0.10:0.22:0.005")
+    assert len(h) == 25 and h[0] == pytest.approx(0.10) and h[-1] == pytest.approx(0.22)
+    assert np.allclose(np.diff(h), 0.005)
+    assert parse_heights("0.163:0.163:0.01").tolist() == [0.163]
+    assert parse_heights("0.15:0.17:0.015").tolist() == pytest.approx([0.15, 0.165])  # HI not on the grid
+
+
+@pytest.mark.parametrize(
+    "spec, why",
+    [
+        ("a:b:c", "not numbers"),
+        ("0.1:0.2", "LO:HI:STEP"),
+        ("0.1:0.2:0.01:4", "LO:HI:STEP"),
+        ("0.2:0.1:0.01", "LO must be <= HI"),
+        ("0.1:0.2:0", "STEP must be > 0"),
+        ("0.1:0.2:-0.01", "STEP must be > 0"),
+        ("0.1:0.5:0.1", "valid range"),
+        ("0:0.1:0.05", "valid range"),
+        ("-0.1:0.1:0.05", "valid range"),
+        ("0.1:nan:0.01", "finite"),
+    ],
+)
+def test_parse_heights_rejects_bad_specs(spec, why):
+    with pytest.raises(ValueError) as err:
+        parse_heights(spec)
+    msg = str(err.value)
+    assert "--heights" in msg and "LO:HI:STEP" in msg and why in msg
+
+
+@pytest.mark.parametrize("spec", ["0.2:0.1:0.01", "x:0.2:0.01", "0.1:0.2:0"])
+def test_cli_rejects_bad_heights(spec, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main(["--heights", spec, "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--heights" in err and "LO:HI:STEP" in err
+    assert not (tmp_path / "success_vs_height.csv").exists()
+
+
+def test_cli_rejects_bad_friction(capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        evaluate.main(["--step-friction", "1.0,1.2", "--out", str(tmp_path)])  # mu_d > mu_s
+    assert "--step-friction" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------- the sweep
+def _hand_run(policy, options):
+    """One episode through the single env, step by step (the reference for the batched evaluation)."""
+    env = gym.make("CrawlerStep-v0")
+    obs, _ = env.reset(seed=123, options=options)
+    try:
+        while True:
+            act, _ = policy.predict(obs, deterministic=True)
+            obs, _, term, trunc, info = env.step(act)
+            if term or trunc:
+                return bool(info["is_success"])
+    finally:
+        env.close()
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("evaluation")
+    summary = evaluate.main(
+        [
+            "--policy",
+            "baseline",
+            "--heights",
+            "0.155:0.17:0.005",
+            "--episodes",
+            "6",
+            "--out",
+            str(out),
+            "--num-envs",
+            "10",
+            "--friction-height",
+            "0.16",
+            "--friction-mu-d",
+            "0.4:1.2:0.4",
+            "--friction-episodes",
+            "3",
+        ]
+    )
+    return out, summary
+
+
+def _read(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_sweep_files_and_columns(sweep):
+    out, summary = sweep
+    for name in (
+        "success_vs_height.csv",
+        "success_vs_height.png",
+        "summary.json",
+        "episodes.csv",
+        "success_vs_friction.csv",
+        "success_vs_friction.png",
+        "speed_profile.csv",
+        "speed_profile.png",
+    ):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    with open(out / "success_vs_height.csv", newline="") as fh:
+        header = next(csv.reader(fh))
+    assert header == ["policy", "step_height_m", "episodes", "successes", "success_rate", "ci_low", "ci_high"]
+    rows = _read(out / "success_vs_height.csv")
+    assert [float(r["step_height_m"]) for r in rows] == pytest.approx([0.155, 0.16, 0.165, 0.17])
+    for r in rows:
+        k, n = int(r["successes"]), int(r["episodes"])
+        assert n == 6 and float(r["success_rate"]) == pytest.approx(k / n, abs=1e-6)
+        lo, hi = wilson_interval(k, n)
+        assert float(r["ci_low"]) == pytest.approx(lo, abs=1e-5) and float(r["ci_high"]) == pytest.approx(hi, abs=1e-5)
+    # The physics: the constant 0.12 m/s climbs 155-160 mm and fails 165-170 mm, whatever the start gap.
+    assert [int(r["successes"]) for r in rows] == [6, 6, 0, 0]
+
+    js = json.loads((out / "summary.json").read_text())
+    assert js == json.loads(json.dumps(summary))
+    base = js["policies"]["baseline"]
+    assert 0.160 < base["height_50_m"] < 0.165
+    assert [t["successes"] for t in base["table"]] == [6, 6, 0, 0]
+    assert set(base["table"][0]) == {"step_height_m", "episodes", "successes", "success_rate", "ci_low", "ci_high"}
+    assert js["paper_static_limit_m"] == 0.163
+
+    fr = _read(out / "success_vs_friction.csv")
+    assert [float(r["step_mu_d"]) for r in fr] == pytest.approx([0.4, 0.8, 1.2])
+    assert all(float(r["step_mu_s"]) == pytest.approx(1.2 * float(r["step_mu_d"])) for r in fr)
+    prof = _read(out / "speed_profile.csv")
+    assert prof and {r["policy"] for r in prof} == {"baseline"}
+    assert all(float(r["belt_command_m_s"]) == pytest.approx(0.12, abs=1e-6) for r in prof)
+    assert max(abs(float(r["belt_speed_m_s"])) for r in prof) <= 0.12 + 1e-9
+
+
+def test_sweep_agrees_with_a_hand_run_count(sweep):
+    """Successes per height in the CSV = the episodes run one by one through gym.make with the same scenarios."""
+    out, _ = sweep
+    episodes = _read(out / "episodes.csv")
+    table = {float(r["step_height_m"]): int(r["successes"]) for r in _read(out / "success_vs_height.csv")}
+    pol = ConstantSpeedPolicy()
+    for h in (0.16, 0.165):
+        eps = [e for e in episodes if math.isclose(float(e["step_height_m"]), h)]
+        assert len(eps) == 6
+        hand = [
+            _hand_run(
+                pol,
+                {
+                    "step_height": h,
+                    "start_gap": float(e["start_gap_m"]),
+                    "step_friction": (1.44, 1.2),
+                    "ground_friction": (0.6, 0.5),
+                },
+            )
+            for e in eps
+        ]
+        assert [e["success"] == "True" for e in eps] == hand
+        assert sum(hand) == table[h]
+
+
+def test_start_gaps_are_shared_and_within_the_env_range():
+    a, b = evaluate.start_gaps(50, seed=3), evaluate.start_gaps(50, seed=3)
+    assert np.array_equal(a, b) and not np.array_equal(a, evaluate.start_gaps(50, seed=4))
+    assert a.min() >= 0.10 and a.max() <= 0.35
