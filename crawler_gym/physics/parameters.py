@@ -110,7 +110,7 @@ class ContactLaw:
     p_ground: float = 0.5  # Table 2: damping exponent of horizontal surfaces (ground, step top)
     p_wall: float = 1.5  # Table 2: damping exponent of the wall (the step's vertical face)
     # Open: the concrete step edge is rounded with this radius so the normal turns smoothly from face to top
-    # (a sharp corner makes the normal, and the friction anchor frame, jump by 90 degrees).
+    # (a sharp corner makes the normal, and the tangential frame, jump by 90 degrees).
     corner_radius: float = 0.005
     # Open: the length unit in which Table 2's law is evaluated (the paper prints no units): metres, i.e. SI.
     # (0.01 reads d in cm: 1000x stiffer springs, 1e3-1e5x stronger dampers; docs/physics.md says why not.)
@@ -138,7 +138,8 @@ class ContactLaw:
 
 @dataclass(frozen=True)
 class CrawlerGeometry:
-    """Planar crawler: two sprockets joined by straight belt runs; body frame x forward, z up, origin at the CG."""
+    """Planar crawler: the belt wraps rear sprocket, front sprocket and front idler; body frame x forward, z up,
+    origin at the CG."""
 
     length: float = 0.660  # Table 1: "All length" [m]
     width: float = 0.265  # Table 1: "Over width" [m] (planar model: used only for drawing)
@@ -165,8 +166,6 @@ class CrawlerGeometry:
     n_points: int = 48
     # Open: pitch inertia of a uniform 660 x 195 mm box of 25 kg about its centre, m (L^2 + H^2) / 12.
     inertia: float | None = None
-    # "sprockets" (two circles joined by tangents) or "ellipse" (the paper's Fig. 1 elliptic orbit, same box).
-    orbit: str = "sprockets"
 
     def __post_init__(self) -> None:
         _validate_all(
@@ -186,8 +185,6 @@ class CrawlerGeometry:
         )
         if isinstance(self.n_points, bool) or not isinstance(self.n_points, int) or not 4 <= self.n_points <= 4096:
             raise ValueError(f"CrawlerGeometry.n_points must be an int in [4, 4096], got {self.n_points!r}")
-        if self.orbit not in ("sprockets", "ellipse"):
-            raise ValueError(f"CrawlerGeometry.orbit must be 'sprockets' or 'ellipse', got {self.orbit!r}")
         if self.wheelbase <= abs(self.rear_radius - self.front_radius):
             raise ValueError(
                 "CrawlerGeometry.length must exceed rear_radius + front_radius + |rear_radius - front_radius| "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,24 @@ class Trajectory:
                 w.writerow([f"{v:.6g}" for v in row])
 
 
+def _with_dt(params: CrawlerParams | None, dt: float) -> CrawlerParams:
+    p = params or DEFAULT_PARAMS
+    return p if dt == p.dt else replace(p, dt=dt)
+
+
+def _start_run(heights: np.ndarray, speed: float, p: CrawlerParams, start_gap: float, step_friction,
+               ground_friction) -> BatchSimulator:  # fmt: skip
+    """Crawlers at rest, their fronts ``start_gap`` before steps of ``heights``, belts commanded to ``speed``
+    (already checked by the caller)."""
+    check_range("start_gap", start_gap, 0.0, 10.0)
+    sim = BatchSimulator(len(heights), p)
+    sim.set_friction(ground_friction or p.ground_friction, step_friction or p.step_friction)
+    front = float(sim.orbit.table[:, 0].max())  # the belt's front-most point, body frame
+    sim.place(step_x=front + start_gap, step_height=heights, x0=0.0)
+    sim.set_command(speed)
+    return sim
+
+
 def default_duration(speed: float, params: CrawlerParams = DEFAULT_PARAMS, gap: float = DEFAULT_START_GAP) -> float:
     """Time to drive the gap plus two body lengths at ``speed``, plus 5 s to settle [s]."""
     return (gap + 2.0 * params.geometry.length) / abs(speed) + 5.0
@@ -85,23 +103,16 @@ def simulate(
         record_dt: sampling period of the returned trajectory [s] (a multiple of ``dt``).
         stop_on_climb: end the run one second after the crawler meets the climb criterion.
     """
-    p = params or DEFAULT_PARAMS
-    if dt != p.dt:
-        p = CrawlerParams(**{**p.__dict__, "dt": dt})
+    p = _with_dt(params, dt)
     speed = p.baseline_speed if speed is None else speed
-    check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)
+    check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)  # before it divides the duration
     check_range("step_height", step_height, 0.0, 1.0)
-    check_range("start_gap", start_gap, 0.0, 10.0)
     duration = default_duration(speed, p, start_gap) if duration is None else duration
     check_range("duration", duration, 0.0, 1e5, low_open=True)
     check_range("record_dt", record_dt, p.dt, 10.0)
     every = max(1, int(round(record_dt / p.dt)))
 
-    sim = BatchSimulator(1, p)
-    sim.set_friction(ground_friction or p.ground_friction, step_friction or p.step_friction)
-    front = float(sim.orbit.table[:, 0].max())  # the belt's front-most point, body frame
-    sim.place(step_x=front + start_gap, step_height=step_height, x0=0.0)
-    sim.set_command(speed)
+    sim = _start_run(np.array([step_height]), speed, p, start_gap, step_friction, ground_friction)
     n = int(math.ceil(duration / (every * p.dt)))
     rec = np.empty((n + 1, 9))
     k_end = n
@@ -147,16 +158,12 @@ def simulate(
 def climbs(step_heights: np.ndarray, speed: float | None = None, params: CrawlerParams | None = None,
            dt: float = 0.001, **kw) -> np.ndarray:  # fmt: skip
     """(len(step_heights),) bool: does the constant-speed crawler climb each height (batched run)."""
-    p = params or DEFAULT_PARAMS
-    if dt != p.dt:
-        p = CrawlerParams(**{**p.__dict__, "dt": dt})
+    p = _with_dt(params, dt)
     speed = p.baseline_speed if speed is None else speed
     hs = np.atleast_1d(np.asarray(step_heights, dtype=float))
     gap = kw.get("start_gap", DEFAULT_START_GAP)
-    sim = BatchSimulator(len(hs), p)
-    sim.set_friction(kw.get("ground_friction") or p.ground_friction, kw.get("step_friction") or p.step_friction)
-    sim.place(step_x=float(sim.orbit.table[:, 0].max()) + gap, step_height=hs)
-    sim.set_command(speed)
+    check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)
+    sim = _start_run(hs, speed, p, gap, kw.get("step_friction"), kw.get("ground_friction"))
     duration = kw.get("duration") or default_duration(speed, p, gap)
     every = max(1, int(round(0.05 / p.dt)))
     done = np.zeros(len(hs), dtype=bool)
