@@ -1,4 +1,4 @@
-# PPO on CrawlerStep-v0: the config of the shipped policy (models/ppo_crawler_step).
+# PPO on CrawlerStep-v0: the config of the shipped policy (crawler_gym/models/ppo_crawler_step).
 #   python -m training.train --config configs/ppo.yaml --out runs/ppo_main
 # Budget: <= 40 min wall time on 2 CPU cores (~24k env steps/s with the evaluations, so 45M steps take ~32 min).
 env_id: CrawlerStep-v0

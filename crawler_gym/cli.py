@@ -18,8 +18,7 @@ from . import __version__
 from .physics import DEFAULT_PARAMS, climb_threshold, geometric_step_limit, simulate
 from .physics.geometry import geometric_limit_pitch
 from .physics.parameters import PAPER_CLIMBED_HEIGHT, PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT
-
-SHIPPED_MODEL = Path(__file__).resolve().parent.parent / "models" / "ppo_crawler_step" / "model.zip"
+from .policies import shipped_model
 
 
 def reproduce(out: Path, dt: float = 0.001) -> dict:
@@ -78,13 +77,13 @@ def _render(args: argparse.Namespace) -> None:
 def _all(args: argparse.Namespace) -> None:
     out = Path(args.out)
     reproduce(out / "reproduction")
-    from training import evaluate
+    from crawler_gym.training import evaluate
 
     policies = ["baseline"]
-    if SHIPPED_MODEL.exists():
-        policies.append(str(SHIPPED_MODEL))
+    if shipped_model().exists():
+        policies.append(str(shipped_model()))
     else:
-        print(f"no shipped model at {SHIPPED_MODEL}: evaluating the baseline only", file=sys.stderr)
+        print(f"no shipped model at {shipped_model()}: evaluating the baseline only", file=sys.stderr)
     ev = ["--out", str(out / "evaluation"), "--episodes", str(args.episodes)]
     for pol in policies:
         ev += ["--policy", pol]

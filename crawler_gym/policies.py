@@ -22,6 +22,13 @@ from .physics.parameters import check_range
 
 #: File name of the VecNormalize statistics that ``load_policy`` looks for beside the model.
 VECNORMALIZE_FILE = "vecnormalize.pkl"
+#: The policies shipped inside the package (installed with it as package data), one folder each.
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+
+
+def shipped_model(name: str = "ppo_crawler_step") -> Path:
+    """Path of the shipped model ``name`` (``crawler_gym/models/<name>/model.zip``); it may not exist."""
+    return MODELS_DIR / name / "model.zip"
 
 
 class ConstantSpeedPolicy:

@@ -10,8 +10,8 @@ import pytest
 
 import crawler_gym  # noqa: F401  (registers CrawlerStep-v0)
 from crawler_gym.policies import ConstantSpeedPolicy
-from training import evaluate
-from training.evaluate import height_at_rate, parse_heights, wilson_interval
+from crawler_gym.training import evaluate
+from crawler_gym.training.evaluate import height_at_rate, parse_heights, wilson_interval
 
 
 # ------------------------------------------------------------------------------------------------- Wilson

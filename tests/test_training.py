@@ -14,13 +14,13 @@ import pytest
 import yaml
 
 import crawler_gym
-from crawler_gym.policies import load_policy
+from crawler_gym.policies import load_policy, shipped_model
 from crawler_gym.sb3 import make_sb3_vec_env
-from training import train
+from crawler_gym.training import train
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ROOT / "configs" / "ppo_smoke.yaml"
-SHIPPED = ROOT / "models" / "ppo_crawler_step"
+SHIPPED = shipped_model().parent
 
 
 def _obs(n=4):
@@ -169,7 +169,7 @@ def test_shipped_policy_files():
 def test_shipped_policy_beats_the_baseline_above_the_static_limit():
     """A regression guard on the shipped model (the full sweep is in `python -m training.evaluate`)."""
     from crawler_gym.policies import ConstantSpeedPolicy
-    from training.evaluate import Scenario, run_episodes, start_gaps
+    from crawler_gym.training.evaluate import Scenario, run_episodes, start_gaps
 
     pol = load_policy(SHIPPED / "model.zip")
     scen = [Scenario(0.175, (1.44, 1.2), (0.6, 0.5), float(g)) for g in start_gaps(32, seed=7)]

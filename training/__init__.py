@@ -1,4 +1,5 @@
-"""Training and evaluation of CrawlerStep-v0 policies.
+"""Repository entry points: ``python -m training.train`` and ``python -m training.evaluate``.
 
-``python -m training.train`` (PPO) and ``python -m training.evaluate`` (success vs step height).
+The code lives in ``crawler_gym.training`` (so an installed crawler_gym claims no generic top-level name); these
+modules only forward to it. This folder is not part of the installed distribution.
 """
