@@ -1,0 +1,254 @@
+"""Terrain as data: builders, validation, the point query (compiled == NumPy reference) and its continuity."""
+
+import math
+
+import numpy as np
+import pytest
+
+from crawler_gym.physics import terrain as T
+from crawler_gym.physics.parameters import CONCRETE, TILE
+
+RHO = T.DEFAULT_CORNER_RADIUS
+
+
+def _q(ter: T.Terrain, x, z):
+    """The compiled query (through the spatial index) of points of one terrain, as the kernel calls it."""
+    tb = T.pack_terrains([ter])
+    px, pz = np.atleast_1d(np.asarray(x, float)), np.atleast_1d(np.asarray(z, float))
+    return T.query_batch(tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, 0, px, pz)
+
+
+def _one(ter, x, z):
+    r = _q(ter, x, z)[0]
+    return r[0], r[1], r[2], int(r[3]), r[4], r[5], r[6]
+
+
+# ---------------------------------------------------------------------------------------------- hand cases
+def test_flat_depth_and_normal():
+    ter = T.flat()
+    d, nx, nz, s, mus, mud, p = _one(ter, 0.3, -0.012)
+    assert (d, nx, nz) == pytest.approx((0.012, 0.0, 1.0))
+    assert (mus, mud, p) == pytest.approx((TILE.mu_s, TILE.mu_d, 0.5))
+    assert _one(ter, 0.3, 0.001)[0] == 0.0  # above: no contact
+    assert _one(ter, 5e3, -0.01)[0] == pytest.approx(0.01)  # the flat extension
+
+
+def test_step_up_faces_top_and_ground():
+    ter = T.step_up(1.0, 0.16)
+    # on the top, far from the edge: the top's depth, normal up, concrete, ground-like damping
+    d, nx, nz, _, mus, _, p = _one(ter, 1.3, 0.15)
+    assert (d, nx, nz, mus, p) == pytest.approx((0.01, 0.0, 1.0, CONCRETE.mu_s, 0.5))
+    # in the face: the face's depth, normal backwards, wall-like damping (Table 2: p = 1.5)
+    d, nx, nz, _, _, _, p = _one(ter, 1.02, 0.05)
+    assert (d, nx, nz, p) == pytest.approx((0.02, -1.0, 0.0, 1.5))
+    # on the ground before the step: tile
+    d, nx, nz, _, mus, _, _ = _one(ter, 0.9, -0.01)
+    assert (d, nx, nz, mus) == pytest.approx((0.01, 0.0, 1.0, TILE.mu_s))
+    # above the step or before its face: free
+    assert _one(ter, 1.2, 0.161)[0] == 0.0
+    assert _one(ter, 0.999, 0.1)[0] == 0.0
+
+
+def test_step_up_interior_diagonal_is_the_smooth_minimum():
+    ter = T.step_up(1.0, 0.16)
+    k = 4 * RHO * (1 - math.cos(math.pi / 4))
+    d, nx, nz, *_ = _one(ter, 1.027, 0.16 - 0.027)  # on the diagonal, 27 mm deep (the audit's case)
+    assert d == pytest.approx(0.027 - k / 4)
+    assert (nx, nz) == pytest.approx((-math.sqrt(0.5), math.sqrt(0.5)))
+    # beyond the band (|a - b| >= k) the plain nearest face
+    d, nx, nz, *_ = _one(ter, 1.027 + k, 0.16 - 0.027)
+    assert (d, nx, nz) == pytest.approx((0.027, 0.0, 1.0))
+
+
+def test_step_up_corner_zero_level_lies_on_the_rounding_arc_bisector():
+    ter = T.step_up(1.0, 0.16)
+    c = T.step_up(1.0, 0.16).corners[0]
+    assert (c[T.K_CX], c[T.K_CZ], c[T.K_R]) == pytest.approx((1.0 + RHO, 0.16 - RHO, RHO))
+    # the arc's point on the bisector is rho (1 - 1/sqrt 2) from both faces: depth 0 there, > 0 just inside
+    a = RHO * (1 - math.sqrt(0.5))
+    assert _one(ter, 1.0 + a, 0.16 - a)[0] == pytest.approx(0.0, abs=1e-12)
+    assert _one(ter, 1.0 + a + 1e-4, 0.16 - a - 1e-4)[0] == pytest.approx(1e-4, rel=1e-6)
+    # a low step holds at most half its height as radius
+    assert T.step_up(1.0, 0.004).corners[0, T.K_R] == pytest.approx(0.002)
+
+
+def test_step_down_upper_face_pushes_forward():
+    ter = T.step_down(1.0, 0.2)
+    d, nx, nz, *_ = _one(ter, 0.98, -0.1)  # inside the upper block, 20 mm behind its face
+    assert (d, nx, nz) == pytest.approx((0.02, 1.0, 0.0))
+    d, nx, nz, *_ = _one(ter, 1.5, -0.21)  # the lower level
+    assert (d, nx, nz) == pytest.approx((0.01, 0.0, 1.0))
+    assert _one(ter, 1.01, -0.1)[0] == 0.0  # in the air beyond the drop
+    assert len(ter.corners) == 1  # the drop's edge; the foot is concave
+
+
+def test_stairs_treads_and_rises():
+    ter = T.stairs(1.0, 3, 0.15, 0.3)
+    assert ter.vertices[-1].tolist() == pytest.approx([1.9, 0.45])
+    assert len(ter.corners) == 3  # one edge per step
+    d, nx, nz, *_ = _one(ter, 1.45, 0.29)  # second tread (z = 0.30), 15 cm from its edge
+    assert (d, nx, nz) == pytest.approx((0.01, 0.0, 1.0))
+    d, nx, nz, *_ = _one(ter, 1.62, 0.4)  # third rise (x = 1.6), 20 mm in
+    assert (d, nx, nz) == pytest.approx((0.02, -1.0, 0.0))
+    assert ter.height(np.array([0.5, 1.1, 1.4, 1.75, 5.0])).tolist() == pytest.approx([0, 0.15, 0.3, 0.45, 0.45])
+
+
+@pytest.mark.parametrize("deg", [20.0, -15.0])
+def test_slope_depth_is_perpendicular_distance(deg):
+    a = math.radians(deg)
+    ter = T.slope(1.0, a, 2.0)
+    # a point 10 mm below the ramp surface, measured perpendicular to it, 1 m along the ramp
+    sx, sz = 1.0 + math.cos(a), math.sin(a)
+    n = np.array([-math.sin(a), math.cos(a)])
+    d, nx, nz, *_ = _one(ter, sx - 0.01 * n[0], sz - 0.01 * n[1])
+    assert (d, nx, nz) == pytest.approx((0.01, n[0], n[1]))
+    assert ter.height(1.0 + 2.0 * math.cos(a) + 0.5) == pytest.approx(2.0 * math.sin(a))
+    assert len(ter.corners) == 1  # rising: the top of the ramp; falling: its start
+
+
+def test_ditch_walls_bottom_and_concave_corner():
+    ter = T.ditch(1.0, 0.3, 0.1)
+    d, nx, nz, *_ = _one(ter, 1.15, -0.11)
+    assert (d, nx, nz) == pytest.approx((0.01, 0.0, 1.0))
+    d, nx, nz, *_ = _one(ter, 0.99, -0.05)  # the near wall, from inside the ground before the ditch
+    assert (d, nx, nz) == pytest.approx((0.01, 1.0, 0.0))
+    d, nx, nz, *_ = _one(ter, 1.31, -0.05)  # the far wall
+    assert (d, nx, nz) == pytest.approx((0.01, -1.0, 0.0))
+    # below the concave foot of the far wall: the vertex is nearest, normal towards it
+    d, nx, nz, *_ = _one(ter, 1.31, -0.11)
+    assert (d, nx, nz) == pytest.approx((math.sqrt(2) * 0.01, -math.sqrt(0.5), math.sqrt(0.5)))
+    assert len(ter.corners) == 2
+
+
+def test_friction_patch_surface():
+    slick = (0.3, 0.25)
+    ter = T.friction_patch(1.0, 0.5, slick)
+    assert _one(ter, 1.2, -0.01)[4:6] == pytest.approx(slick)
+    assert _one(ter, 0.8, -0.01)[4:6] == pytest.approx((TILE.mu_s, TILE.mu_d))
+    assert len(ter.corners) == 0
+
+
+def test_procedural_course_is_seeded_and_graded():
+    a = T.procedural_course(7, 0.5)
+    b = T.procedural_course(7, 0.5)
+    c = T.procedural_course(8, 0.5)
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    assert a.vertices.shape != c.vertices.shape or not np.array_equal(a.vertices, c.vertices)
+    assert a.vertices[-1, 0] >= 1.0 + 8.0
+
+    def biggest_rise(ter):
+        dz = np.diff(ter.vertices, axis=0)
+        vert = dz[:, 0] == 0
+        return np.abs(dz[vert, 1]).max() if vert.any() else 0.0
+
+    easy = max(biggest_rise(T.procedural_course(s, 0.0)) for s in range(10))
+    hard = max(biggest_rise(T.procedural_course(s, 1.0)) for s in range(10))
+    assert easy <= max(T.COURSE_RANGES["step_down"][0], T.COURSE_RANGES["ditch_depth"][0]) + 1e-12
+    assert hard > 2 * easy
+
+
+# ------------------------------------------------------------------------ compiled == NumPy reference, index
+def _all_builders():
+    return [
+        T.flat(), T.step_up(1.0, 0.16), T.step_down(1.0, 0.2), T.stairs(0.5, 4, 0.15, 0.3),
+        T.slope(1.0, 0.4, 2.0), T.slope(1.0, -0.3, 2.0), T.ditch(1.0, 0.2, 0.1), T.friction_patch(1.0, 0.5, (0.3, 0.2)),
+        T.procedural_course(3, 0.7), T.procedural_course(4, 1.0, length=30.0),
+    ]  # fmt: skip
+
+
+def test_compiled_query_equals_numpy_reference_for_every_builder():
+    ters = _all_builders()
+    tb = T.pack_terrains(ters)
+    rng = np.random.default_rng(0)
+    for b, ter in enumerate(ters):
+        px = rng.uniform(-0.5, ter.vertices[-1, 0] + 0.5, 20000)
+        pz = ter.height(px) + rng.uniform(-0.08, 0.02, len(px))
+        ref = ter.query(px, pz)
+        got = T.query_batch(tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, b, px, pz)
+        for j in range(7):
+            np.testing.assert_allclose(got[:, j], ref[j], rtol=0, atol=1e-12, err_msg=f"{ter.name} column {j}")
+        assert (ref[0] > 0).sum() > 1000  # the test sampled real contacts
+
+
+def test_window_is_local_on_a_long_course():
+    ter = T.procedural_course(5, 1.0, length=200.0)
+    tb = T.pack_terrains([ter])
+    widths = []
+    for x in np.linspace(0.0, 200.0, 400):
+        lo, hi = T.segment_window(tb.cells[0], tb.ncell[0], tb.x0[0], tb.nseg[0], tb.segs[0], x - 0.5, x + 0.5)
+        s = tb.segs[0]
+        assert s[lo, T.S_BX] >= x - 0.5 and (lo == 0 or s[lo - 1, T.S_BX] < x - 0.5)
+        assert s[hi - 1, T.S_AX] <= x + 0.5 and (hi == tb.nseg[0] or s[hi, T.S_AX] > x + 0.5)
+        widths.append(hi - lo)
+    assert tb.nseg[0] > 300 and max(widths) < 15  # a few segments, not the whole course
+
+
+# ------------------------------------------------------------------------------------ continuity (issue 10.4)
+def test_normal_turns_continuously_across_the_interior_diagonal():
+    ter = T.step_up(1.0, 0.16)
+    # a line 27 mm deep below the top, crossing the diagonal at x = 1.027, in 0.05 mm steps
+    xs = np.linspace(1.015, 1.040, 501)
+    r = _q(ter, xs, np.full_like(xs, 0.16 - 0.027))
+    ang = np.arctan2(r[:, 2], r[:, 1])
+    assert ang[0] == pytest.approx(math.pi) and ang[-1] == pytest.approx(math.pi / 2)  # face, then top
+    assert np.abs(np.diff(ang)).max() < math.radians(1.0)  # 90 deg turned over the band, never jumped
+    assert np.abs(np.diff(r[:, 0])).max() < 1e-4  # depth continuous as well
+
+
+def test_depth_is_continuous_over_the_corner_region():
+    ter = T.step_up(1.0, 0.16)
+    h = 0.0001
+    xs, zs = np.meshgrid(np.arange(0.9995, 1.012, h), np.arange(0.148, 0.1605, h))
+    d = _q(ter, xs.ravel(), zs.ravel())[:, 0].reshape(xs.shape)
+    # neighbouring samples differ by at most the sample spacing (a 1-Lipschitz depth; no 0 -> 5 mm jump)
+    assert np.abs(np.diff(d, axis=0)).max() <= 1.0001 * h
+    assert np.abs(np.diff(d, axis=1)).max() <= 1.0001 * h
+    assert d.max() > 0.01
+
+
+# --------------------------------------------------------------------------------------------- validation
+@pytest.mark.parametrize(
+    ("factory", "match"),
+    [
+        (
+            lambda: T.Terrain(np.array([[0, 0], [1, 0], [0.5, 0.1]]), (T.Surface(0.6, 0.5, 0.5),) * 2),
+            r"Terrain\.vertices\[2\]: x must never decrease .*backwards",
+        ),
+        (
+            lambda: T.Terrain(
+                np.array([[0, 0], [1, 0], [1, 0.2], [1, 0.1], [2, 0.1]]), (T.Surface(0.6, 0.5, 0.5),) * 4
+            ),
+            r"Terrain\.vertices\[2\]: the profile is self-intersecting",
+        ),
+        (
+            lambda: T.Terrain(np.array([[0, 0], [np.nan, 0]]), (T.Surface(0.6, 0.5, 0.5),)),
+            r"Terrain\.vertices\[1\] must be finite",
+        ),
+        (
+            lambda: T.Terrain(np.array([[0, 0], [1, np.inf]]), (T.Surface(0.6, 0.5, 0.5),)),
+            r"Terrain\.vertices\[1\] must be finite",
+        ),
+        (
+            lambda: T.Terrain(np.array([[0, 0], [0, 0], [1, 0]]), (T.Surface(0.6, 0.5, 0.5),) * 2),
+            r"Terrain\.vertices\[1\]: zero-length segment",
+        ),
+        (lambda: T.Terrain(np.array([[0, 0], [1, 0]]), ()), r"Terrain\.surfaces must hold one Surface per segment"),
+        (
+            lambda: T.Terrain(np.array([[0, 0], [1, 0]]), (T.Surface(0.6, 0.5, 0.5),), corner_radius=-0.01),
+            r"Terrain\.corner_radius must be in \[0, 0\.05\]",
+        ),
+        (lambda: T.Surface(0.6, 0.7, 0.5), r"Friction\.mu_d must be in \[0, mu_s=0\.6\]"),
+        (lambda: T.Surface(0.6, 0.5, 4.0), r"Surface\.p must be in \[0, 3\]"),
+        (lambda: T.stairs(1.0, 3, -0.1, 0.3), r"stairs rise must be in \(0, 0\.5\]"),
+        (lambda: T.stairs(1.0, 0, 0.1, 0.3), r"stairs n must be an int in \[1, 100\]"),
+        (lambda: T.step_up(1.0, -0.05), r"step_up height \(rise\) must be in \(0, 1\]"),
+        (lambda: T.step_down(1.0, float("nan")), r"step_down depth must be finite"),
+        (lambda: T.slope(1.0, math.radians(85), 1.0), r"slope angle must be in \[-1\.39626, 1\.39626\]"),
+        (lambda: T.ditch(1.0, 0.0, 0.1), r"ditch width must be in \(0, 5\]"),
+        (lambda: T.procedural_course(1, 1.5), r"procedural_course difficulty must be in \[0, 1\]"),
+        (lambda: T.procedural_course(-1, 0.5), r"procedural_course seed must be an int >= 0"),
+    ],
+)
+def test_bad_terrain_raises_value_error_naming_the_field(factory, match):
+    with pytest.raises(ValueError, match=match):
+        factory()
