@@ -106,6 +106,17 @@ def main(argv: list[str] | None = None) -> None:
     t_kernel_b = _time(lambda: big.advance(200), args.repeats) / 200
     t_numpy_b = _time(lambda: [numpy_reference_substep(big) for _ in range(20)], args.repeats) / 20
     startup, ref_import = second_process_startup()
+    place_cost = {}
+    for n in (1, 1000):
+        sim = BatchSimulator(n)
+        masses = np.linspace(20.0, 30.0, n)
+        def _place(sim=sim, masses=masses):
+            masses += 1e-6  # a new draw every call: nothing cached
+            sim.set_crawler(mass=masses, cg_forward=0.236 + 0.0 * masses + 1e-3)
+            sim.place(step_x=1.0, step_height=0.1)
+        place_cost[n] = _time(_place, args.repeats) / n
+    nominal = BatchSimulator(1)
+    place_nominal = _time(lambda: nominal.place(step_x=1.0, step_height=0.1), args.repeats)
 
     print(f"{'batch':>6} {'crawler-substeps/s':>20} {'sim-s per wall-s per crawler':>30}")
     for batch, rate, simrate in rows:
@@ -119,9 +130,15 @@ def main(argv: list[str] | None = None) -> None:
     print(f"second process, numba cache warm: import + first steps {startup:.2f} s "
           f"(reference: bare 'import numba, numpy' {ref_import:.2f} s)")  # fmt: skip
     print()
+    print(f"place() with per-crawler values (set_crawler + static rest solve): {place_cost[1] * 1e3:.3f} ms for 1 "
+          f"crawler, {place_cost[1000] * 1e3:.4f} ms per crawler for 1000 (nominal crawler, cached 10 s settle: "
+          f"{place_nominal * 1e3:.3f} ms)")  # fmt: skip
+    print()
     print("targets: 1 crawler >= 1,000 sim-s/wall-s:", "met" if rows[0][2] >= 1000 else "NOT met")
     print("         256 crawlers >= 3,000,000 crawler-substeps/s:", "met" if rows[2][1] >= 3e6 else "NOT met")
     print("         warm JIT start < 2 s:", "met" if startup < 2.0 else "NOT met")
+    print("         place() < 1 ms per crawler with per-crawler values:",
+          "met" if max(place_cost.values()) < 1e-3 else "NOT met")
 
 
 if __name__ == "__main__":

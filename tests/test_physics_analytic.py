@@ -12,8 +12,8 @@ M = DEFAULT_PARAMS.geometry.mass
 
 
 def _tilt(sim: BatchSimulator, angle: float) -> None:
-    sim.cst[kernel.C_GX] = -G * math.sin(angle)
-    sim.cst[kernel.C_GZ] = -G * math.cos(angle)
+    sim.cst[:, kernel.C_GX] = -G * math.sin(angle)
+    sim.cst[:, kernel.C_GZ] = -G * math.cos(angle)
 
 
 def test_static_load_balances_weight_and_body_stays_still():

@@ -30,10 +30,11 @@ import math
 import numba as nb
 import numpy as np
 
-# Indices into the constants vector ``cst`` (see ``pack_constants``).
+# Columns of the per-crawler constants ``cst`` (B, N_CONST) (see ``pack_constants``). C_OX, C_OZ: the body offset,
+# the shift of the belt geometry relative to the nominal CG frame (0 for the nominal crawler).
 (C_MASS, C_INERTIA, C_GX, C_GZ, C_K, C_B, C_N, C_PG, C_PW, C_RHO, C_LEN, C_UMAX, C_AMAX, C_DT, C_UNIT,
- C_RMAX) = range(16)
-N_CONST = 16
+ C_RMAX, C_OX, C_OZ) = range(18)
+N_CONST = 18
 
 # Channels of the per-contact output ``out`` (written on the last substep of a call).
 O_FN, O_FT, O_NX, O_NZ, O_DEPTH, O_XI, O_X, O_Z = range(8)
@@ -233,18 +234,21 @@ _FAST = {"nsz", "arcp", "afn"}
 def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc):
     if status[b] != 0:
         return
-    m = cst[C_MASS]
-    inertia = cst[C_INERTIA]
-    k = cst[C_K]
-    bd = cst[C_B]
-    nexp = cst[C_N]
-    p_hor = cst[C_PG]
-    p_wall = cst[C_PW]
-    length = cst[C_LEN]
-    umax = cst[C_UMAX]
-    dt = cst[C_DT]
-    unit = cst[C_UNIT]
-    dumax = cst[C_AMAX] * dt
+    cb = cst[b]
+    m = cb[C_MASS]
+    inertia = cb[C_INERTIA]
+    k = cb[C_K]
+    bd = cb[C_B]
+    nexp = cb[C_N]
+    p_hor = cb[C_PG]
+    p_wall = cb[C_PW]
+    length = cb[C_LEN]
+    umax = cb[C_UMAX]
+    dt = cb[C_DT]
+    unit = cb[C_UNIT]
+    dumax = cb[C_AMAX] * dt
+    ox = cb[C_OX]
+    oz = cb[C_OZ]
     n_pts = contact.shape[1] - 1  # the last slot is the step edge
     m_tab = table.shape[0] - 1
     scale = m_tab / length
@@ -253,7 +257,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
     x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
     sx, sh = scen[b, 0], scen[b, 1]
-    rho = min(cst[C_RHO], 0.5 * sh) if sh > 0.0 else 0.0
+    rho = min(cb[C_RHO], 0.5 * sh) if sh > 0.0 else 0.0
     fr = fric[b]
 
     for it in range(n_sub):
@@ -279,8 +283,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
                 j = m_tab - 1
             f = ui - j
             g = 1.0 - f
-            lx = table[j, 0] * g + table[j + 1, 0] * f
-            lz = table[j, 1] * g + table[j + 1, 1] * f
+            lx = table[j, 0] * g + table[j + 1, 0] * f + ox
+            lz = table[j, 1] * g + table[j + 1, 1] * f + oz
             rx = c * lx - s * lz
             rz = s * lx + c * lz
             depth, nx, nz, surf = _terrain(x + rx, z + rz, sx, sh, rho)
@@ -316,10 +320,12 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
         hit = False
         ccx = sx + rho - x
         ccz = sh - rho - z
-        if sh > 0.0 and ccx * ccx + ccz * ccz < (cst[C_RMAX] + rho) ** 2:  # edge near the belt at all
-            qx = c * ccx + s * ccz  # edge centre in the body frame
-            qz = -s * ccx + c * ccz
+        if sh > 0.0 and ccx * ccx + ccz * ccz < (cb[C_RMAX] + rho) ** 2:  # edge near the belt at all
+            qx = c * ccx + s * ccz - ox  # edge centre in the belt geometry's frame
+            qz = -s * ccx + c * ccz - oz
             dist, bnx, bnz, bpx, bpz, btx, btz = _belt_closest(qx, qz, feats)
+            bpx += ox  # the closest belt point, back in the body frame
+            bpz += oz
             depth = rho - dist
             if depth > 0.0:
                 hit = True
@@ -361,8 +367,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
         a11 = m + dt * acc[A_M11]
         a12 = dt * acc[A_M12]
         a22 = inertia + dt * acc[A_M22]
-        r0 = dt * (acc[A_FX] + m * cst[C_GX] + acc[A_PX])
-        r1 = dt * (acc[A_FZ] + m * cst[C_GZ] + acc[A_PZ])
+        r0 = dt * (acc[A_FX] + m * cb[C_GX] + acc[A_PX])
+        r1 = dt * (acc[A_FZ] + m * cb[C_GZ] + acc[A_PZ])
         r2 = dt * (acc[A_TQ] + acc[A_PT])
         c00 = a11 * a22 - a12 * a12
         c01 = a02 * a12 - a01 * a22
@@ -409,8 +415,55 @@ def advance_serial(n_sub, state, belt, xis, contact, scen, fric, table, feats, c
         _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc)
 
 
+@nb.njit(cache=True)
+def static_rest(pts, cst, ids, pose):
+    """Rest pose on flat ground, belt stopped, of crawlers ``ids``: the (CG height, pitch) at which the normal
+    springs of the reference points (body-frame positions ``pts`` (N, 2) of the nominal belt geometry, shifted by
+    each crawler's body offset) carry the weight with no torque about the CG, ``sum f_i = m g`` and
+    ``sum f_i r_x,i = 0``, with ``f_i = k (d_i / unit)^n`` (dampers and tangential springs are unloaded at rest).
+    Newton's method from ``pose[j]`` (the nominal rest pose); writes the result into ``pose`` (len(ids), 2)."""
+    n_pts = pts.shape[0]
+    for j in range(ids.shape[0]):
+        cb = cst[ids[j]]
+        mg = cb[C_MASS] * math.sqrt(cb[C_GX] ** 2 + cb[C_GZ] ** 2)
+        k, nexp, unit, ox, oz = cb[C_K], cb[C_N], cb[C_UNIT], cb[C_OX], cb[C_OZ]
+        z, th = pose[j, 0], pose[j, 1]
+        for _ in range(200):
+            c, s = math.cos(th), math.sin(th)
+            f1 = -mg
+            f2 = j11 = j12 = j22 = 0.0
+            for i in range(n_pts):
+                lx, lz = pts[i, 0] + ox, pts[i, 1] + oz
+                rx, rz = c * lx - s * lz, s * lx + c * lz
+                d = -(z + rz)
+                if d <= 0.0:
+                    continue
+                f = k * (d / unit) ** nexp
+                fp = nexp * k * (d / unit) ** (nexp - 1.0) / unit  # df/dd; dd/dz = -1, dd/dth = -rx
+                f1 += f
+                f2 += f * rx
+                j11 -= fp
+                j12 -= fp * rx
+                j22 -= fp * rx * rx + f * rz
+            if j11 == 0.0:  # airborne: lower until the belt touches
+                z -= 0.005
+                continue
+            det = j11 * j22 - j12 * j12
+            dz = -(j22 * f1 - j12 * f2) / det
+            dth = -(j11 * f2 - j12 * f1) / det
+            dz = min(max(dz, -0.01), 0.01)  # a bounded step keeps the active set from jumping
+            dth = min(max(dth, -0.05), 0.05)
+            z += dz
+            th += dth
+            if abs(dz) < 1e-14 and abs(dth) < 1e-13:
+                break
+        pose[j, 0] = z
+        pose[j, 1] = th
+
+
 def pack_constants(params, orbit_length: float, orbit_radius: float, incline: float = 0.0) -> np.ndarray:
-    """The constants vector of ``params``; ``incline`` tilts gravity (rad, positive = ground rising forward)."""
+    """The constants row of ``params`` (N_CONST,); ``incline`` tilts gravity (rad, positive = ground rising
+    forward). The simulator tiles it to (B, N_CONST) and overrides columns per crawler."""
     g = params.geometry
     cst = np.zeros(N_CONST)
     cst[C_MASS] = g.mass

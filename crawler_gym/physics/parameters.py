@@ -87,6 +87,44 @@ class Friction:
             raise ValueError(f"{name}: {exc}") from None
 
 
+#: Allowed ranges (low, high[, options of ``check_range``]) of the ``ContactLaw`` fields: their one home, also used by
+#: ``BatchSimulator.set_crawler``.
+CONTACT_RANGES: dict[str, tuple] = {
+    "k": (0.0, 1e9, {"low_open": True}),
+    "b": (0.0, 1e9),
+    "n": (1.0, 3.0),
+    "p_ground": (0.0, 3.0),
+    "p_wall": (0.0, 3.0),
+    "corner_radius": (0.0, 0.05),
+    "length_unit": (1e-4, 1.0),
+}
+#: Allowed ranges of the ``CrawlerGeometry`` fields (``cg_forward``: [0, wheelbase], checked per geometry).
+GEOMETRY_RANGES: dict[str, tuple] = {
+    "length": (0.05, 10.0),
+    "width": (0.01, 10.0),
+    "height": (0.01, 5.0),
+    "mass": (0.0, 1e5, {"low_open": True}),
+    "rear_radius": (0.0, 2.0, {"low_open": True}),
+    "front_radius": (0.0, 2.0, {"low_open": True}),
+    "front_raise": (-1.0, 1.0),
+    "idler_radius": (0.0, 1.0),
+    "idler_forward": (0.0, 10.0),
+    "cg_up": (-1.0, 1.0),
+}
+#: Allowed range of ``CrawlerGeometry.inertia`` when given [kg m^2].
+INERTIA_RANGE: tuple = (0.0, 1e6, {"low_open": True})
+#: Allowed ranges of the ``MotorLimits`` fields.
+MOTOR_RANGES: dict[str, tuple] = {
+    "max_speed": (0.0, 20.0, {"low_open": True}),
+    "max_accel": (0.0, 1000.0, {"low_open": True}),
+}
+
+
+def check_spec(name: str, value: float, spec: tuple) -> float:
+    """``check_range`` with a range spec ``(low, high[, options])`` of the tables above."""
+    return check_range(name, value, spec[0], spec[1], **(spec[2] if len(spec) > 2 else {}))
+
+
 #: Table 2, "Concrete friction": the step the crawler climbs.
 CONCRETE = Friction(mu_s=1.44, mu_d=1.2)
 #: Table 2, "Initial contact surface friction": the plastic tile the crawler starts on (Sec. 3).
@@ -117,18 +155,7 @@ class ContactLaw:
     length_unit: float = 1.0
 
     def __post_init__(self) -> None:
-        _validate_all(
-            self,
-            {
-                "k": (0.0, 1e9, {"low_open": True}),
-                "b": (0.0, 1e9),
-                "n": (1.0, 3.0),
-                "p_ground": (0.0, 3.0),
-                "p_wall": (0.0, 3.0),
-                "corner_radius": (0.0, 0.05),
-                "length_unit": (1e-4, 1.0),
-            },
-        )
+        _validate_all(self, CONTACT_RANGES)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -168,21 +195,7 @@ class CrawlerGeometry:
     inertia: float | None = None
 
     def __post_init__(self) -> None:
-        _validate_all(
-            self,
-            {
-                "length": (0.05, 10.0),
-                "width": (0.01, 10.0),
-                "height": (0.01, 5.0),
-                "mass": (0.0, 1e5, {"low_open": True}),
-                "rear_radius": (0.0, 2.0, {"low_open": True}),
-                "front_radius": (0.0, 2.0, {"low_open": True}),
-                "front_raise": (-1.0, 1.0),
-                "idler_radius": (0.0, 1.0),
-                "idler_forward": (0.0, 10.0),
-                "cg_up": (-1.0, 1.0),
-            },
-        )
+        _validate_all(self, GEOMETRY_RANGES)
         if isinstance(self.n_points, bool) or not isinstance(self.n_points, int) or not 4 <= self.n_points <= 4096:
             raise ValueError(f"CrawlerGeometry.n_points must be an int in [4, 4096], got {self.n_points!r}")
         if self.wheelbase <= abs(self.rear_radius - self.front_radius):
@@ -192,7 +205,7 @@ class CrawlerGeometry:
             )
         check_range("CrawlerGeometry.cg_forward", self.cg_forward, 0.0, self.wheelbase)
         if self.inertia is not None:
-            check_range("CrawlerGeometry.inertia", self.inertia, 0.0, 1e6, low_open=True)
+            check_spec("CrawlerGeometry.inertia", self.inertia, INERTIA_RANGE)
 
     @property
     def wheelbase(self) -> float:
@@ -222,10 +235,7 @@ class MotorLimits:
     max_accel: float = 1.5
 
     def __post_init__(self) -> None:
-        _validate_all(
-            self,
-            {"max_speed": (0.0, 20.0, {"low_open": True}), "max_accel": (0.0, 1000.0, {"low_open": True})},
-        )
+        _validate_all(self, MOTOR_RANGES)
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -14,12 +14,28 @@ import numpy as np
 
 from . import kernel
 from .geometry import Orbit, build_orbit
-from .parameters import DEFAULT_PARAMS, CrawlerParams, Friction, check_range
+from .parameters import (
+    CONTACT_RANGES,
+    DEFAULT_PARAMS,
+    GEOMETRY_RANGES,
+    INERTIA_RANGE,
+    MOTOR_RANGES,
+    CrawlerParams,
+    Friction,
+    check_range,
+    check_spec,
+)
 
 #: Batches at least this large run on all cores; smaller ones on one (thread start-up costs more than it saves).
 PARALLEL_MIN_BATCH = 8
 #: Belt contact states (``BatchSimulator.contact``).
 FREE, STICK, SLIP = kernel.FREE, kernel.STICK, kernel.SLIP
+#: Per-crawler physics values of ``BatchSimulator.set_crawler`` -> their column of the constants ``cst``
+#: (cg_forward / cg_up become the body offset columns).
+CRAWLER_VALUES = {
+    "mass": kernel.C_MASS, "inertia": kernel.C_INERTIA, "cg_forward": kernel.C_OX, "cg_up": kernel.C_OZ,
+    "k": kernel.C_K, "b": kernel.C_B, "max_speed": kernel.C_UMAX, "max_accel": kernel.C_AMAX,
+}  # fmt: skip
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -54,8 +70,17 @@ class BatchSimulator:
         self.batch_size = int(batch_size)
         self.orbit: Orbit = build_orbit(self.params.geometry)
         self.n_points = self.params.geometry.n_points
-        radius = float(np.hypot(*self.orbit.table[:, :2].T).max())
-        self.cst = kernel.pack_constants(self.params, self.orbit.length, radius, incline)
+        self._radius = float(np.hypot(*self.orbit.table[:, :2].T).max())
+        row = kernel.pack_constants(self.params, self.orbit.length, self._radius, incline)
+        # Per-crawler constants (B, N_CONST): every row the nominal crawler until ``set_crawler`` overrides it.
+        self.cst = np.ascontiguousarray(np.tile(row, (self.batch_size, 1)))
+        self._nominal = row.copy()
+        g = self.params.geometry
+        self._cg_nominal = np.array([g.cg_forward, g.cg_up])
+        self._cg = np.tile(self._cg_nominal, (self.batch_size, 1))  # per-crawler CG in the belt geometry's frame
+        # Reference points at belt phase 0 in the nominal body frame (the static rest solve of ``place``).
+        self._pts0 = np.ascontiguousarray(self.orbit.sample(self.orbit.length / self.n_points
+                                                            * np.arange(self.n_points))[0])  # fmt: skip
         self.table = np.ascontiguousarray(self.orbit.table)
         self.feats = np.ascontiguousarray(self.orbit.features)
         b, n = self.batch_size, self.n_points
@@ -75,6 +100,80 @@ class BatchSimulator:
     @property
     def dt(self) -> float:
         return self.params.dt
+
+    def _ids(self, idx) -> np.ndarray:
+        if idx is None:
+            return np.arange(self.batch_size)
+        ids = np.arange(self.batch_size)[idx] if isinstance(idx, slice) else np.asarray(idx, dtype=int).reshape(-1)
+        if np.any((ids < 0) | (ids >= self.batch_size)):
+            raise ValueError(f"idx must index crawlers 0..{self.batch_size - 1}, got {ids.tolist()}")
+        return ids
+
+    def set_crawler(
+        self, idx: np.ndarray | Sequence[int] | slice | None = None, **overrides: float | np.ndarray
+    ) -> None:
+        """Per-crawler physics values for crawlers ``idx`` (default all); they persist until set again.
+
+        Keywords (scalars or arrays of len(idx)), validated with the ranges of the ``CrawlerParams`` fields:
+        ``mass`` [kg], ``inertia`` (pitch, about the CG) [kg m^2], ``cg_forward``, ``cg_up`` [m] (the CG in the belt
+        geometry's frame, as in ``CrawlerGeometry``), ``k``, ``b`` (contact law, Table 2 units), ``max_speed``
+        [m/s], ``max_accel`` [m/s^2]. The values are independent: a new ``mass`` keeps the inertia. A CG moved by
+        ``(dx, dz)`` shifts the belt by ``body_offset = -(dx, dz)`` in the body frame (the body frame stays at the
+        CG). Takes effect from the next ``advance``; call ``place`` to rest the crawler in its new pose."""
+        ids = self._ids(idx)
+        unknown = sorted(set(overrides) - set(CRAWLER_VALUES))
+        if unknown:
+            raise ValueError(f"set_crawler: unknown value {unknown[0]!r}; allowed: {', '.join(CRAWLER_VALUES)}")
+        g = self.params.geometry
+        specs = {
+            "mass": GEOMETRY_RANGES["mass"], "inertia": INERTIA_RANGE, "cg_forward": (0.0, g.wheelbase),
+            "cg_up": GEOMETRY_RANGES["cg_up"], "k": CONTACT_RANGES["k"], "b": CONTACT_RANGES["b"],
+            "max_speed": MOTOR_RANGES["max_speed"], "max_accel": MOTOR_RANGES["max_accel"],
+        }  # fmt: skip
+        vals = {}
+        for name, value in overrides.items():
+            arr = _as_batch(value, len(ids), name)
+            for v in arr:
+                check_spec(name, v, specs[name])
+            vals[name] = arr
+        for name, arr in vals.items():
+            if name in ("cg_forward", "cg_up"):
+                j = 0 if name == "cg_forward" else 1
+                self._cg[ids, j] = arr
+                # Nominal CG -> offset exactly 0.0 (bitwise the nominal crawler).
+                self.cst[ids, CRAWLER_VALUES[name]] = self._cg_nominal[j] - arr
+            else:
+                self.cst[ids, CRAWLER_VALUES[name]] = arr
+        off = self.cst[ids][:, [kernel.C_OX, kernel.C_OZ]]
+        self.cst[ids, kernel.C_RMAX] = self._radius + np.hypot(off[:, 0], off[:, 1])  # orbit radius about the CG
+
+    def crawler_values(self, name: str) -> np.ndarray:
+        """(B,) current value of the per-crawler quantity ``name`` (see ``set_crawler``)."""
+        if name not in CRAWLER_VALUES:
+            raise ValueError(f"crawler_values: unknown value {name!r}; allowed: {', '.join(CRAWLER_VALUES)}")
+        if name in ("cg_forward", "cg_up"):
+            return self._cg[:, 0 if name == "cg_forward" else 1].copy()
+        return self.cst[:, CRAWLER_VALUES[name]].copy()
+
+    @property
+    def body_offset(self) -> np.ndarray:
+        """(B, 2) shift of the belt geometry relative to the nominal CG frame [m] (0 for the nominal crawler):
+        add it to body-frame positions of the nominal geometry (wheels, orbit) to get this crawler's."""
+        return self.cst[:, [kernel.C_OX, kernel.C_OZ]].copy()
+
+    def rest_pose(self, ids: np.ndarray) -> np.ndarray:
+        """(len(ids), 2) (CG height, pitch) at rest on flat ground with the belt stopped, per crawler: the nominal
+        crawler's 10 s settle (``settled_pose``) where the values that shape the rest pose (mass, k, CG) are
+        nominal, else a compiled static-equilibrium solve started from it (~10 us per crawler)."""
+        ids = np.asarray(ids, dtype=int).reshape(-1)
+        pose = np.tile(np.array(settled_pose(self.params)), (len(ids), 1))
+        cols = [kernel.C_MASS, kernel.C_K, kernel.C_OX, kernel.C_OZ]
+        odd = np.any(self.cst[np.ix_(ids, cols)] != self._nominal[cols], axis=1)
+        if odd.any():
+            sub = np.ascontiguousarray(pose[odd])
+            kernel.static_rest(self._pts0, self.cst, np.ascontiguousarray(ids[odd]), sub)
+            pose[odd] = sub
+        return pose
 
     def set_friction(
         self,
@@ -100,8 +199,8 @@ class BatchSimulator:
         pitch0: float | np.ndarray | None = None,
     ) -> None:
         """Put crawlers ``idx`` at rest, CG at ``x0``, before a step whose face is at ``step_x`` (step height
-        ``step_height``, 0 for none). Default pose: settled on flat ground (see ``settled_pose``)."""
-        ids = np.arange(self.batch_size) if idx is None else np.asarray(idx, dtype=int).reshape(-1)
+        ``step_height``, 0 for none). Default pose: each crawler's own rest pose on flat ground (``rest_pose``)."""
+        ids = self._ids(idx)
         k = len(ids)
         step_x = _as_batch(step_x, k, "step_x")
         step_height = _as_batch(step_height, k, "step_height")
@@ -109,11 +208,11 @@ class BatchSimulator:
             check_range("step_height", h, 0.0, 1.0)
         for sx in step_x:
             check_range("step_x", sx, -1e3, 1e3)
-        z_rest, th_rest = settled_pose(self.params)
+        rest = self.rest_pose(ids) if z0 is None or pitch0 is None else None
         self.state[ids] = 0.0
         self.state[ids, 0] = _as_batch(x0, k, "x0")
-        self.state[ids, 1] = z_rest if z0 is None else _as_batch(z0, k, "z0")
-        self.state[ids, 2] = th_rest if pitch0 is None else _as_batch(pitch0, k, "pitch0")
+        self.state[ids, 1] = rest[:, 0] if z0 is None else _as_batch(z0, k, "z0")
+        self.state[ids, 2] = rest[:, 1] if pitch0 is None else _as_batch(pitch0, k, "pitch0")
         self.belt[ids] = 0.0
         self.xi[ids] = 0.0
         self.contact[ids] = FREE
@@ -124,15 +223,15 @@ class BatchSimulator:
         self.scen[ids, 1] = step_height
 
     def set_command(self, speed: float | np.ndarray, idx: np.ndarray | None = None) -> None:
-        """Belt speed command [m/s]; must be finite and within +/- ``max_speed``."""
-        umax = self.params.motor.max_speed
+        """Belt speed command [m/s]; must be finite and within +/- each crawler's ``max_speed``."""
         sel = slice(None) if idx is None else idx
-        n = self.batch_size if idx is None else len(np.arange(self.batch_size)[sel])
-        cmd = _as_batch(speed, n, "speed")
+        umax = self.cst[sel, kernel.C_UMAX]
+        cmd = _as_batch(speed, len(umax), "speed")
         if not np.all(np.isfinite(cmd)):
             raise ValueError(f"speed command must be finite, got {cmd}")
         if np.any(np.abs(cmd) > umax * (1 + 1e-12)):
-            raise ValueError(f"speed command must be in [-{umax:g}, {umax:g}] m/s (max_speed), got {cmd}")
+            bad = np.flatnonzero(np.abs(cmd) > umax * (1 + 1e-12))[0]
+            raise ValueError(f"speed command must be in [-{umax[bad]:g}, {umax[bad]:g}] m/s (max_speed), got {cmd}")
         self.belt[sel, 2] = cmd
 
     # ---------------------------------------------------------------------------------------------- stepping
@@ -152,10 +251,11 @@ class BatchSimulator:
 
     # -------------------------------------------------------------------------------------------- read-outs
     def _to_world(self, body_pts: np.ndarray) -> np.ndarray:
-        """(B, K, 2) world positions of body-frame points (K, 2)."""
+        """(B, K, 2) world positions of body-frame points (K, 2), or per crawler (B, K, 2)."""
+        pts = body_pts if body_pts.ndim == 3 else body_pts[None]
         c, s = np.cos(self.state[:, 2])[:, None], np.sin(self.state[:, 2])[:, None]
-        x = self.state[:, 0:1] + c * body_pts[None, :, 0] - s * body_pts[None, :, 1]
-        z = self.state[:, 1:2] + s * body_pts[None, :, 0] + c * body_pts[None, :, 1]
+        x = self.state[:, 0:1] + c * pts[..., 0] - s * pts[..., 1]
+        z = self.state[:, 1:2] + s * pts[..., 0] + c * pts[..., 1]
         return np.stack([x, z], axis=-1)
 
     @property
@@ -170,11 +270,11 @@ class BatchSimulator:
 
     @property
     def rear_sprocket(self) -> np.ndarray:
-        return self._to_world(self.orbit.rear_axle[None])[:, 0]
+        return self._to_world(self.orbit.rear_axle[None] + self.body_offset[:, None])[:, 0]
 
     @property
     def front_sprocket(self) -> np.ndarray:
-        return self._to_world(self.orbit.front_axle[None])[:, 0]
+        return self._to_world(self.orbit.front_axle[None] + self.body_offset[:, None])[:, 0]
 
     def point_offsets(self) -> np.ndarray:
         """(B, N) arc lengths of the reference points along the orbit."""
@@ -184,6 +284,7 @@ class BatchSimulator:
     def points_world(self) -> np.ndarray:
         """(B, N, 2) world positions of the belt reference points."""
         pos, _ = self.orbit.sample(self.point_offsets())
+        pos = pos + self.body_offset[:, None]
         c, s = np.cos(self.state[:, 2])[:, None], np.sin(self.state[:, 2])[:, None]
         x = self.state[:, 0:1] + c * pos[..., 0] - s * pos[..., 1]
         z = self.state[:, 1:2] + s * pos[..., 0] + c * pos[..., 1]
@@ -192,7 +293,7 @@ class BatchSimulator:
     def outline_world(self, n: int = 256) -> np.ndarray:
         """(B, n, 2) world polyline of the belt orbit (for drawing and geometric checks)."""
         body = self.orbit.table[:: max(1, (self.orbit.table.shape[0] - 1) // n), :2]
-        return self._to_world(body)
+        return self._to_world(body[None] + self.body_offset[:, None])
 
     @property
     def normal_forces(self) -> np.ndarray:
@@ -215,11 +316,12 @@ class BatchSimulator:
 
     def mechanical_energy(self) -> np.ndarray:
         """(B,) kinetic + gravitational + elastic (normal and tangential contact springs) energy [J]."""
-        g = self.params.geometry
+        cst = self.cst
+        m, inertia = cst[:, kernel.C_MASS], cst[:, kernel.C_INERTIA]
         v = self.state[:, 3:6]
-        kin = 0.5 * g.mass * (v[:, 0] ** 2 + v[:, 1] ** 2) + 0.5 * g.pitch_inertia * v[:, 2] ** 2
-        grav = -g.mass * (self.cst[kernel.C_GX] * self.state[:, 0] + self.cst[kernel.C_GZ] * self.state[:, 1])
-        k, n = self.params.contact.k, self.params.contact.n
+        kin = 0.5 * m * (v[:, 0] ** 2 + v[:, 1] ** 2) + 0.5 * inertia * v[:, 2] ** 2
+        grav = -m * (cst[:, kernel.C_GX] * self.state[:, 0] + cst[:, kernel.C_GZ] * self.state[:, 1])
+        k, n = cst[:, kernel.C_K, None], self.params.contact.n
         active = self.out[..., kernel.O_DEPTH] > 0
         el = k / (n + 1) * (
             np.abs(self.out[..., kernel.O_DEPTH]) ** (n + 1) + np.abs(self.out[..., kernel.O_XI]) ** (n + 1)
