@@ -20,7 +20,10 @@ Per substep and crawler (paper Fig. 4 flowchart):
    summed damping and stiffness of the active contacts and ``v_c`` their current closing speeds; then positions
    move with the new velocities. The stiff, heavily damped contacts are thereby stable at the paper's 1 ms.
 
-A crawler whose state turns non-finite is frozen and flagged in ``status`` (1), never propagated.
+A crawler whose state turns non-finite (``status`` 1, ``NON_FINITE``) or physically impossible (``status`` 2,
+``IMPLAUSIBLE``: a kinetic energy above ``energy_cap``, more than the drive and the deepest fall in the scene can
+give, the sign of an integrator that lost stability) is frozen at the state it had at the start of the call and
+flagged, never propagated.
 """
 
 from __future__ import annotations
@@ -33,8 +36,12 @@ import numpy as np
 # Columns of the per-crawler constants ``cst`` (B, N_CONST) (see ``pack_constants``). C_OX, C_OZ: the body offset,
 # the shift of the belt geometry relative to the nominal CG frame (0 for the nominal crawler).
 (C_MASS, C_INERTIA, C_GX, C_GZ, C_K, C_B, C_N, C_PG, C_PW, C_RHO, C_LEN, C_UMAX, C_AMAX, C_DT, C_UNIT,
- C_RMAX, C_OX, C_OZ) = range(18)
-N_CONST = 18
+ C_RMAX, C_OX, C_OZ, C_ZREF) = range(19)
+N_CONST = 19
+# C_ZREF: the CG height the crawler was placed at [m] (the highest point a fall can start from, besides the step).
+
+# Codes of ``status``: healthy, non-finite state, physically impossible state (see the module docstring).
+OK, NON_FINITE, IMPLAUSIBLE = 0, 1, 2
 
 # Channels of the per-contact output ``out`` (written on the last substep of a call).
 O_FN, O_FT, O_NX, O_NZ, O_DEPTH, O_XI, O_X, O_Z = range(8)
@@ -139,6 +146,15 @@ def _belt_closest(qx: float, qz: float, feats):
     if is_in:
         return -inside, inx, inz, ipx, ipz, itx, itz
     return best, bnx, bnz, bpx, bpz, btx, btz
+
+
+@nb.njit(cache=True, inline="always")
+def energy_cap(m: float, umax: float, g: float, step_height: float, z_ref: float, radius: float) -> float:
+    """The largest kinetic energy [J] a crawler can physically have: the whole body at twice the belt's top speed
+    (the drive accelerates the body through friction up to the belt speed; twice for rotation and rebounds) plus a
+    fall from the highest place in the scene (the CG an orbit radius above the step top, or where it was placed)
+    to an orbit radius below the ground. Contacts and slip only dissipate (tests/test_physics_analytic.py)."""
+    return 0.5 * m * (2.0 * umax) ** 2 + m * g * (max(step_height + radius, z_ref) + radius)
 
 
 @nb.njit(cache=True, inline="always")
@@ -249,6 +265,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
     dumax = cb[C_AMAX] * dt
     ox = cb[C_OX]
     oz = cb[C_OZ]
+    e_cap = energy_cap(m, umax, math.sqrt(cb[C_GX] ** 2 + cb[C_GZ] ** 2), scen[b, 1], cb[C_ZREF], cb[C_RMAX])
     n_pts = contact.shape[1] - 1  # the last slot is the step edge
     m_tab = table.shape[0] - 1
     scale = m_tab / length
@@ -386,7 +403,10 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
         phase += u * dt
         phase -= length * math.floor(phase / length)
         if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(th) and math.isfinite(vx + vz + w)):
-            status[b] = 1
+            status[b] = NON_FINITE
+            return
+        if 0.5 * (m * (vx * vx + vz * vz) + inertia * w * w) > e_cap:
+            status[b] = IMPLAUSIBLE
             return
 
     state[b, 0] = x

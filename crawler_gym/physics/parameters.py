@@ -270,6 +270,34 @@ class CrawlerParams:
         _validate_all(self, {"gravity": (0.0, 100.0), "dt": (1e-6, 0.01)})
         check_range("CrawlerParams.baseline_speed", self.baseline_speed, 0.0, self.motor.max_speed, low_open=True)
 
+    @property
+    def stability_number(self) -> float:
+        """``dt`` times the one-contact natural frequency of this crawler (see ``stability_number``)."""
+        g, c = self.geometry, self.contact
+        return stability_number(g.mass, c.k, c.n, c.length_unit, self.gravity, self.dt)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# What the integrator handles
+# ---------------------------------------------------------------------------------------------------------------
+
+#: Measured (benchmarks/stability.py: k 1e4-1e9 x dt 0.1-10 ms, 0.12 and 0.6 m/s into 0.10-0.20 m steps): every
+#: run with ``stability_number`` <= 0.66 stayed physical (kinetic energy <= 0.43 of the kernel's ``energy_cap``, no
+#: flag); from 0.84 on runs gain impossible energy (flagged, or up to 0.99 of the cap). Beyond this limit (margin
+#: below 0.84) ``BatchSimulator`` warns (``StabilityWarning``), naming the bound.
+STABILITY_LIMIT = 0.5
+
+
+def stability_number(mass: float, k: float, n: float, length_unit: float, gravity: float, dt: float) -> float:
+    """``dt * omega_1``, ``omega_1 = sqrt(n g / d_1)``: the natural frequency of the whole weight on ONE contact
+    (depth ``d_1 = unit (m g / k)^(1/n)``, stiffness ``n m g / d_1``), the stiffest load case of a climb (the
+    crawler balancing on the step edge). The linearly implicit Euler integrator stays physical up to
+    ``STABILITY_LIMIT``; with Table 2's law and the paper's 1 ms it is 0.014."""
+    if gravity <= 0.0:
+        return 0.0  # nothing presses the contacts statically
+    d1 = length_unit * (mass * gravity / k) ** (1.0 / n)
+    return dt * math.sqrt(n * gravity / d1)
+
 
 #: Paper Sec. 1 / Eq. 17: the static geometric step limit of the prototype [m].
 PAPER_STATIC_LIMIT = 0.163

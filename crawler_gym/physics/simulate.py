@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .parameters import DEFAULT_PARAMS, CrawlerParams, Friction, check_range
-from .simulator import BatchSimulator
+from .simulator import BatchSimulator, raise_diverged
 
 #: Gap between the crawler's front and the step face at the start [m] (the paper does not give it).
 DEFAULT_START_GAP = 0.20
@@ -171,7 +171,7 @@ def climbs(step_heights: np.ndarray, speed: float | None = None, params: Crawler
         sim.advance(every, check=False)
         done |= sim.climbed()
     if np.any(sim.status):
-        raise FloatingPointError(f"non-finite crawler state at step heights {hs[sim.status != 0]}")
+        raise_diverged(sim.status, "the runs (step heights [m]) " + str(hs.tolist()) + ", entries")
     return done
 
 

@@ -7,6 +7,7 @@ Gymnasium env is a ``BatchSimulator(1)``; the vector env is a ``BatchSimulator(n
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import replace
 
@@ -20,10 +21,12 @@ from .parameters import (
     GEOMETRY_RANGES,
     INERTIA_RANGE,
     MOTOR_RANGES,
+    STABILITY_LIMIT,
     CrawlerParams,
     Friction,
     check_range,
     check_spec,
+    stability_number,
 )
 
 #: Batches at least this large run on all cores; smaller ones on one (thread start-up costs more than it saves).
@@ -38,8 +41,26 @@ CRAWLER_VALUES = {
 }  # fmt: skip
 
 
-class NonFiniteStateError(FloatingPointError):
-    """Raised when a crawler's state turned NaN or infinite (the kernel froze it)."""
+#: Codes of ``BatchSimulator.status``: 0 healthy; 1 the state turned NaN or infinite; 2 physically impossible
+#: (kinetic energy above ``kernel.energy_cap``: more than the drive and the deepest fall in the scene can give).
+STATUS_OK, STATUS_NON_FINITE, STATUS_IMPLAUSIBLE = kernel.OK, kernel.NON_FINITE, kernel.IMPLAUSIBLE
+
+
+class StabilityWarning(UserWarning):
+    """A crawler's ``stability_number`` exceeds ``STABILITY_LIMIT``: its time step is beyond what the integrator
+    was measured to handle for its contact stiffness and mass."""
+
+
+class DivergenceError(FloatingPointError):
+    """A crawler's state diverged (``status`` != 0; the kernel froze it)."""
+
+
+class NonFiniteStateError(DivergenceError):
+    """Raised when a crawler's state turned NaN or infinite (``status`` 1)."""
+
+
+class ImplausibleStateError(DivergenceError):
+    """Raised when a crawler reached a physically impossible kinetic energy (``status`` 2)."""
 
 
 def _as_batch(value, batch: int, name: str) -> np.ndarray:
@@ -81,6 +102,7 @@ class BatchSimulator:
         # Reference points at belt phase 0 in the nominal body frame (the static rest solve of ``place``).
         self._pts0 = np.ascontiguousarray(self.orbit.sample(self.orbit.length / self.n_points
                                                             * np.arange(self.n_points))[0])  # fmt: skip
+        self._check_stability(np.arange(self.batch_size))
         self.table = np.ascontiguousarray(self.orbit.table)
         self.feats = np.ascontiguousarray(self.orbit.features)
         b, n = self.batch_size, self.n_points
@@ -146,6 +168,27 @@ class BatchSimulator:
                 self.cst[ids, CRAWLER_VALUES[name]] = arr
         off = self.cst[ids][:, [kernel.C_OX, kernel.C_OZ]]
         self.cst[ids, kernel.C_RMAX] = self._radius + np.hypot(off[:, 0], off[:, 1])  # orbit radius about the CG
+        if "mass" in vals or "k" in vals:
+            self._check_stability(ids)
+
+    def stability_numbers(self) -> np.ndarray:
+        """(B,) ``parameters.stability_number`` of each crawler (its mass and k, the shared dt)."""
+        c, p = self.params.contact, self.params
+        return np.array([stability_number(m, k, c.n, c.length_unit, p.gravity, p.dt)
+                         for m, k in self.cst[:, [kernel.C_MASS, kernel.C_K]]])  # fmt: skip
+
+    def _check_stability(self, ids: np.ndarray) -> None:
+        s = self.stability_numbers()[ids]
+        if np.any(s > STABILITY_LIMIT):
+            j = int(np.argmax(s))
+            m, k = self.cst[ids[j], kernel.C_MASS], self.cst[ids[j], kernel.C_K]
+            warnings.warn(
+                f"stability number dt * sqrt(n g / d_1) = {s[j]:.3g} > STABILITY_LIMIT = {STABILITY_LIMIT:g} "
+                f"(dt = {self.dt:g} s, k = {k:g}, mass = {m:g} kg): beyond the measured range of the integrator; "
+                f"lower dt (or k). Runs that gain impossible energy are flagged (status 2).",
+                StabilityWarning,
+                stacklevel=3,
+            )
 
     def crawler_values(self, name: str) -> np.ndarray:
         """(B,) current value of the per-crawler quantity ``name`` (see ``set_crawler``)."""
@@ -219,6 +262,7 @@ class BatchSimulator:
         self.out[ids] = 0.0
         self.status[ids] = 0
         self.time[ids] = 0.0
+        self.cst[ids, kernel.C_ZREF] = self.state[ids, 1]  # a fall may start from here (kernel.energy_cap)
         self.scen[ids, 0] = step_x
         self.scen[ids, 1] = step_height
 
@@ -246,8 +290,7 @@ class BatchSimulator:
         )  # fmt: skip
         self.time += n_substeps * self.dt
         if check and np.any(self.status):
-            bad = np.flatnonzero(self.status).tolist()
-            raise NonFiniteStateError(f"crawler state became non-finite in batch entries {bad}")
+            raise_diverged(self.status)
 
     # -------------------------------------------------------------------------------------------- read-outs
     def _to_world(self, body_pts: np.ndarray) -> np.ndarray:
@@ -337,6 +380,19 @@ class BatchSimulator:
         level = np.abs(self.state[:, 2]) < math.radians(6.0)
         settled = (np.abs(self.state[:, 5]) < 0.3) & (np.abs(self.state[:, 4]) < 0.05)
         return beyond & on_top & level & settled & (sh > 0)
+
+
+def raise_diverged(status: np.ndarray, what: str = "batch entries") -> None:
+    """Raise the ``DivergenceError`` of the flagged ``status`` entries (``what``: how to name them)."""
+    nonfin = np.flatnonzero(status == STATUS_NON_FINITE).tolist()
+    implaus = np.flatnonzero(status == STATUS_IMPLAUSIBLE).tolist()
+    if nonfin:
+        extra = f"; physically impossible energy in {implaus}" if implaus else ""
+        raise NonFiniteStateError(f"crawler state became non-finite in {what} {nonfin}{extra}")
+    raise ImplausibleStateError(
+        f"crawler state became physically impossible (kinetic energy above kernel.energy_cap: the integrator lost "
+        f"stability, see CrawlerParams.stability_number) in {what} {implaus}"
+    )
 
 
 _SETTLED: dict[CrawlerParams, tuple[float, float]] = {}
