@@ -60,7 +60,7 @@ def numpy_reference_substep(sim: BatchSimulator) -> np.ndarray:
     pvz = st[:, 4:5] + st[:, 5:6] * rx + u * (s * tan[..., 0] + c * tan[..., 1])
     d = np.clip(depth, 0.0, None)
     fn = np.maximum(0.0, p.k * d**p.n - p.b * d**p.p_ground * (pvx * nx + pvz * nz))
-    xi = sim.xi[:, :-1]
+    xi = sim.xi[:, : sim.n_points]  # the reference points' slots (the edge slots follow)
     ft = -(np.sign(xi) * p.k * np.abs(xi) ** p.n + p.b * np.abs(xi) ** p.p_ground * (pvx * nz - pvz * nx))
     ft = np.clip(ft, -0.6 * fn, 0.6 * fn)
     fx, fz = fn * nx + ft * nz, fn * nz - ft * nx

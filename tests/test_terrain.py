@@ -51,7 +51,7 @@ def test_step_up_faces_top_and_ground():
 
 def test_step_up_interior_diagonal_is_the_smooth_minimum():
     ter = T.step_up(1.0, 0.16)
-    k = 4 * RHO * (1 - math.cos(math.pi / 4))
+    k = T.CORNER_BAND * 4 * RHO * (1 - math.cos(math.pi / 4))
     d, nx, nz, *_ = _one(ter, 1.027, 0.16 - 0.027)  # on the diagonal, 27 mm deep (the audit's case)
     assert d == pytest.approx(0.027 - k / 4)
     assert (nx, nz) == pytest.approx((-math.sqrt(0.5), math.sqrt(0.5)))
@@ -60,12 +60,12 @@ def test_step_up_interior_diagonal_is_the_smooth_minimum():
     assert (d, nx, nz) == pytest.approx((0.027, 0.0, 1.0))
 
 
-def test_step_up_corner_zero_level_lies_on_the_rounding_arc_bisector():
+def test_step_up_corner_arc_and_points_zero_level():
     ter = T.step_up(1.0, 0.16)
     c = T.step_up(1.0, 0.16).corners[0]
     assert (c[T.K_CX], c[T.K_CZ], c[T.K_R]) == pytest.approx((1.0 + RHO, 0.16 - RHO, RHO))
-    # the arc's point on the bisector is rho (1 - 1/sqrt 2) from both faces: depth 0 there, > 0 just inside
-    a = RHO * (1 - math.sqrt(0.5))
+    # the arc's point on the bisector is rho (1 - 1/sqrt 2) from both faces; the points' zero level CORNER_BAND of it
+    a = T.CORNER_BAND * RHO * (1 - math.sqrt(0.5))
     assert _one(ter, 1.0 + a, 0.16 - a)[0] == pytest.approx(0.0, abs=1e-12)
     assert _one(ter, 1.0 + a + 1e-4, 0.16 - a - 1e-4)[0] == pytest.approx(1e-4, rel=1e-6)
     # a low step holds at most half its height as radius
@@ -186,8 +186,8 @@ def test_window_is_local_on_a_long_course():
 # ------------------------------------------------------------------------------------ continuity (issue 10.4)
 def test_normal_turns_continuously_across_the_interior_diagonal():
     ter = T.step_up(1.0, 0.16)
-    # a line 27 mm deep below the top, crossing the diagonal at x = 1.027, in 0.05 mm steps
-    xs = np.linspace(1.015, 1.040, 501)
+    # a line 27 mm deep below the top, crossing the diagonal at x = 1.027, in 0.01 mm steps
+    xs = np.linspace(1.020, 1.034, 1401)
     r = _q(ter, xs, np.full_like(xs, 0.16 - 0.027))
     ang = np.arctan2(r[:, 2], r[:, 1])
     assert ang[0] == pytest.approx(math.pi) and ang[-1] == pytest.approx(math.pi / 2)  # face, then top

@@ -8,9 +8,12 @@ Per substep and crawler (paper Fig. 4 flowchart):
 1. belt speed follows the command, rate-limited (``max_accel``) and bounded (``max_speed``);
 2. reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position ``r0 + A r_i`` (Eq. 1),
    velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
-3. contacts: every reference point against the ground, the step top and the step face (nearest-face normal),
-   plus one contact of the step's rounded edge against the belt surface (the edge is a convex corner: it meets
-   the belt between reference points, with the belt's normal; points ignore the edge's rounding square);
+3. contacts against each crawler's own terrain (``terrain.py``: a profile of straight segments, padded across the
+   batch, the segments near the crawler found with one cell-table lookup): every reference point by the terrain's
+   point query (depth, normal and surface of the nearest face; smooth at convex corners, so the normal never jumps
+   across a solid's diagonal); plus one contact per convex corner (rounded with its radius) that touches the belt,
+   against the exact belt surface (a corner meets the belt between reference points, with the belt's normal). A
+   point contact's tangential displacement is projected onto the new tangent when its normal turns;
 4. per contact, normal force ``f_n = max(0, k d^n + b d^p d_dot)`` (Eq. 5; clamped: the over-damped contact would
    pull); tangential stick force ``-(k |xi|^n sgn xi + b |xi|^p xi_dot)`` on the displacement ``xi`` since contact
    began (Eq. 6); above ``mu_s f_n`` the contact slips at ``mu_d f_n`` (Eq. 7) and ``xi`` is reset so the spring
@@ -23,7 +26,8 @@ Per substep and crawler (paper Fig. 4 flowchart):
 A crawler whose state turns non-finite (``status`` 1, ``NON_FINITE``) or physically impossible (``status`` 2,
 ``IMPLAUSIBLE``: a kinetic energy above ``energy_cap``, more than the drive and the deepest fall in the scene can
 give, the sign of an integrator that lost stability) is frozen at the state it had at the start of the call and
-flagged, never propagated.
+flagged, never propagated. More convex corners touching one belt than it has edge slots is flagged too (``status``
+3, ``EDGE_OVERFLOW``), never silently dropped.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ import math
 import numba as nb
 import numpy as np
 
+from .terrain import DEPTH_WINDOW, K_CX, K_CZ, K_R, S_CB, corner_surface, point_query, segment_window
+
 # Columns of the per-crawler constants ``cst`` (B, N_CONST) (see ``pack_constants``). C_OX, C_OZ: the body offset,
 # the shift of the belt geometry relative to the nominal CG frame (0 for the nominal crawler).
 (C_MASS, C_INERTIA, C_GX, C_GZ, C_K, C_B, C_N, C_PG, C_PW, C_RHO, C_LEN, C_UMAX, C_AMAX, C_DT, C_UNIT,
@@ -41,7 +47,7 @@ N_CONST = 19
 # C_ZREF: the CG height the crawler was placed at [m] (the highest point a fall can start from, besides the step).
 
 # Codes of ``status``: healthy, non-finite state, physically impossible state (see the module docstring).
-OK, NON_FINITE, IMPLAUSIBLE = 0, 1, 2
+OK, NON_FINITE, IMPLAUSIBLE, EDGE_OVERFLOW = 0, 1, 2, 3
 
 # Channels of the per-contact output ``out`` (written on the last substep of a call).
 O_FN, O_FT, O_NX, O_NZ, O_DEPTH, O_XI, O_X, O_Z = range(8)
@@ -67,24 +73,6 @@ def _pow(x: float, e: float) -> float:
     if e == 0.0:
         return 1.0
     return x**e
-
-
-@nb.njit(cache=True, inline="always")
-def _terrain(px: float, pz: float, sx: float, sh: float, rho: float):
-    """Depth, outward normal (nx, nz) and surface (0 ground, 1 step top, 2 step face) of a reference point against
-    flat ground ``z < 0`` and the step ``x > sx, z < sh``. Depth <= 0: no contact. Inside the step the normal is
-    that of the nearest face; the square of the edge's rounding belongs to the edge contact, not to points."""
-    if sh > 0.0 and px > sx and pz < sh:
-        dtop = sh - pz
-        dface = px - sx
-        if dtop < rho and dface < rho:
-            return 0.0, 0.0, 1.0, 1
-        if dtop <= dface:
-            return dtop, 0.0, 1.0, 1
-        return dface, -1.0, 0.0, 2
-    if pz < 0.0:
-        return -pz, 0.0, 1.0, 0
-    return 0.0, 0.0, 1.0, 0
 
 
 @nb.njit(cache=True, inline="always")
@@ -247,7 +235,8 @@ _FAST = {"nsz", "arcp", "afn"}
 
 
 @nb.njit(cache=True, fastmath=_FAST)
-def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc):
+def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                 feats, cst, out, status, acc):  # fmt: skip
     if status[b] != 0:
         return
     cb = cst[b]
@@ -256,8 +245,6 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
     k = cb[C_K]
     bd = cb[C_B]
     nexp = cb[C_N]
-    p_hor = cb[C_PG]
-    p_wall = cb[C_PW]
     length = cb[C_LEN]
     umax = cb[C_UMAX]
     dt = cb[C_DT]
@@ -265,17 +252,20 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
     dumax = cb[C_AMAX] * dt
     ox = cb[C_OX]
     oz = cb[C_OZ]
-    e_cap = energy_cap(m, umax, math.sqrt(cb[C_GX] ** 2 + cb[C_GZ] ** 2), scen[b, 1], cb[C_ZREF], cb[C_RMAX])
-    n_pts = contact.shape[1] - 1  # the last slot is the step edge
+    grav = math.sqrt(cb[C_GX] ** 2 + cb[C_GZ] ** 2)
+    # The terrain's highest vertex is where a fall can start; below the ground (a drop, a ditch) it can go deeper.
+    e_cap = energy_cap(m, umax, grav, zr[b, 1], cb[C_ZREF], cb[C_RMAX]) + m * grav * max(0.0, -zr[b, 0])
+    n_edge = eslot.shape[1]
+    n_pts = contact.shape[1] - n_edge  # then one slot per convex terrain corner touching the belt
+    rmax = cb[C_RMAX]
     m_tab = table.shape[0] - 1
     scale = m_tab / length
     spacing = length / n_pts
 
     x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
-    sx, sh = scen[b, 0], scen[b, 1]
-    rho = min(cb[C_RHO], 0.5 * sh) if sh > 0.0 else 0.0
-    fr = fric[b]
+    sg = segs[b]
+    cr = cors[b]
 
     for it in range(n_sub):
         last = it == n_sub - 1
@@ -289,6 +279,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
         s = math.sin(th)
         for q in range(N_ACC):
             acc[q] = 0.0
+        # The segments any belt point or corner can touch: one contiguous range (x is monotone along the profile).
+        lo, hi = segment_window(cells[b], ncell[b], x0[b], nseg[b], sg, x - rmax - DEPTH_WINDOW,
+                                x + rmax + DEPTH_WINDOW)  # fmt: skip
 
         for i in range(n_pts):
             si = phase + i * spacing
@@ -304,7 +297,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
             lz = table[j, 1] * g + table[j + 1, 1] * f + oz
             rx = c * lx - s * lz
             rz = s * lx + c * lz
-            depth, nx, nz, surf = _terrain(x + rx, z + rz, sx, sh, rho)
+            depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, z + rz, sg, cr, lo, hi)
             if depth <= 0.0:
                 contact[b, i] = FREE
                 if last:
@@ -315,10 +308,15 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
             ltz = table[j, 3] * g + table[j + 1, 3] * f
             pvx = vx - w * rz + u * (c * ltx - s * ltz)
             pvz = vz + w * rx + u * (s * ltx + c * ltz)
-            pexp = p_wall if surf == 2 else p_hor
+            xi = xis[b, i]
+            if contact[b, i] != FREE:
+                # The tangential spring is anchored in the terrain: where the surface under the point turns, keep its
+                # projection on the new tangent (a flat face: factor exactly 1; a sudden 90 deg turn: reset to 0).
+                xi *= cnrm[b, i, 0] * nx + cnrm[b, i, 1] * nz
+            cnrm[b, i, 0] = nx
+            cnrm[b, i, 1] = nz
             fn, ft, xi, st = _contact_force(
-                depth, nx, nz, rx, rz, pvx, pvz, xis[b, i], contact[b, i], pexp, fr[surf, 0], fr[surf, 1],
-                k, bd, nexp, unit, dt, acc,
+                depth, nx, nz, rx, rz, pvx, pvz, xi, contact[b, i], pexp, mus, mud, k, bd, nexp, unit, dt, acc,
             )  # fmt: skip
             xis[b, i] = xi
             contact[b, i] = st
@@ -332,50 +330,71 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
                 out[b, i, O_X] = x + rx
                 out[b, i, O_Z] = z + rz
 
-        # The step edge (a circle of radius rho at the rounded corner) against the belt surface.
-        ie = n_pts
-        hit = False
-        ccx = sx + rho - x
-        ccz = sh - rho - z
-        if sh > 0.0 and ccx * ccx + ccz * ccz < (cb[C_RMAX] + rho) ** 2:  # edge near the belt at all
-            qx = c * ccx + s * ccz - ox  # edge centre in the belt geometry's frame
+        # Convex terrain corners (circles of their rounding radius) against the exact belt surface: one slot each
+        # while they touch; a corner keeps its slot, and with it its tangential state, for as long as it touches.
+        used = 0
+        for sidx in range(lo, hi):
+            cid = int(sg[sidx, S_CB])
+            if cid < 0:
+                continue
+            rho = cr[cid, K_R]
+            ccx = cr[cid, K_CX] - x
+            ccz = cr[cid, K_CZ] - z
+            if ccx * ccx + ccz * ccz >= (rmax + rho) ** 2:  # out of the belt's reach
+                continue
+            qx = c * ccx + s * ccz - ox  # corner centre in the belt geometry's frame
             qz = -s * ccx + c * ccz - oz
             dist, bnx, bnz, bpx, bpz, btx, btz = _belt_closest(qx, qz, feats)
+            depth = rho - dist
+            if depth <= 0.0:
+                continue
             bpx += ox  # the closest belt point, back in the body frame
             bpz += oz
-            depth = rho - dist
-            if depth > 0.0:
-                hit = True
-                nx = -(c * bnx - s * bnz)  # terrain normal = the belt's inward normal, in the world
-                nz = -(s * bnx + c * bnz)
-                rx = c * bpx - s * bpz
-                rz = s * bpx + c * bpz
-                pvx = vx - w * rz + u * (c * btx - s * btz)
-                pvz = vz + w * rx + u * (s * btx + c * btz)
-                wt = nz * nz  # mostly horizontal edge normal: the top's law; mostly vertical: the wall's
-                pexp = wt * p_hor + (1.0 - wt) * p_wall
-                mus = wt * fr[1, 0] + (1.0 - wt) * fr[2, 0]
-                mud = wt * fr[1, 1] + (1.0 - wt) * fr[2, 1]
-                fn, ft, xi, st = _contact_force(
-                    depth, nx, nz, rx, rz, pvx, pvz, xis[b, ie], contact[b, ie], pexp, mus, mud,
-                    k, bd, nexp, unit, dt, acc,
-                )  # fmt: skip
-                xis[b, ie] = xi
-                contact[b, ie] = st
-                if last:
-                    out[b, ie, O_FN] = fn
-                    out[b, ie, O_FT] = ft
-                    out[b, ie, O_NX] = nx
-                    out[b, ie, O_NZ] = nz
-                    out[b, ie, O_DEPTH] = depth
-                    out[b, ie, O_XI] = xi
-                    out[b, ie, O_X] = x + rx
-                    out[b, ie, O_Z] = z + rz
-        if not hit:
-            contact[b, ie] = FREE
+            j = -1
+            for q in range(n_edge):
+                if eslot[b, q] == cid:
+                    j = q
+                    break
+            if j < 0:
+                for q in range(n_edge):
+                    if eslot[b, q] < 0 and not (used >> q) & 1:
+                        j = q
+                        break
+            if j < 0:  # more corners touch than there are slots: flagged and frozen, never silently dropped
+                status[b] = EDGE_OVERFLOW
+                return
+            eslot[b, j] = cid
+            used |= 1 << j
+            ie = n_pts + j
+            nx = -(c * bnx - s * bnz)  # terrain normal = the belt's inward normal, in the world
+            nz = -(s * bnx + c * bnz)
+            rx = c * bpx - s * bpz
+            rz = s * bpx + c * bpz
+            pvx = vx - w * rz + u * (c * btx - s * btz)
+            pvz = vz + w * rx + u * (s * btx + c * btz)
+            mus, mud, pexp = corner_surface(cr, sg, cid, nx, nz)
+            fn, ft, xi, st = _contact_force(
+                depth, nx, nz, rx, rz, pvx, pvz, xis[b, ie], contact[b, ie], pexp, mus, mud,
+                k, bd, nexp, unit, dt, acc,
+            )  # fmt: skip
+            xis[b, ie] = xi
+            contact[b, ie] = st
             if last:
-                for q in range(N_OUT):
-                    out[b, ie, q] = 0.0
+                out[b, ie, O_FN] = fn
+                out[b, ie, O_FT] = ft
+                out[b, ie, O_NX] = nx
+                out[b, ie, O_NZ] = nz
+                out[b, ie, O_DEPTH] = depth
+                out[b, ie, O_XI] = xi
+                out[b, ie, O_X] = x + rx
+                out[b, ie, O_Z] = z + rz
+        for q in range(n_edge):
+            if not (used >> q) & 1:
+                eslot[b, q] = -1
+                contact[b, n_pts + q] = FREE
+                if last:
+                    for r in range(N_OUT):
+                        out[b, n_pts + q, r] = 0.0
 
         # (M + dt D + dt^2 K) dv = dt (F + predictor), symmetric 3x3 solved by cofactors.
         a00 = m + dt * acc[A_M00]
@@ -420,19 +439,23 @@ def _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, 
 
 
 @nb.njit(cache=True, parallel=True)
-def advance_parallel(n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status):
+def advance_parallel(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                     feats, cst, out, status):  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores."""
     for b in nb.prange(state.shape[0]):
         acc = np.zeros(N_ACC)
-        _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc)
+        _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                     feats, cst, out, status, acc)  # fmt: skip
 
 
 @nb.njit(cache=True)
-def advance_serial(n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status):
+def advance_serial(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                   feats, cst, out, status):  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps on one thread (no thread start-up cost for small batches)."""
     acc = np.zeros(N_ACC)
     for b in range(state.shape[0]):
-        _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc)
+        _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                     feats, cst, out, status, acc)  # fmt: skip
 
 
 @nb.njit(cache=True)

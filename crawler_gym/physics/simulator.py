@@ -1,6 +1,7 @@
 """Batch simulator: owns the batch-first state arrays and calls the compiled kernel.
 
-``BatchSimulator(B)`` holds ``B`` crawlers, each with its own step (position, height) and friction pairs. The
+``BatchSimulator(B)`` holds ``B`` crawlers, each with its own terrain (``set_terrain``; by default the step task's
+terrain: tile ground and a concrete step of its own position and height, see ``place``). The
 Gymnasium env is a ``BatchSimulator(1)``; the vector env is a ``BatchSimulator(num_envs)``.
 """
 
@@ -14,6 +15,7 @@ from dataclasses import replace
 import numpy as np
 
 from . import kernel
+from . import terrain as terrain_mod
 from .geometry import Orbit, build_orbit
 from .parameters import (
     CONTACT_RANGES,
@@ -28,9 +30,13 @@ from .parameters import (
     check_spec,
     stability_number,
 )
+from .terrain import Terrain, TerrainBatch
 
 #: Batches at least this large run on all cores; smaller ones on one (thread start-up costs more than it saves).
 PARALLEL_MIN_BATCH = 8
+#: Open: edge-contact slots per crawler, for convex terrain corners touching one belt at once (a step: 1; stairs
+#: with 0.25 m treads under the 0.66 m crawler: at most 3). More are flagged (status 3), never dropped.
+EDGE_SLOTS = 4
 #: Belt contact states (``BatchSimulator.contact``).
 FREE, STICK, SLIP = kernel.FREE, kernel.STICK, kernel.SLIP
 #: Per-crawler physics values of ``BatchSimulator.set_crawler`` -> their column of the constants ``cst``
@@ -43,7 +49,9 @@ CRAWLER_VALUES = {
 
 #: Codes of ``BatchSimulator.status``: 0 healthy; 1 the state turned NaN or infinite; 2 physically impossible
 #: (kinetic energy above ``kernel.energy_cap``: more than the drive and the deepest fall in the scene can give).
+#: 3 more convex terrain corners touched the belt at once than the crawler has edge slots.
 STATUS_OK, STATUS_NON_FINITE, STATUS_IMPLAUSIBLE = kernel.OK, kernel.NON_FINITE, kernel.IMPLAUSIBLE
+STATUS_EDGE_OVERFLOW = kernel.EDGE_OVERFLOW
 
 
 class StabilityWarning(UserWarning):
@@ -63,6 +71,11 @@ class ImplausibleStateError(DivergenceError):
     """Raised when a crawler reached a physically impossible kinetic energy (``status`` 2)."""
 
 
+class EdgeSlotsExceededError(RuntimeError):
+    """Raised when more convex terrain corners touched a crawler's belt at once than it has edge slots (``status``
+    3; the crawler is frozen). Use ``BatchSimulator(edge_slots=...)``."""
+
+
 def _as_batch(value, batch: int, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
@@ -78,10 +91,17 @@ class BatchSimulator:
     Args:
         batch_size: number of crawlers.
         params: physics parameters (default: the paper's crawler, ``DEFAULT_PARAMS``).
-        incline: ground slope [rad], gravity tilted by it (positive: the ground rises in +x). Tests only need it.
+        incline: gravity tilted by this angle [rad] (positive: as if the ground rose in +x). Real slopes are terrain
+            (``terrain.slope``); this stays for comparison.
+        edge_slots: contact slots per crawler for convex terrain corners touching its belt at once (``EDGE_SLOTS``).
+
+    Terrain: each crawler has its own. ``place(step_x, step_height, ...)`` gives the step task's terrain (tile ground,
+    a concrete step whose face is at ``step_x``, flat ground for height 0; frictions from ``set_friction``) and keeps
+    ``scen`` = (step x, step height) for the env code; ``set_terrain(terrains, idx)`` gives any ``Terrain``.
     """
 
-    def __init__(self, batch_size: int = 1, params: CrawlerParams | None = None, incline: float = 0.0) -> None:
+    def __init__(self, batch_size: int = 1, params: CrawlerParams | None = None, incline: float = 0.0,
+                 edge_slots: int = EDGE_SLOTS) -> None:  # fmt: skip
         if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be an int >= 1, got {batch_size!r}")
         self.params = params or DEFAULT_PARAMS
@@ -105,17 +125,24 @@ class BatchSimulator:
         self._check_stability(np.arange(self.batch_size))
         self.table = np.ascontiguousarray(self.orbit.table)
         self.feats = np.ascontiguousarray(self.orbit.features)
-        b, n = self.batch_size, self.n_points
+        if isinstance(edge_slots, bool) or not isinstance(edge_slots, (int, np.integer)) or not 1 <= edge_slots <= 62:
+            raise ValueError(f"edge_slots must be an int in [1, 62], got {edge_slots!r}")
+        b, n, e = self.batch_size, self.n_points, int(edge_slots)
+        self.edge_slots = e
         self.state = np.zeros((b, 6))  # x, z, pitch, vx, vz, omega (CG, world frame)
         self.belt = np.zeros((b, 3))  # phase [m], speed [m/s], command [m/s]
-        # Contact slots: the N reference points, then the step edge against the belt surface.
-        self.xi = np.zeros((b, n + 1))  # tangential displacement of each contact [m]
-        self.contact = np.zeros((b, n + 1), dtype=np.int8)
-        self.scen = np.zeros((b, 2))  # step face x [m], step height [m]
-        self.fric = np.zeros((b, 3, 2))  # (ground, step top, step face) x (mu_s, mu_d)
-        self.out = np.zeros((b, n + 1, kernel.N_OUT))
+        # Contact slots: the N reference points, then ``edge_slots`` convex terrain corners against the belt surface.
+        self.xi = np.zeros((b, n + e))  # tangential displacement of each contact [m]
+        self.contact = np.zeros((b, n + e), dtype=np.int8)
+        self.contact_normal = np.zeros((b, n + e, 2))  # terrain normal of each point contact at its last substep
+        self.edge_corner = np.full((b, e), -1, dtype=np.int64)  # the corner each edge slot holds (-1: free)
+        self.scen = np.zeros((b, 2))  # step face x [m], step height [m] (see ``place`` and ``set_terrain``)
+        self.fric = np.zeros((b, 3, 2))  # (ground, step top, step face) x (mu_s, mu_d) of the step terrain
+        self.out = np.zeros((b, n + e, kernel.N_OUT))
         self.status = np.zeros(b, dtype=np.int8)
         self.time = np.zeros(b)
+        self.terrains: list[Terrain | None] = [None] * b  # None: the step terrain of ``scen`` and ``fric``
+        self.tb: TerrainBatch = terrain_mod.pack_terrains([self._step_terrain(0)] * b)
         self.set_friction(self.params.ground_friction, self.params.step_friction)
 
     # ------------------------------------------------------------------------------------------------- set-up
@@ -231,6 +258,67 @@ class BatchSimulator:
         self.fric[sel, 0] = (g.mu_s, g.mu_d)
         self.fric[sel, 1] = (s.mu_s, s.mu_d)
         self.fric[sel, 2] = (s.mu_s, s.mu_d)
+        self._write_terrains([int(i) for i in self._ids(idx) if self.terrains[int(i)] is None])
+
+    # ------------------------------------------------------------------------------------------------ terrain
+    def _step_terrain(self, i: int) -> Terrain:
+        """The step task's terrain of crawler ``i`` (from ``scen`` and ``fric``): flat ground for height 0."""
+        sx, sh = float(self.scen[i, 0]), float(self.scen[i, 1])
+        c = self.params.contact
+        ground, step = tuple(self.fric[i, 0]), tuple(self.fric[i, 1])
+        if sh <= 0.0:
+            return terrain_mod.flat(ground, corner_radius=c.corner_radius, law=c)
+        return terrain_mod.step_up(sx, sh, ground=ground, step=step, corner_radius=c.corner_radius, law=c)
+
+    def _write_terrains(self, ids: Sequence[int]) -> None:
+        """Pack the terrains of crawlers ``ids`` into the padded arrays, growing them when a terrain needs more."""
+        if len(ids) == 0:
+            return
+        new = terrain_mod.pack_terrains([self.terrains[i] or self._step_terrain(i) for i in ids])
+        tb = self.tb
+        for name in ("segs", "corners", "cells"):
+            old, add = getattr(tb, name), getattr(new, name)
+            if add.shape[1] > old.shape[1]:
+                wide = np.zeros((self.batch_size, add.shape[1], *old.shape[2:]), dtype=old.dtype)
+                wide[:, : old.shape[1]] = old
+                setattr(tb, name, wide)
+        sel = np.asarray(ids, dtype=int)
+        for name in ("segs", "corners", "cells"):
+            arr, add = getattr(tb, name), getattr(new, name)
+            arr[sel] = 0
+            arr[sel, : add.shape[1]] = add
+        tb.nseg[sel], tb.ncor[sel], tb.ncell[sel], tb.x0[sel] = new.nseg, new.ncor, new.ncell, new.x0
+        tb.zrange[sel] = new.zrange
+        self.edge_corner[sel] = -1  # corner ids of an old terrain mean nothing on the new one
+        self.contact[sel, self.n_points :] = FREE
+
+    def set_terrain(self, terrains: Terrain | Sequence[Terrain], idx: np.ndarray | Sequence[int] | None = None) -> None:
+        """Give crawlers ``idx`` (default all) general terrains: one ``Terrain`` for all of them or one each.
+
+        Their ``scen`` becomes (x, rise) of the terrain's first rising vertical face, or (``terrain.MAX_COORD``, 0)
+        if it has none, so that the step task's read-outs stay defined. Contacts restart; put the crawlers where
+        they should be with ``place(..., keep_terrain=True)`` or by setting ``state``."""
+        ids = self._ids(idx)
+        if not isinstance(terrains, (Terrain, list, tuple)):
+            raise ValueError(f"set_terrain: terrains must be Terrain objects, got {type(terrains).__name__}")
+        ters = [terrains] * len(ids) if isinstance(terrains, Terrain) else list(terrains)
+        if len(ters) != len(ids):
+            raise ValueError(f"set_terrain: terrains must be one Terrain or {len(ids)} of them, got {len(ters)}")
+        for t in ters:
+            if not isinstance(t, Terrain):
+                raise ValueError(f"set_terrain: terrains must be Terrain objects, got {type(t).__name__}")
+        for i, t in zip(ids, ters, strict=True):
+            self.terrains[int(i)] = t
+            d = np.diff(t.vertices, axis=0)
+            up = np.flatnonzero((d[:, 0] == 0.0) & (d[:, 1] > 0.0))
+            self.scen[i] = (t.vertices[up[0], 0], d[up[0], 1]) if len(up) else (terrain_mod.MAX_COORD, 0.0)
+        self._write_terrains([int(i) for i in ids])
+        self.contact[ids] = FREE
+        self.xi[ids] = 0.0
+
+    def terrain(self, i: int) -> Terrain:
+        """Crawler ``i``'s terrain (the step task's, built from ``scen`` and ``fric``, unless ``set_terrain``)."""
+        return self.terrains[i] or self._step_terrain(i)
 
     def place(
         self,
@@ -240,17 +328,23 @@ class BatchSimulator:
         x0: float | np.ndarray = 0.0,
         z0: float | np.ndarray | None = None,
         pitch0: float | np.ndarray | None = None,
+        keep_terrain: bool = False,
     ) -> None:
         """Put crawlers ``idx`` at rest, CG at ``x0``, before a step whose face is at ``step_x`` (step height
-        ``step_height``, 0 for none). Default pose: each crawler's own rest pose on flat ground (``rest_pose``)."""
+        ``step_height``, 0 for none). Default pose: each crawler's own rest pose on flat ground (``rest_pose``).
+
+        ``keep_terrain=True``: keep the terrains given by ``set_terrain`` (``step_x`` and ``step_height`` are then
+        ignored and may be None) and only put the crawlers at rest at ``x0`` (the default pose assumes flat ground
+        at z = 0 under them; elsewhere pass ``z0`` and ``pitch0``)."""
         ids = self._ids(idx)
         k = len(ids)
-        step_x = _as_batch(step_x, k, "step_x")
-        step_height = _as_batch(step_height, k, "step_height")
-        for h in step_height:
-            check_range("step_height", h, 0.0, 1.0)
-        for sx in step_x:
-            check_range("step_x", sx, -1e3, 1e3)
+        if not keep_terrain:
+            step_x = _as_batch(step_x, k, "step_x")
+            step_height = _as_batch(step_height, k, "step_height")
+            for h in step_height:
+                check_range("step_height", h, 0.0, 1.0)
+            for sx in step_x:
+                check_range("step_x", sx, -1e3 + 2.0, 1e3 - 2.0)
         rest = self.rest_pose(ids) if z0 is None or pitch0 is None else None
         self.state[ids] = 0.0
         self.state[ids, 0] = _as_batch(x0, k, "x0")
@@ -263,8 +357,12 @@ class BatchSimulator:
         self.status[ids] = 0
         self.time[ids] = 0.0
         self.cst[ids, kernel.C_ZREF] = self.state[ids, 1]  # a fall may start from here (kernel.energy_cap)
-        self.scen[ids, 0] = step_x
-        self.scen[ids, 1] = step_height
+        if not keep_terrain:
+            self.scen[ids, 0] = step_x
+            self.scen[ids, 1] = step_height
+            for i in ids:
+                self.terrains[int(i)] = None
+        self._write_terrains([int(i) for i in ids])
 
     def set_command(self, speed: float | np.ndarray, idx: np.ndarray | None = None) -> None:
         """Belt speed command [m/s]; must be finite and within +/- each crawler's ``max_speed``."""
@@ -284,9 +382,11 @@ class BatchSimulator:
         if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
             raise ValueError(f"n_substeps must be an int >= 1, got {n_substeps!r}")
         fn = kernel.advance_parallel if self.batch_size >= PARALLEL_MIN_BATCH else kernel.advance_serial
+        tb = self.tb
         fn(
-            int(n_substeps), self.state, self.belt, self.xi, self.contact, self.scen, self.fric, self.table,
-            self.feats, self.cst, self.out, self.status,
+            int(n_substeps), self.state, self.belt, self.xi, self.contact, self.contact_normal, self.edge_corner,
+            tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, tb.zrange, self.table, self.feats, self.cst,
+            self.out, self.status,
         )  # fmt: skip
         self.time += n_substeps * self.dt
         if check and np.any(self.status):
@@ -383,7 +483,14 @@ class BatchSimulator:
 
 
 def raise_diverged(status: np.ndarray, what: str = "batch entries") -> None:
-    """Raise the ``DivergenceError`` of the flagged ``status`` entries (``what``: how to name them)."""
+    """Raise the ``DivergenceError`` of the flagged ``status`` entries (``what``: how to name them), or the
+    ``EdgeSlotsExceededError`` of crawlers out of edge slots."""
+    over = np.flatnonzero(status == STATUS_EDGE_OVERFLOW).tolist()
+    if over:
+        raise EdgeSlotsExceededError(
+            f"more convex terrain corners touched the belt at once than the crawler has edge slots in {what} {over}; "
+            "use a larger BatchSimulator(edge_slots=...)"
+        )
     nonfin = np.flatnonzero(status == STATUS_NON_FINITE).tolist()
     implaus = np.flatnonzero(status == STATUS_IMPLAUSIBLE).tolist()
     if nonfin:
@@ -411,7 +518,7 @@ def settled_pose(params: CrawlerParams | None = None) -> tuple[float, float]:
     z_touch = -float(sim.orbit.table[:, 1].min())
     sim.state[:] = 0.0
     sim.state[0, 1] = z_touch
-    sim.scen[0] = (1e3, 0.0)
+    sim.set_terrain(terrain_mod.flat(key.ground_friction, law=key.contact))
     sim.advance(int(round(10.0 / p.dt)))
     pose = (float(sim.state[0, 1]), float(sim.state[0, 2]))
     _SETTLED[key] = pose

@@ -17,15 +17,18 @@ Two queries meet the belt
 * **Points** (the belt's reference points): signed depth, outward normal and surface. Depth is the distance to the
   nearest segment, positive inside the solid. At a convex corner the two faces' depths ``a <= b`` are joined by the
   polynomial smooth minimum ``D = a - k h^2 / 4``, ``h = max(0, k - (b - a)) / k``, whose gradient gives the normal
-  ``(1 - h/2) n_a + (h/2) n_b`` (normalised) and whose surface weights are the same ``h/2``. ``k = 4 rho (1 - cos(phi
-  / 2))`` (turn angle ``phi``) puts the zero level on the bisector where the rounding arc is, so the points see the
-  rounded corner, the normal turns continuously across the solid's interior diagonal (no 90 deg jump) and the depth
-  is continuous at the corner (no jump from 0 to the face depth). Concave corners need nothing: there the nearest
-  feature is the vertex and its normal turns continuously by itself.
+  ``(1 - h/2) n_a + (h/2) n_b`` (normalised) and whose surface weights are the same ``h/2``: the normal turns
+  continuously across the solid's interior diagonal (no 90 deg jump), and the depth is continuous everywhere (no
+  jump from 0 to the face depth at the corner). The band ``k = CORNER_BAND * 4 rho (1 - cos(phi / 2))`` (turn angle
+  ``phi``) is a fraction of the width whose zero level would pass through the rounding arc's bisector point; the
+  arc itself meets the belt as the corner's edge contact (below), so the points need only the continuity. Concave
+  corners need nothing: there the nearest feature is the vertex, whose normal turns continuously by itself.
 * **Corners** against the exact belt surface (the kernel's edge contacts): every convex corner is a circle of its
   radius; its depth into the belt is ``radius - distance(centre, belt surface)``. Its surface is the blend of its two
-  segments' surfaces by where the contact normal lies on the arc (``sin^2`` of the arc fraction: at the step edge
-  exactly the old ``n_z^2`` weighting of top and face).
+  segments' surfaces with weight ``sin^2(pi/2 * angle / phi)`` for the second, ``angle`` the contact normal's
+  clockwise angle from the first segment's normal: at a 90 deg step edge exactly the ``n_z^2`` weighting of top and
+  face the calibrated crawler was built with (not clamped to the arc: at the step edge clamping moves the climb
+  threshold by +0.8 mm, measured).
 
 Batch layout and spatial index
 ------------------------------
@@ -63,6 +66,11 @@ WALL_SLOPE = math.radians(45.0)
 #: Open: how far beyond the belt's reach the point query looks for the nearest face [m]: depths beyond it are far
 #: outside the contact law's meaningful range (the deepest contact of a 160 mm climb is ~50 mm).
 DEPTH_WINDOW = 0.10
+#: Open, measured: the points' smooth-minimum band at convex corners as a fraction of the width that would round
+#: them like the arc (see the module docstring). Constant-speed climb threshold (bisected, 1 ms): 1.0 -> 163.89 mm,
+#: 0.5 -> 162.86 mm, 0.3 and 0.1 -> 162.65 mm (the sharp nearest-face normal's value): 0.3 is the widest that keeps
+#: the calibration; at the 5 mm step edge the normal turns over |a - b| < 1.8 mm.
+CORNER_BAND = 0.3
 #: Largest allowed coordinate of a vertex [m] (inside the flat extensions).
 MAX_COORD = 1.0e3
 
@@ -222,7 +230,7 @@ def _corner_rows(ve: np.ndarray, radius: float) -> np.ndarray:
         bis = na + nb
         bis /= np.hypot(*bis)
         centre = ve[i] - bis * (rho / math.cos(0.5 * phi))
-        k = 4.0 * rho * (1.0 - math.cos(0.5 * phi))
+        k = CORNER_BAND * 4.0 * rho * (1.0 - math.cos(0.5 * phi))
         rows.append([*centre, rho, *ve[i], *na, *nb, phi, k, i - 1, i])
     return np.array(rows, dtype=float).reshape(-1, COR_COLS)
 
@@ -421,6 +429,7 @@ class TerrainBatch:
     cells: np.ndarray  # (B, M) int64: first segment reaching each cell
     ncell: np.ndarray  # (B,) int64
     x0: np.ndarray  # (B,) x of cell 0 [m]
+    zrange: np.ndarray  # (B, 2) lowest and highest vertex height [m] (the fall a crawler can make)
 
 
 def _cell_row(rows: np.ndarray, x0: float, m: int) -> np.ndarray:
@@ -448,6 +457,7 @@ def pack_terrains(terrains: Sequence[Terrain], min_segments: int = 0, min_corner
         cells=np.zeros((b, m_max), dtype=np.int64),
         ncell=ncell.astype(np.int64),
         x0=x0,
+        zrange=np.array([[t.vertices[:, 1].min(), t.vertices[:, 1].max()] for t in terrains]).reshape(b, 2),
     )
     for i in range(b):
         out.segs[i, : len(rows[i])] = rows[i]
@@ -557,12 +567,11 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int):
 
 @nb.njit(cache=True, inline="always")
 def corner_surface(cors, segs, cid: int, nx: float, nz: float):
-    """mu_s, mu_d, p of corner ``cid`` for a contact with terrain normal (nx, nz): its two segments' surfaces
-    weighted by ``sin^2`` of where the normal lies on the arc (clamped to the arc)."""
+    """mu_s, mu_d, p of corner ``cid`` for a contact with terrain normal (nx, nz): its two segments' surfaces, the
+    second weighted by ``sin^2(pi/2 * angle / phi)`` (see the module docstring)."""
     nax, naz = cors[cid, K_NAX], cors[cid, K_NAZ]
     ang = math.atan2(nx * naz - nz * nax, nax * nx + naz * nz)  # clockwise angle from n_a
-    f = min(max(ang / cors[cid, K_PHI], 0.0), 1.0)
-    sb = math.sin(0.5 * math.pi * f)
+    sb = math.sin(0.5 * math.pi * ang / cors[cid, K_PHI])
     wb = sb * sb
     sa, sbb = int(cors[cid, K_SA]), int(cors[cid, K_SB])
     mus = (1.0 - wb) * segs[sa, S_MUS] + wb * segs[sbb, S_MUS]
