@@ -33,11 +33,13 @@ flagged, never propagated. More convex corners touching one belt than it has edg
 from __future__ import annotations
 
 import math
+import warnings
 
 import numba as nb
 import numpy as np
+from numba.core.errors import NumbaPerformanceWarning
 
-from .terrain import DEPTH_WINDOW, K_CX, K_CZ, K_R, S_CB, corner_surface, point_query, segment_window
+from .terrain import DEPTH_WINDOW, K_CX, K_CZ, K_R, S_CB, corner_surface, point_query, segment_window, window_top
 
 # Columns of the per-crawler constants ``cst`` (B, N_CONST) (see ``pack_constants``). C_OX, C_OZ: the body offset,
 # the shift of the belt geometry relative to the nominal CG frame (0 for the nominal crawler).
@@ -234,7 +236,15 @@ def _contact_force(
 _FAST = {"nsz", "arcp", "afn"}
 
 
-@nb.njit(cache=True, fastmath=_FAST)
+# ``parallel=True`` though nothing in it runs in parallel: numba's parallel pipeline builds this function 2.5x faster
+# than its plain one (measured, serial build on a step: 16 vs 40-80 us per 20 substeps), as it already did inside
+# ``advance_parallel``; the serial build gets the same machine code and stays bitwise equal to the parallel one.
+warnings.filterwarnings(
+    "ignore", message="(?s).*parallel=True' was specified but no transformation", category=NumbaPerformanceWarning
+)
+
+
+@nb.njit(cache=True, fastmath=_FAST, parallel=True)
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                  feats, cst, out, status, acc):  # fmt: skip
     if status[b] != 0:
@@ -282,6 +292,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         # The segments any belt point or corner can touch: one contiguous range (x is monotone along the profile).
         lo, hi = segment_window(cells[b], ncell[b], x0[b], nseg[b], sg, x - rmax - DEPTH_WINDOW,
                                 x + rmax + DEPTH_WINDOW)  # fmt: skip
+        ztop = window_top(sg, lo, hi)
 
         for i in range(n_pts):
             si = phase + i * spacing
@@ -297,7 +308,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             lz = table[j, 1] * g + table[j + 1, 1] * f + oz
             rx = c * lx - s * lz
             rz = s * lx + c * lz
-            depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, z + rz, sg, cr, lo, hi)
+            depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, z + rz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
                 contact[b, i] = FREE
                 if last:

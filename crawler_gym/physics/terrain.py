@@ -490,9 +490,21 @@ def segment_window(cells, ncell: int, x0: float, nseg: int, segs, xa: float, xb:
 
 
 @nb.njit(cache=True, inline="always")
-def point_query(px: float, pz: float, segs, cors, lo: int, hi: int):
+def window_top(segs, lo: int, hi: int) -> float:
+    """The highest vertex of segments [lo, hi)."""
+    top = -1e300
+    for s in range(lo, hi):
+        top = max(top, segs[s, S_AZ], segs[s, S_BZ])
+    return top
+
+
+@nb.njit(cache=True, inline="always")
+def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float = 1e300):
     """Depth (> 0: in contact), outward normal (nx, nz), segment id, mu_s, mu_d, p of the point (px, pz) against
-    segments [lo, hi) of one terrain (see the module docstring)."""
+    segments [lo, hi) of one terrain (see the module docstring); ``ztop``: their highest vertex (a point above it
+    is free at once)."""
+    if pz >= ztop:
+        return 0.0, 0.0, 1.0, -1, 0.0, 0.0, 0.0
     # Inside? The non-vertical segment over px gives the height there.
     inside = False
     for s in range(lo, hi):
@@ -505,30 +517,36 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int):
     if not inside:
         return 0.0, 0.0, 1.0, -1, 0.0, 0.0, 0.0
     # Nearest feature: a segment's interior (its normal) or a vertex (the direction to it: concave corners).
-    best = 1e30
+    # Squared distances are compared; the one square root is taken for the winner.
+    best = 1e300
     bs = -1
-    bnx = bnz = 0.0
+    vx = vz = 0.0  # offset from the nearest vertex (if a vertex wins)
+    vert = False
     for s in range(lo, hi):
         dx = px - segs[s, S_AX]
         dz = pz - segs[s, S_AZ]
         t = dx * segs[s, S_TX] + dz * segs[s, S_TZ]
         if t <= 0.0:
-            d = math.sqrt(dx * dx + dz * dz)
-            if d < best:
-                best, bs = d, s
-                bnx, bnz = (-dx / d, -dz / d) if d > 0.0 else (segs[s, S_NX], segs[s, S_NZ])
+            d2 = dx * dx + dz * dz
+            if d2 < best:
+                best, bs, vert, vx, vz = d2, s, True, dx, dz
         elif t >= segs[s, S_LEN]:
             ex = px - segs[s, S_BX]
             ez = pz - segs[s, S_BZ]
-            d = math.sqrt(ex * ex + ez * ez)
-            if d < best:
-                best, bs = d, s
-                bnx, bnz = (-ex / d, -ez / d) if d > 0.0 else (segs[s, S_NX], segs[s, S_NZ])
+            d2 = ex * ex + ez * ez
+            if d2 < best:
+                best, bs, vert, vx, vz = d2, s, True, ex, ez
         else:
-            d = -(dx * segs[s, S_NX] + dz * segs[s, S_NZ])
-            if abs(d) < best:
-                best, bs = abs(d), s
-                bnx, bnz = segs[s, S_NX], segs[s, S_NZ]
+            d = dx * segs[s, S_NX] + dz * segs[s, S_NZ]
+            d2 = d * d
+            if d2 < best:
+                best, bs, vert, vx = d2, s, False, d
+    if vert:
+        best = math.sqrt(best)
+        bnx, bnz = (-vx / best, -vz / best) if best > 0.0 else (segs[bs, S_NX], segs[bs, S_NZ])
+    else:
+        best = abs(vx)
+        bnx, bnz = segs[bs, S_NX], segs[bs, S_NZ]
     depth = best
     mus = segs[bs, S_MUS]
     mud = segs[bs, S_MUD]
@@ -588,7 +606,8 @@ def query_batch(segs, nseg, cors, cells, ncell, x0, b, px, pz, window: float = 0
     out = np.zeros((n, 7))
     for i in range(n):
         lo, hi = segment_window(cells[b], ncell[b], x0[b], nseg[b], segs[b], px[i] - window, px[i] + window)
-        d, nx, nz, s, mus, mud, pe = point_query(px[i], pz[i], segs[b], cors[b], lo, hi)
+        top = window_top(segs[b], lo, hi)
+        d, nx, nz, s, mus, mud, pe = point_query(px[i], pz[i], segs[b], cors[b], lo, hi, top)
         out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5], out[i, 6] = d, nx, nz, s, mus, mud, pe
     return out
 
