@@ -252,3 +252,24 @@ def test_depth_is_continuous_over_the_corner_region():
 def test_bad_terrain_raises_value_error_naming_the_field(factory, match):
     with pytest.raises(ValueError, match=match):
         factory()
+
+
+def test_vectorised_step_packing_equals_the_builders_bitwise():
+    from crawler_gym.physics.parameters import ContactLaw
+
+    rng = np.random.default_rng(1)
+    k = 300
+    sx = rng.uniform(-50, 50, k)
+    sh = np.where(rng.random(k) < 0.2, 0.0, rng.uniform(0, 1, k))
+    sh[:3] = [1.0, 0.004, 1e-9]  # full height, a step lower than twice the radius, a hair
+    g = np.stack([rng.uniform(0.5, 1, k), rng.uniform(0, 0.5, k)], 1)
+    st = np.stack([rng.uniform(0.5, 1, k), rng.uniform(0, 0.5, k)], 1)
+    law = ContactLaw()
+    fast = T.pack_steps(sx, sh, g, st, law, law.corner_radius)
+    ters = [
+        T.step_up(x, h, ground=tuple(a), step=tuple(b), law=law) if h > 0 else T.flat(tuple(a), law=law)
+        for x, h, a, b in zip(sx, sh, g, st, strict=True)
+    ]
+    ref = T.pack_terrains(ters)
+    for name in ("segs", "nseg", "corners", "ncor", "cells", "ncell", "x0", "zrange"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)

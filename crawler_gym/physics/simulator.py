@@ -142,7 +142,9 @@ class BatchSimulator:
         self.status = np.zeros(b, dtype=np.int8)
         self.time = np.zeros(b)
         self.terrains: list[Terrain | None] = [None] * b  # None: the step terrain of ``scen`` and ``fric``
-        self.tb: TerrainBatch = terrain_mod.pack_terrains([self._step_terrain(0)] * b)
+        c = self.params.contact
+        self.tb: TerrainBatch = terrain_mod.pack_steps(self.scen[:, 0], self.scen[:, 1], self.fric[:, 0],
+                                                       self.fric[:, 1], c, c.corner_radius)  # fmt: skip
         self.set_friction(self.params.ground_friction, self.params.step_friction)
 
     # ------------------------------------------------------------------------------------------------- set-up
@@ -274,7 +276,18 @@ class BatchSimulator:
         """Pack the terrains of crawlers ``ids`` into the padded arrays, growing them when a terrain needs more."""
         if len(ids) == 0:
             return
-        new = terrain_mod.pack_terrains([self.terrains[i] or self._step_terrain(i) for i in ids])
+        steps = [i for i in ids if self.terrains[i] is None]
+        other = [i for i in ids if self.terrains[i] is not None]
+        if steps:  # the step task's resets: vectorised, bitwise what the builders give
+            c = self.params.contact
+            sel = np.asarray(steps, dtype=int)
+            self._put(sel, terrain_mod.pack_steps(self.scen[sel, 0], self.scen[sel, 1], self.fric[sel, 0],
+                                                  self.fric[sel, 1], c, c.corner_radius))  # fmt: skip
+        if other:
+            self._put(np.asarray(other, dtype=int), terrain_mod.pack_terrains([self.terrains[i] for i in other]))
+
+    def _put(self, sel: np.ndarray, new: TerrainBatch) -> None:
+        """Write packed terrains ``new`` into rows ``sel`` of the padded arrays, growing them if needed."""
         tb = self.tb
         for name in ("segs", "corners", "cells"):
             old, add = getattr(tb, name), getattr(new, name)
@@ -282,7 +295,6 @@ class BatchSimulator:
                 wide = np.zeros((self.batch_size, add.shape[1], *old.shape[2:]), dtype=old.dtype)
                 wide[:, : old.shape[1]] = old
                 setattr(tb, name, wide)
-        sel = np.asarray(ids, dtype=int)
         for name in ("segs", "corners", "cells"):
             arr, add = getattr(tb, name), getattr(new, name)
             arr[sel] = 0

@@ -466,6 +466,72 @@ def pack_terrains(terrains: Sequence[Terrain], min_segments: int = 0, min_corner
     return out
 
 
+def pack_steps(step_x: np.ndarray, step_height: np.ndarray, ground: np.ndarray, step: np.ndarray, law: ContactLaw,
+               corner_radius: float) -> TerrainBatch:  # fmt: skip
+    """``pack_terrains`` of ``step_up(x, h, ground=..., step=...)`` per entry (``flat(ground)`` where h = 0), built
+    vectorised for the resets of the step task (bitwise the same arrays; ~100x faster than the builders).
+
+    ``ground``, ``step``: (K, 2) friction pairs (mu_s, mu_d), already validated."""
+    sx = np.asarray(step_x, dtype=float)
+    sh = np.asarray(step_height, dtype=float)
+    k = len(sx)
+    up = sh > 0.0
+    fl = ~up
+    segs = np.zeros((k, 5, SEG_COLS))
+    segs[..., S_CA] = segs[..., S_CB] = -1.0
+    # Vertices of the extended profile: step (x - 1 - EXT, 0), (x - 1, 0), (x, 0), (x, h), (x + 1, h), (x + 1 + EXT,
+    # h); flat (-1 - EXT, 0), (-1, 0), (1, 0), (1 + EXT, 0) (exactly as the builders write them).
+    xa, xe = sx - 1.0, sx + 1.0
+    vx = np.stack([xa - EXTENSION, xa, sx, sx, xe, xe + EXTENSION], axis=1)
+    vz = np.stack([0 * sh, 0 * sh, 0 * sh, sh, sh, sh], axis=1)
+    vx[fl, :4] = (-1.0 - EXTENSION, -1.0, 1.0, 1.0 + EXTENSION)
+    vz[fl] = 0.0
+    nseg = np.where(up, 5, 3)
+    ax, az, bx, bz = vx[:, :-1], vz[:, :-1], vx[:, 1:], vz[:, 1:]
+    ln = np.hypot(bx - ax, bz - az)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx, tz = (bx - ax) / ln, (bz - az) / ln
+    cols = [ax, az, bx, bz, tx, tz, -tz, tx, ln]
+    for c, v in zip((S_AX, S_AZ, S_BX, S_BZ, S_TX, S_TZ, S_NX, S_NZ, S_LEN), cols, strict=True):
+        segs[..., c] = v
+    # Surfaces: ground, ground, face (wall), top, top for a step; ground thrice for flat ground.
+    for j, (fr, p) in enumerate([(ground, law.p_ground), (ground, law.p_ground), (step, law.p_wall),
+                                 (step, law.p_ground), (step, law.p_ground)]):  # fmt: skip
+        segs[:, j, S_MUS], segs[:, j, S_MUD], segs[:, j, S_P] = fr[:, 0], fr[:, 1], p
+    segs[fl, :3, S_MUS], segs[fl, :3, S_MUD], segs[fl, :3, S_P] = ground[fl, 0:1], ground[fl, 1:2], law.p_ground
+    segs[fl, 3:] = 0.0
+    # The step edge: the 90 deg convex corner between face (segment 2) and top (segment 3), as ``_corner_rows``.
+    phi = math.atan2(1.0, 0.0)
+    half = math.tan(0.5 * phi)
+    bis = np.array([-1.0, 1.0])
+    bis /= np.hypot(*bis)
+    rho = np.minimum(corner_radius, 0.5 * np.minimum(ln[:, 2], ln[:, 3]) / half)
+    centre = np.stack([sx, sh], axis=1) - bis[None] * (rho / math.cos(0.5 * phi))[:, None]
+    corners = np.zeros((k, 1, COR_COLS))
+    corners[:, 0, K_CX], corners[:, 0, K_CZ], corners[:, 0, K_R] = centre[:, 0], centre[:, 1], rho
+    corners[:, 0, K_VX], corners[:, 0, K_VZ] = sx, sh
+    corners[:, 0, [K_NAX, K_NAZ, K_NBX, K_NBZ]] = (-1.0, 0.0, -0.0, 1.0)
+    corners[:, 0, K_PHI] = phi
+    corners[:, 0, K_SMK] = CORNER_BAND * 4.0 * rho * (1.0 - math.cos(0.5 * phi))
+    corners[:, 0, K_SA], corners[:, 0, K_SB] = 2.0, 3.0
+    corners[fl] = 0.0
+    segs[up, 2, S_CB] = 0.0
+    segs[up, 3, S_CA] = 0.0
+    ncor = up.astype(np.int64)
+    x0 = np.where(up, xa, -1.0)
+    last = np.where(up, xe, 1.0)
+    ncell = (np.ceil((last - x0) / CELL_WIDTH)).astype(np.int64) + 1
+    m = int(ncell.max())
+    starts = x0[:, None] + CELL_WIDTH * np.arange(m)[None]
+    ends = np.where(np.arange(5)[None] < nseg[:, None], bx, np.inf)  # the padding rows never count
+    cells = (ends[:, :, None] < starts[:, None, :]).sum(axis=1)  # searchsorted(bx, start, "left") per row
+    cells = np.minimum(cells, (nseg - 1)[:, None])
+    cells[np.arange(m)[None] >= ncell[:, None]] = 0
+    zrange = np.stack([np.zeros(k), np.maximum(sh, 0.0)], axis=1)
+    return TerrainBatch(segs=segs, nseg=nseg.astype(np.int64), corners=corners, ncor=ncor, cells=cells.astype(np.int64),
+                        ncell=ncell, x0=x0, zrange=zrange)  # fmt: skip
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Compiled query (used by the kernel) and its NumPy reference
 # ---------------------------------------------------------------------------------------------------------------
