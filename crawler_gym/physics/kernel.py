@@ -436,6 +436,41 @@ def advance_serial(n_sub, state, belt, xis, contact, scen, fric, table, feats, c
 
 
 @nb.njit(cache=True)
+def contact_depths(state, belt, scen, table, feats, cst, depth):
+    """(B, N + 1) contact depths [m] of the current state (the points at their current belt phase, then the step
+    edge), with the kernel's geometry; <= 0 is no contact. For diagnostics (``mechanical_energy``)."""
+    m_tab = table.shape[0] - 1
+    n_pts = depth.shape[1] - 1
+    for b in range(state.shape[0]):
+        cb = cst[b]
+        length = cb[C_LEN]
+        scale = m_tab / length
+        spacing = length / n_pts
+        x, z, th = state[b, 0], state[b, 1], state[b, 2]
+        c, s = math.cos(th), math.sin(th)
+        sx, sh = scen[b, 0], scen[b, 1]
+        rho = min(cb[C_RHO], 0.5 * sh) if sh > 0.0 else 0.0
+        for i in range(n_pts):
+            si = belt[b, 0] + i * spacing
+            if si >= length:
+                si -= length
+            ui = si * scale
+            j = int(ui)
+            if j >= m_tab:
+                j = m_tab - 1
+            f = ui - j
+            lx = table[j, 0] * (1.0 - f) + table[j + 1, 0] * f + cb[C_OX]
+            lz = table[j, 1] * (1.0 - f) + table[j + 1, 1] * f + cb[C_OZ]
+            depth[b, i] = _terrain(x + c * lx - s * lz, z + s * lx + c * lz, sx, sh, rho)[0]
+        depth[b, n_pts] = 0.0
+        if sh > 0.0:
+            ccx, ccz = sx + rho - x, sh - rho - z
+            qx = c * ccx + s * ccz - cb[C_OX]
+            qz = -s * ccx + c * ccz - cb[C_OZ]
+            depth[b, n_pts] = rho - _belt_closest(qx, qz, feats)[0]
+
+
+@nb.njit(cache=True)
 def static_rest(pts, cst, ids, pose):
     """Rest pose on flat ground, belt stopped, of crawlers ``ids``: the (CG height, pitch) at which the normal
     springs of the reference points (body-frame positions ``pts`` (N, 2) of the nominal belt geometry, shifted by

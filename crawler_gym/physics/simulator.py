@@ -357,19 +357,30 @@ class BatchSimulator:
         """(B, 2) summed contact force of the last substep [N]."""
         return self.contact_forces_world().sum(axis=1)
 
+    def contact_depths(self) -> np.ndarray:
+        """(B, N + 1) contact depths of the current state [m] (reference points, then the step edge; <= 0: none)."""
+        depth = np.zeros((self.batch_size, self.n_points + 1))
+        kernel.contact_depths(self.state, self.belt, self.scen, self.table, self.feats, self.cst, depth)
+        return depth
+
     def mechanical_energy(self) -> np.ndarray:
-        """(B,) kinetic + gravitational + elastic (normal and tangential contact springs) energy [J]."""
+        """(B,) kinetic + gravitational + elastic energy [J] of the current state, all taken after the last substep:
+        the normal springs at the current contact depths, the tangential springs of the contacts that stay closed
+        (their ``xi`` carries on; a contact that opens or is new has none). Belt stopped, it never rises except by
+        a bounded, dt-shrinking amount on a substep in which a contact opens (tests/test_physics_energy.py)."""
         cst = self.cst
         m, inertia = cst[:, kernel.C_MASS], cst[:, kernel.C_INERTIA]
         v = self.state[:, 3:6]
         kin = 0.5 * m * (v[:, 0] ** 2 + v[:, 1] ** 2) + 0.5 * inertia * v[:, 2] ** 2
         grav = -m * (cst[:, kernel.C_GX] * self.state[:, 0] + cst[:, kernel.C_GZ] * self.state[:, 1])
-        k, n = cst[:, kernel.C_K, None], self.params.contact.n
-        active = self.out[..., kernel.O_DEPTH] > 0
-        el = k / (n + 1) * (
-            np.abs(self.out[..., kernel.O_DEPTH]) ** (n + 1) + np.abs(self.out[..., kernel.O_XI]) ** (n + 1)
-        )
-        return kin + grav + np.where(active, el, 0.0).sum(axis=1)
+        k, n, unit = cst[:, kernel.C_K, None], self.params.contact.n, self.params.contact.length_unit
+        depth = self.contact_depths()
+        active = depth > 0.0
+        held = active & (self.contact != FREE)
+        # Energy of the law k (d / unit)^n integrated over d: k unit / (n + 1) (d / unit)^(n + 1).
+        normal = np.where(active, k * unit / (n + 1) * (np.abs(depth) / unit) ** (n + 1), 0.0)
+        tang = np.where(held, k * unit / (n + 1) * (np.abs(self.xi) / unit) ** (n + 1), 0.0)
+        return kin + grav + (normal + tang).sum(axis=1)
 
     def climbed(self, tol: float = 0.03) -> np.ndarray:
         """(B,) bool: the ``Trajectory.climbed`` criterion (see ``simulate``)."""
