@@ -90,8 +90,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args(argv)
     dt = DEFAULT_PARAMS.dt
-    n_pts = DEFAULT_PARAMS.geometry.n_points
-    print(f"# crawler_gym physics benchmark: {n_pts} belt points + 1 edge contact per crawler, dt = {dt * 1e3:g} ms")
+    n_shoes = DEFAULT_PARAMS.geometry.n_shoes
+    print(f"# crawler_gym physics benchmark: {n_shoes} track shoes + 1 edge contact per crawler, dt = {dt * 1e3:g} ms")
 
     rows = []
     for batch, steps in ((1, 20000), (64, 2000), (256, 1000)):

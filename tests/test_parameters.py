@@ -24,8 +24,14 @@ from crawler_gym.physics.parameters import CONCRETE, TILE, check_range
         (lambda: CrawlerGeometry(mass=float("nan")), r"CrawlerGeometry\.mass must be finite"),
         (lambda: CrawlerGeometry(length=float("inf")), r"CrawlerGeometry\.length must be finite"),
         (lambda: CrawlerGeometry(rear_radius=0.0), r"CrawlerGeometry\.rear_radius must be in \(0"),
-        (lambda: CrawlerGeometry(n_points=2), r"CrawlerGeometry\.n_points must be an int in \[4, 4096\]"),
-        (lambda: CrawlerGeometry(n_points=10.5), r"CrawlerGeometry\.n_points"),
+        (lambda: CrawlerGeometry(n_shoes=2), r"CrawlerGeometry\.n_shoes must be an int in \[4, 4096\]"),
+        (lambda: CrawlerGeometry(n_shoes=10.5), r"CrawlerGeometry\.n_shoes"),
+        (
+            lambda: CrawlerGeometry(n_shoes=512),
+            r"CrawlerGeometry\.n_shoes must give a track shoe pitch in \[10, 60\] mm on this 1\.505 m belt, "
+            r"i.e. n_shoes in \[26, 150\]; got 512 \(2\.9 mm\)",
+        ),
+        (lambda: CrawlerGeometry(n_shoes=20), r"n_shoes in \[26, 150\]; got 20 \(75\.2 mm\)"),
         (lambda: CrawlerGeometry(cg_forward=5.0), r"CrawlerGeometry\.cg_forward must be in \[0"),
         (lambda: CrawlerGeometry(inertia=-2.0), r"CrawlerGeometry\.inertia"),
         (lambda: Friction(0.5, 0.6), r"Friction\.mu_d must be in \[0, mu_s=0\.5\]"),

@@ -2,7 +2,8 @@
 
 Body frame: origin at the centre of gravity, x forward, z up. The belt is wrapped around the wheels (rear
 sprocket, front sprocket, optional front idler): the convex hull of the circles, travelled clockwise (lower run
-backwards, upper run forwards) as in the paper's Fig. 1. Reference points are equally spaced along it. The
+backwards, upper run forwards) as in the paper's Fig. 1. The track shoes (one reference point each) are equally
+spaced along it. The
 orbit is tabulated at uniform arc length (the compiled kernel interpolates it without trigonometry) and also
 kept as exact features (segments and arcs) for the contact of the step edge against the belt surface.
 
@@ -71,11 +72,8 @@ def _axles(g: CrawlerGeometry) -> tuple[np.ndarray, np.ndarray]:
 
 def wheels(g: CrawlerGeometry) -> list[tuple[float, float, float]]:
     """Body-frame (x, z, radius) of the rear sprocket, the front sprocket and, if any, the front idler."""
-    rear, front = _axles(g)
-    out = [(float(rear[0]), float(rear[1]), g.rear_radius), (float(front[0]), float(front[1]), g.front_radius)]
-    if g.idler_radius > 0.0:
-        out.append((float(rear[0] + g.idler_forward), float(rear[1] - g.rear_radius + g.idler_radius), g.idler_radius))
-    return out
+    rear, _ = _axles(g)
+    return [(float(rear[0] + x), float(rear[1] + z), r) for x, z, r in g.wheel_circles()]
 
 
 def _hull(points: np.ndarray) -> np.ndarray:

@@ -1,13 +1,14 @@
 """The compiled substep loop: belt contacts against the terrain, forces, rigid-body update.
 
-All arrays are batch-first (``B`` crawlers, ``N`` reference points each). One call advances every crawler by
+All arrays are batch-first (``B`` crawlers, ``N`` track shoes each: the paper's crawler track elements, one
+reference point per shoe, Sec. 2 and Fig. 1). One call advances every crawler by
 ``n_sub`` substeps of ``dt``; one crawler is a batch of one, so the single env and the vector env share this code.
 
 Per substep and crawler (paper Fig. 4 flowchart):
 
 1. belt speed follows the command, rate-limited (``max_accel``) and bounded (``max_speed``);
-2. reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position ``r0 + A r_i`` (Eq. 1),
-   velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
+2. the shoes' reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position
+   ``r0 + A r_i`` (Eq. 1), velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
 3. contacts: every reference point against the ground, the step top and the step face (nearest-face normal),
    plus one contact of the step's rounded edge against the belt surface (the edge is a convex corner: it meets
    the belt between reference points, with the belt's normal; points ignore the edge's rounding square);

@@ -10,8 +10,11 @@ normal force, stick-spring / Coulomb tangential force, Tables 1-2, Eqs. 1-17).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields
+
+import numpy as np
 
 # ---------------------------------------------------------------------------------------------------------------
 # Validation helpers
@@ -188,24 +191,62 @@ class CrawlerGeometry:
     cg_forward: float = 0.236
     # Open: CG on the rear axle line, half the body height above the ground (no data in the paper).
     cg_up: float = 0.0
-    # Open: 48 belt reference points (32 mm pitch on the 1.54 m orbit): ~15 on the ground; fewer make the step
-    # edge sink between points, more cost time linearly.
-    n_points: int = 48
+    # Open: 48 track shoes (31.4 mm pitch on the 1.505 m belt), the paper's "crawler track elements", one reference
+    # point each (Sec. 2, Fig. 1); ~15 rest on the ground. The contact law acts per shoe, so the shoe count is a
+    # physical property of the belt (its stiffness per length), not a resolution: the 160 / 165 mm calibration holds
+    # for 48 shoes, and another count is another crawler (docs/physics.md, "Sensitivity").
+    n_shoes: int = 48
     # Open: pitch inertia of a uniform 660 x 195 mm box of 25 kg about its centre, m (L^2 + H^2) / 12.
     inertia: float | None = None
 
     def __post_init__(self) -> None:
         _validate_all(self, GEOMETRY_RANGES)
-        if isinstance(self.n_points, bool) or not isinstance(self.n_points, int) or not 4 <= self.n_points <= 4096:
-            raise ValueError(f"CrawlerGeometry.n_points must be an int in [4, 4096], got {self.n_points!r}")
+        ns = self.n_shoes
+        if isinstance(ns, bool) or not isinstance(ns, int) or not 4 <= ns <= 4096:
+            raise ValueError(f"CrawlerGeometry.n_shoes must be an int in [4, 4096], got {ns!r}")
         if self.wheelbase <= abs(self.rear_radius - self.front_radius):
             raise ValueError(
                 "CrawlerGeometry.length must exceed rear_radius + front_radius + |rear_radius - front_radius| "
                 f"(sprockets would overlap), got length={self.length:g}"
             )
         check_range("CrawlerGeometry.cg_forward", self.cg_forward, 0.0, self.wheelbase)
+        lo, hi = self.shoe_pitch_range
+        if not lo <= self.shoe_pitch <= hi:
+            n_lo, n_hi = math.ceil(self.belt_length / hi), math.floor(self.belt_length / lo)
+            raise ValueError(
+                f"CrawlerGeometry.n_shoes must give a track shoe pitch in [{lo * 1e3:g}, {hi * 1e3:g}] mm on this "
+                f"{self.belt_length:.3f} m belt, i.e. n_shoes in [{n_lo}, {n_hi}]; got {ns} "
+                f"({self.shoe_pitch * 1e3:.1f} mm)"
+            )
         if self.inertia is not None:
             check_spec("CrawlerGeometry.inertia", self.inertia, INERTIA_RANGE)
+
+    def wheel_circles(self) -> list[tuple[float, float, float]]:
+        """(x, z, radius) of the rear sprocket, the front sprocket and, if any, the front idler, relative to the rear
+        axle (``geometry.wheels`` places them in the body frame)."""
+        out = [(0.0, 0.0, self.rear_radius), (self.wheelbase, self.front_raise, self.front_radius)]
+        if self.idler_radius > 0.0:
+            out.append((self.idler_forward, self.idler_radius - self.rear_radius, self.idler_radius))
+        return out
+
+    @property
+    def belt_length(self) -> float:
+        """Length of the belt, the convex hull of the wheels [m]: Cauchy's perimeter formula, the integral of the
+        hull's support function ``max_i (c_i . u(phi) + r_i)`` over the direction (within 1e-6 of the exact
+        ``geometry.build_orbit(...).length``)."""
+        return _belt_length(tuple(self.wheel_circles()))
+
+    @property
+    def shoe_pitch(self) -> float:
+        """Track shoe pitch [m]: the belt length per shoe."""
+        return self.belt_length / self.n_shoes
+
+    @property
+    def shoe_pitch_range(self) -> tuple[float, float]:
+        """Allowed shoe pitch [m]. Below 10 mm a "shoe" is no rigid track element any more (a per-shoe law would just
+        make the belt stiffer as shoes are added); above the diameter of the smallest wheel a rigid shoe cannot wrap
+        that wheel."""
+        return 0.010, 2.0 * min(r for _, _, r in self.wheel_circles())
 
     @property
     def wheelbase(self) -> float:
@@ -218,6 +259,14 @@ class CrawlerGeometry:
         if self.inertia is not None:
             return float(self.inertia)
         return self.mass * (self.length**2 + self.height**2) / 12.0
+
+
+@functools.lru_cache(maxsize=64)
+def _belt_length(circles: tuple[tuple[float, float, float], ...]) -> float:
+    phi = np.linspace(0.0, 2.0 * math.pi, 8192, endpoint=False)
+    c = np.array(circles)
+    support = (c[:, :1] * np.cos(phi) + c[:, 1:2] * np.sin(phi) + c[:, 2:3]).max(axis=0)
+    return float(support.mean() * 2.0 * math.pi)
 
 
 # ---------------------------------------------------------------------------------------------------------------

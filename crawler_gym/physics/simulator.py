@@ -90,7 +90,7 @@ class BatchSimulator:
         incline = check_range("incline", incline, -math.pi / 2, math.pi / 2, low_open=True, high_open=True)
         self.batch_size = int(batch_size)
         self.orbit: Orbit = build_orbit(self.params.geometry)
-        self.n_points = self.params.geometry.n_points
+        self.n_shoes = self.params.geometry.n_shoes
         self._radius = float(np.hypot(*self.orbit.table[:, :2].T).max())
         row = kernel.pack_constants(self.params, self.orbit.length, self._radius, incline)
         # Per-crawler constants (B, N_CONST): every row the nominal crawler until ``set_crawler`` overrides it.
@@ -99,16 +99,16 @@ class BatchSimulator:
         g = self.params.geometry
         self._cg_nominal = np.array([g.cg_forward, g.cg_up])
         self._cg = np.tile(self._cg_nominal, (self.batch_size, 1))  # per-crawler CG in the belt geometry's frame
-        # Reference points at belt phase 0 in the nominal body frame (the static rest solve of ``place``).
-        self._pts0 = np.ascontiguousarray(self.orbit.sample(self.orbit.length / self.n_points
-                                                            * np.arange(self.n_points))[0])  # fmt: skip
+        # Track shoes at belt phase 0 in the nominal body frame (the static rest solve of ``place``).
+        self._pts0 = np.ascontiguousarray(self.orbit.sample(self.orbit.length / self.n_shoes
+                                                            * np.arange(self.n_shoes))[0])  # fmt: skip
         self._check_stability(np.arange(self.batch_size))
         self.table = np.ascontiguousarray(self.orbit.table)
         self.feats = np.ascontiguousarray(self.orbit.features)
-        b, n = self.batch_size, self.n_points
+        b, n = self.batch_size, self.n_shoes
         self.state = np.zeros((b, 6))  # x, z, pitch, vx, vz, omega (CG, world frame)
         self.belt = np.zeros((b, 3))  # phase [m], speed [m/s], command [m/s]
-        # Contact slots: the N reference points, then the step edge against the belt surface.
+        # Contact slots: the N track shoes (one reference point each), then the step edge against the belt surface.
         self.xi = np.zeros((b, n + 1))  # tangential displacement of each contact [m]
         self.contact = np.zeros((b, n + 1), dtype=np.int8)
         self.scen = np.zeros((b, 2))  # step face x [m], step height [m]
@@ -122,6 +122,11 @@ class BatchSimulator:
     @property
     def dt(self) -> float:
         return self.params.dt
+
+    @property
+    def n_points(self) -> int:
+        """Alias of ``n_shoes`` (the former name, still read by ``envs/rendering.py``)."""
+        return self.n_shoes
 
     def _ids(self, idx) -> np.ndarray:
         if idx is None:
@@ -320,12 +325,12 @@ class BatchSimulator:
         return self._to_world(self.orbit.front_axle[None] + self.body_offset[:, None])[:, 0]
 
     def point_offsets(self) -> np.ndarray:
-        """(B, N) arc lengths of the reference points along the orbit."""
-        spacing = self.orbit.length / self.n_points
-        return (self.belt[:, :1] + spacing * np.arange(self.n_points)[None]) % self.orbit.length
+        """(B, N) arc lengths of the track shoes along the orbit."""
+        spacing = self.orbit.length / self.n_shoes
+        return (self.belt[:, :1] + spacing * np.arange(self.n_shoes)[None]) % self.orbit.length
 
     def points_world(self) -> np.ndarray:
-        """(B, N, 2) world positions of the belt reference points."""
+        """(B, N, 2) world positions of the track shoes (their reference points)."""
         pos, _ = self.orbit.sample(self.point_offsets())
         pos = pos + self.body_offset[:, None]
         c, s = np.cos(self.state[:, 2])[:, None], np.sin(self.state[:, 2])[:, None]
@@ -340,7 +345,7 @@ class BatchSimulator:
 
     @property
     def normal_forces(self) -> np.ndarray:
-        """(B, N + 1) normal contact forces of the last substep [N] (reference points, then the step edge)."""
+        """(B, N + 1) normal contact forces of the last substep [N] (track shoes, then the step edge)."""
         return self.out[:, :, kernel.O_FN].copy()
 
     @property
@@ -348,7 +353,7 @@ class BatchSimulator:
         return self.out[:, :, kernel.O_FT].copy()
 
     def contact_forces_world(self) -> np.ndarray:
-        """(B, N + 1, 2) world contact force vectors of the last substep [N] (reference points, then the edge)."""
+        """(B, N + 1, 2) world contact force vectors of the last substep [N] (track shoes, then the edge)."""
         o = self.out
         fn, ft, nx, nz = o[..., kernel.O_FN], o[..., kernel.O_FT], o[..., kernel.O_NX], o[..., kernel.O_NZ]
         return np.stack([fn * nx + ft * nz, fn * nz - ft * nx], axis=-1)
@@ -358,8 +363,8 @@ class BatchSimulator:
         return self.contact_forces_world().sum(axis=1)
 
     def contact_depths(self) -> np.ndarray:
-        """(B, N + 1) contact depths of the current state [m] (reference points, then the step edge; <= 0: none)."""
-        depth = np.zeros((self.batch_size, self.n_points + 1))
+        """(B, N + 1) contact depths of the current state [m] (track shoes, then the step edge; <= 0: none)."""
+        depth = np.zeros((self.batch_size, self.n_shoes + 1))
         kernel.contact_depths(self.state, self.belt, self.scen, self.table, self.feats, self.cst, depth)
         return depth
 
