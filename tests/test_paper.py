@@ -39,3 +39,19 @@ def test_start_gap_does_not_move_the_threshold_out_of_the_paper_bracket():
 
 def test_baseline_speed_is_documented_default():
     assert simulate(0.1, duration=0.5).speed == DEFAULT_PARAMS.baseline_speed
+
+
+def test_a_0m_step_and_lo_0_are_refused_with_their_meaning():
+    with pytest.raises(ValueError, match=r"step_height must be in \(0, 1\].*a 0 m step is flat ground"):
+        simulate(0.0)
+    with pytest.raises(ValueError, match=r"step_heights must be in \(0, 1\].*nothing to climb"):
+        climbs(np.array([0.0, 0.1]))
+    with pytest.raises(ValueError, match=r"lo must be in \(0, 1\]"):
+        climb_threshold(lo=0.0)
+
+
+def test_an_unbracketed_threshold_says_so_instead_of_returning_an_end():
+    with pytest.raises(ValueError, match=r"not bracketed: lo = 0\.17 m is not climbed"):
+        climb_threshold(lo=0.17, hi=0.2)
+    with pytest.raises(ValueError, match=r"not bracketed: hi = 0\.15 m is climbed"):
+        climb_threshold(lo=0.12, hi=0.15)

@@ -97,7 +97,7 @@ def test_bad_step_and_shapes_raise():
         sim.advance(0)
     with pytest.raises(ValueError, match="batch_size must be an int >= 1"):
         BatchSimulator(0)
-    with pytest.raises(ValueError, match=r"step_height must be in \[0, 1\]"):
+    with pytest.raises(ValueError, match=r"step_height must be in \(0, 1\]"):  # simulate: 0 m is no step
         simulate(-0.1)
 
 

@@ -54,6 +54,14 @@ class Trajectory:
                 w.writerow([f"{v:.6g}" for v in row])
 
 
+def _check_height(name: str, h: float) -> float:
+    """A step height of ``simulate`` / ``climbs``: in (0, 1] m (0 m is flat ground, there is nothing to climb)."""
+    try:
+        return check_range(name, h, 0.0, 1.0, low_open=True)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (a 0 m step is flat ground: there is nothing to climb)") from None
+
+
 def _with_dt(params: CrawlerParams | None, dt: float) -> CrawlerParams:
     p = params or DEFAULT_PARAMS
     return p if dt == p.dt else replace(p, dt=dt)
@@ -92,7 +100,8 @@ def simulate(
     """Run the crawler at constant belt speed from rest on the ground into a step.
 
     Args:
-        step_height: step height [m], in [0, 1].
+        step_height: step height [m], in (0, 1]. A 0 m step is no step (flat ground, nothing to climb) and is
+            refused: run ``BatchSimulator.place(step_height=0)`` for flat-ground runs.
         speed: belt speed command [m/s], in (0, max_speed]; None: ``params.baseline_speed``.
         duration: simulated time [s]; None: ``default_duration(speed)``.
         dt: physics step [s] (the paper's 1 ms by default).
@@ -106,7 +115,7 @@ def simulate(
     p = _with_dt(params, dt)
     speed = p.baseline_speed if speed is None else speed
     check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)  # before it divides the duration
-    check_range("step_height", step_height, 0.0, 1.0)
+    _check_height("step_height", step_height)
     duration = default_duration(speed, p, start_gap) if duration is None else duration
     check_range("duration", duration, 0.0, 1e5, low_open=True)
     check_range("record_dt", record_dt, p.dt, 10.0)
@@ -161,6 +170,8 @@ def climbs(step_heights: np.ndarray, speed: float | None = None, params: Crawler
     p = _with_dt(params, dt)
     speed = p.baseline_speed if speed is None else speed
     hs = np.atleast_1d(np.asarray(step_heights, dtype=float))
+    for h in hs:
+        _check_height("step_heights", h)
     gap = kw.get("start_gap", DEFAULT_START_GAP)
     check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)
     sim = _start_run(hs, speed, p, gap, kw.get("step_friction"), kw.get("ground_friction"))
@@ -186,14 +197,17 @@ def climb_threshold(
 ) -> float:
     """Bisected constant-speed climb threshold [m]: the lowest step height that is not climbed, to ``tol``.
 
-    Each round evaluates 8 heights in one batch, so the bracket shrinks 9-fold per round."""
-    check_range("lo", lo, 0.0, 1.0)
+    ``lo`` must be climbed and ``hi`` not (the bracket), both in (0, 1] m: a 0 m step is no step, so there is no
+    threshold at 0; a bracket that does not hold raises ``ValueError`` ("not bracketed") instead of returning an
+    end of it. Each round evaluates 8 heights in one batch, so the bracket shrinks 9-fold per round."""
+    check_range("lo", lo, 0.0, 1.0, low_open=True)
     check_range("hi", hi, lo, 1.0, low_open=True)
+    check_range("tol", tol, 1e-6, 0.1)
     ok = climbs(np.array([lo, hi]), speed, params, dt, **kw)
     if not ok[0]:
-        return lo
+        raise ValueError(f"climb_threshold: not bracketed: lo = {lo:g} m is not climbed (the threshold is lower)")
     if ok[1]:
-        return hi
+        raise ValueError(f"climb_threshold: not bracketed: hi = {hi:g} m is climbed (the threshold is higher)")
     while hi - lo > tol:
         hs = np.linspace(lo, hi, 10)[1:-1]
         ok = climbs(hs, speed, params, dt, **kw)
