@@ -2,11 +2,13 @@
 
     python benchmarks/bench_physics.py [--repeats 5]
 
-Figures (median of the repeats): simulated seconds per wall second for one crawler at dt = 1 ms; crawler-substeps
+Figures (median of the repeats): simulated seconds per wall second for one crawler at dt = 1 ms, for the kernel
+and for the public ``simulate()`` (recording and the climb criterion included) in the same run; crawler-substeps
 per second for batches of 1, 64 and 256 (the batch runs on all cores); the per-substep cost of the compiled kernel
 against a vectorised NumPy evaluation of the same belt-point contacts (orbit lookup, terrain, Hunt-Crossley and
-spring forces, sums); and the start-up cost of a second process with the numba cache warm. Targets: >= 1,000
-sim-s/wall-s for one crawler, >= 3 M crawler-substeps/s for 256, < 2 s JIT cost in a warm second process.
+spring forces, sums); the start-up cost of a second process with the numba cache warm; and the cost of ``place``
+with per-crawler values. Targets: >= 1,000 sim-s/wall-s for one crawler (kernel and simulate()), >= 3 M
+crawler-substeps/s for 256, < 2 s JIT cost in a warm second process, place() < 1 ms per crawler.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import time
 
 import numpy as np
 
-from crawler_gym.physics import DEFAULT_PARAMS, BatchSimulator
+from crawler_gym.physics import DEFAULT_PARAMS, BatchSimulator, simulate
 
 
 def _time(fn, repeats: int) -> float:
@@ -101,6 +103,10 @@ def main(argv: list[str] | None = None) -> None:
         rows.append((batch, rate, rate * dt / batch))
     one = _driving_batch(1)
     t_kernel = _time(lambda: one.advance(2000), args.repeats) / 2000
+    # The public simulate(): one constant-speed run (records every 10 ms, climb criterion on every record).
+    sim_dur = 20.0
+    t_simulate = _time(lambda: simulate(0.16, duration=sim_dur, stop_on_climb=False), args.repeats)
+    kernel_rate = rows[0][2]
     t_numpy = _time(lambda: [numpy_reference_substep(one) for _ in range(200)], args.repeats) / 200
     big = _driving_batch(256)
     t_kernel_b = _time(lambda: big.advance(200), args.repeats) / 200
@@ -130,11 +136,15 @@ def main(argv: list[str] | None = None) -> None:
     print(f"second process, numba cache warm: import + first steps {startup:.2f} s "
           f"(reference: bare 'import numba, numpy' {ref_import:.2f} s)")  # fmt: skip
     print()
+    print(f"simulate(0.16 m, {sim_dur:g} s, records every 10 ms): {sim_dur / t_simulate:,.0f} sim-s per wall-s "
+          f"(the kernel alone, same run: {kernel_rate:,.0f}; ratio {sim_dur / t_simulate / kernel_rate:.2f})")
+    print()
     print(f"place() with per-crawler values (set_crawler + static rest solve): {place_cost[1] * 1e3:.3f} ms for 1 "
           f"crawler, {place_cost[1000] * 1e3:.4f} ms per crawler for 1000 (nominal crawler, cached 10 s settle: "
           f"{place_nominal * 1e3:.3f} ms)")  # fmt: skip
     print()
     print("targets: 1 crawler >= 1,000 sim-s/wall-s:", "met" if rows[0][2] >= 1000 else "NOT met")
+    print("         simulate() >= 1,000 sim-s/wall-s:", "met" if sim_dur / t_simulate >= 1000 else "NOT met")
     print("         256 crawlers >= 3,000,000 crawler-substeps/s:", "met" if rows[2][1] >= 3e6 else "NOT met")
     print("         warm JIT start < 2 s:", "met" if startup < 2.0 else "NOT met")
     print("         place() < 1 ms per crawler with per-crawler values:",

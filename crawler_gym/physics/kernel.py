@@ -437,6 +437,26 @@ def advance_serial(n_sub, state, belt, xis, contact, scen, fric, table, feats, c
 
 
 @nb.njit(cache=True)
+def advance_record(n_rec, every, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, rec,
+                   max_pitch):  # fmt: skip
+    """Crawler 0: ``n_rec`` times advance ``every`` substeps and record (x, z, pitch, vx, vz, omega, belt speed)
+    into ``rec[i]``; stops after a record with |pitch| > ``max_pitch`` or when the crawler diverges (its record
+    is then not written). Returns the number of records written. (``simulate``'s loop, without Python per
+    record.)"""
+    acc = np.zeros(N_ACC)
+    for i in range(n_rec):
+        _advance_one(0, every, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc)
+        if status[0] != 0:
+            return i
+        for q in range(6):
+            rec[i, q] = state[0, q]
+        rec[i, 6] = belt[0, 1]
+        if abs(state[0, 2]) > max_pitch:
+            return i + 1
+    return n_rec
+
+
+@nb.njit(cache=True)
 def contact_depths(state, belt, scen, table, feats, cst, depth):
     """(B, N + 1) contact depths [m] of the current state (the points at their current belt phase, then the step
     edge), with the kernel's geometry; <= 0 is no contact. For diagnostics (``mechanical_energy``)."""

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import kernel
 from .parameters import DEFAULT_PARAMS, CrawlerParams, Friction, check_range
-from .simulator import BatchSimulator, raise_diverged
+from .simulator import BatchSimulator, climb_criterion, raise_diverged
 
 #: Gap between the crawler's front and the step face at the start [m] (the paper does not give it).
 DEFAULT_START_GAP = 0.20
@@ -123,41 +124,63 @@ def simulate(
 
     sim = _start_run(np.array([step_height]), speed, p, start_gap, step_friction, ground_friction)
     n = int(math.ceil(duration / (every * p.dt)))
-    rec = np.empty((n + 1, 9))
-    k_end = n
+    # The compiled loop records every ``every`` substeps; the climb criterion is evaluated on the recorded poses
+    # chunk by chunk (1 s of records), the same criterion ``BatchSimulator.climbed`` applies to the live state.
+    raw = np.empty((n + 1, 7))  # x, z, pitch, vx, vz, omega, belt speed
+    raw[0, :6] = sim.state[0]
+    raw[0, 6] = sim.belt[0, 1]
+    t = np.concatenate([[0.0], np.cumsum(np.full(n, every * p.dt))])  # as advance() accumulates sim.time
+    outline = sim.climb_outline()
+    sx, sh = sim.scen[0, 0], sim.scen[0, 1]
+    chunk = max(1, int(round(1.0 / (every * p.dt))))
     climb_time = None
-
-    def record(i: int) -> None:
-        rec[i, 0] = sim.time[0]
-        rec[i, 1:3] = sim.state[0, :2]
-        rec[i, 3:5] = sim.front_sprocket[0]
-        rec[i, 5:7] = sim.rear_sprocket[0]
-        rec[i, 7] = sim.state[0, 2]
-        rec[i, 8] = sim.belt[0, 1]
-
-    record(0)
-    for i in range(1, n + 1):
-        sim.advance(every)
-        record(i)
-        if climb_time is None and sim.climbed()[0]:
-            climb_time = float(sim.time[0])
-        if stop_on_climb and climb_time is not None and sim.time[0] >= climb_time + 1.0:
-            k_end = i
+    k_end = n
+    done = 0  # records written after the initial one
+    while done < n:
+        m = min(chunk, n - done)
+        got = kernel.advance_record(
+            m, every, sim.state, sim.belt, sim.xi, sim.contact, sim.scen, sim.fric, sim.table, sim.feats, sim.cst,
+            sim.out, sim.status, raw[1 + done:], TIPPED_PITCH,
+        )  # fmt: skip
+        if sim.status[0] != 0:
+            raise_diverged(sim.status)
+        rows = raw[1 + done : 1 + done + got]
+        ids = np.arange(1 + done, 1 + done + got)
+        if climb_time is None:
+            ok = climb_criterion(outline, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 4], rows[:, 5], sx, sh)
+            if ok.any():
+                climb_time = float(t[ids[np.argmax(ok)]])
+        end = None
+        if stop_on_climb and climb_time is not None:
+            late = t[ids] >= climb_time + 1.0
+            if late.any():
+                end = int(ids[np.argmax(late)])
+        if got < m or (got and abs(rows[-1, 2]) > TIPPED_PITCH):  # tipped at the last record written
+            end = int(ids[-1]) if end is None else min(end, int(ids[-1]))
+        done += got
+        if end is not None:
+            k_end = end
             break
-        if abs(sim.state[0, 2]) > TIPPED_PITCH:
-            k_end = i
-            break
-    rec = rec[: k_end + 1]
+    raw = raw[: k_end + 1]
+    x, z, th = raw[:, 0:1], raw[:, 1:2], raw[:, 2]
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+
+    def world(axle: np.ndarray) -> np.ndarray:
+        pts = (axle[None] + sim.body_offset[:, None])[0]  # (1, 2): the axle of this crawler, body frame
+        return np.concatenate([x + c * pts[:, 0] - s * pts[:, 1], z + s * pts[:, 0] + c * pts[:, 1]], axis=1)
+
+    last = raw[-1:]
+    final_ok = bool(climb_criterion(outline, last[:, 0], last[:, 1], last[:, 2], last[:, 4], last[:, 5], sx, sh)[0])
     return Trajectory(
-        t=rec[:, 0],
-        cog=rec[:, 1:3],
-        front_sprocket=rec[:, 3:5],
-        rear_sprocket=rec[:, 5:7],
-        pitch=rec[:, 7],
-        belt_speed=rec[:, 8],
-        climbed=bool(sim.climbed()[0]) or climb_time is not None and stop_on_climb,
+        t=t[: k_end + 1].copy(),
+        cog=raw[:, 0:2].copy(),
+        front_sprocket=world(sim.orbit.front_axle),
+        rear_sprocket=world(sim.orbit.rear_axle),
+        pitch=th.copy(),
+        belt_speed=raw[:, 6].copy(),
+        climbed=final_ok or climb_time is not None and stop_on_climb,
         step_height=float(step_height),
-        step_x=float(sim.scen[0, 0]),
+        step_x=float(sx),
         speed=float(speed),
         climb_time=climb_time,
         params=p,

@@ -179,8 +179,9 @@ class BatchSimulator:
     def stability_numbers(self) -> np.ndarray:
         """(B,) ``parameters.stability_number`` of each crawler (its mass and k, the shared dt)."""
         c, p = self.params.contact, self.params
-        return np.array([stability_number(m, k, c.n, c.length_unit, p.gravity, p.dt)
-                         for m, k in self.cst[:, [kernel.C_MASS, kernel.C_K]]])  # fmt: skip
+        pairs, inverse = np.unique(self.cst[:, [kernel.C_MASS, kernel.C_K]], axis=0, return_inverse=True)
+        vals = np.array([stability_number(m, k, c.n, c.length_unit, p.gravity, p.dt) for m, k in pairs])
+        return vals[inverse.reshape(-1)]
 
     def _check_stability(self, ids: np.ndarray) -> None:
         s = self.stability_numbers()[ids]
@@ -387,15 +388,33 @@ class BatchSimulator:
         tang = np.where(held, k * unit / (n + 1) * (np.abs(self.xi) / unit) ** (n + 1), 0.0)
         return kin + grav + (normal + tang).sum(axis=1)
 
+    def climb_outline(self) -> np.ndarray:
+        """(B, K, 2) body-frame belt outline that the climb criterion tests (128 segments of the orbit)."""
+        body = self.orbit.table[:: max(1, (self.orbit.table.shape[0] - 1) // 128), :2]
+        return body[None] + self.body_offset[:, None]
+
     def climbed(self, tol: float = 0.03) -> np.ndarray:
         """(B,) bool: the ``Trajectory.climbed`` criterion (see ``simulate``)."""
-        outline = self.outline_world(128)
-        sx, sh = self.scen[:, 0], self.scen[:, 1]
-        beyond = outline[..., 0].min(axis=1) > sx
-        on_top = outline[..., 1].min(axis=1) > sh - tol
-        level = np.abs(self.state[:, 2]) < math.radians(6.0)
-        settled = (np.abs(self.state[:, 5]) < 0.3) & (np.abs(self.state[:, 4]) < 0.05)
-        return beyond & on_top & level & settled & (sh > 0)
+        st = self.state
+        return climb_criterion(self.climb_outline(), st[:, 0], st[:, 1], st[:, 2], st[:, 4], st[:, 5],
+                               self.scen[:, 0], self.scen[:, 1], tol)  # fmt: skip
+
+
+def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: float = 0.03) -> np.ndarray:
+    """(R,) bool: every point of the body-frame ``outline`` ((R, K, 2) or (1, K, 2)) at the poses (x, z, pitch) is
+    beyond the step face and above ``step_height - tol``, level (|pitch| < 6 deg) and settled (|omega| < 0.3 rad/s,
+    |vz| < 0.05 m/s), on a real step (height > 0). Shared by ``BatchSimulator.climbed`` and ``simulate``."""
+    level = np.abs(pitch) < math.radians(6.0)
+    settled = (np.abs(omega) < 0.3) & (np.abs(vz) < 0.05)
+    ok = level & settled & (step_height > 0)
+    if not ok.any():  # the outline test is the costly part: only where the rest can hold
+        return ok
+    c, s = np.cos(pitch)[:, None], np.sin(pitch)[:, None]
+    wx = x[:, None] + c * outline[..., 0] - s * outline[..., 1]
+    wz = z[:, None] + s * outline[..., 0] + c * outline[..., 1]
+    beyond = wx.min(axis=1) > step_x
+    on_top = wz.min(axis=1) > step_height - tol
+    return beyond & on_top & ok
 
 
 def raise_diverged(status: np.ndarray, what: str = "batch entries") -> None:
