@@ -72,7 +72,9 @@ class CrawlerVecEnv(VecEnv):
         env: CrawlerStepVectorEnv | None = None,
         **env_kwargs: Any,
     ) -> None:
-        self.venv = env if env is not None else CrawlerStepVectorEnv(num_envs, max_episode_steps, **env_kwargs)
+        self.venv = env if env is not None else CrawlerStepVectorEnv(
+            num_envs, max_episode_steps=max_episode_steps, **env_kwargs
+        )
         super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: np.ndarray | None = None
         if seed is not None:

@@ -196,6 +196,8 @@ def test_constructor_arguments_are_validated():
         CrawlerStepVectorEnv(num_envs=2, max_episode_steps=0)
     with pytest.raises(ValueError, match="render_mode must be None or one of"):
         CrawlerStepVectorEnv(num_envs=2, render_mode="human")
+    with pytest.raises(ValueError, match=r"CrawlerStepVectorEnv got an unknown argument 'obs_nois'; allowed: "):
+        CrawlerStepVectorEnv(num_envs=2, obs_nois=0.1)
     envs = gym.make_vec(ENV_ID, num_envs=2, frame_skip=5, obs_noise=0.01)
     assert envs.metadata["render_fps"] == 200 and envs.dt == pytest.approx(0.005)
 

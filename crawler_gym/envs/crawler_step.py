@@ -86,6 +86,10 @@ All four are always drawn (so the generator advances alike); ``reset(options=...
 >>> envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=64)  # CrawlerStepVectorEnv, one physics batch
 ```
 
+All arguments are keyword arguments. Every one but ``render_mode``, ``width`` and ``height`` is a field of
+``CrawlerStepConfig``, which validates it and holds its default (the one home of the defaults below); an unknown
+name raises ``ValueError`` naming it and the allowed ones.
+
 | Parameter               | Type          | Default         | Description                                              |
 |-------------------------|---------------|-----------------|----------------------------------------------------------|
 | `frame_skip`            | int           | 20              | physics substeps (of `params.dt` = 1 ms) per action      |
@@ -118,7 +122,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import gymnasium as gym
@@ -153,11 +157,16 @@ RESET_OPTIONS = ("step_height", "step_friction", "ground_friction", "start_gap")
 
 #: Reward terms, in the order of ``CrawlerStepTask.step``'s ``terms`` columns.
 REWARD_TERMS = ("forward", "height", "ctrl", "success", "failure")
+#: The ``CrawlerStepConfig`` field that weights each reward term (same order as ``REWARD_TERMS``).
+REWARD_WEIGHTS = ("forward_reward_weight", "height_reward_weight", "ctrl_cost_weight", "success_reward",
+                  "failure_penalty")  # fmt: skip
 _TERM_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
 #: Flags of ``CrawlerStepTask.step`` (besides success).
 FAIL_FLAGS = ("tipped", "backed_off", "diverged")
 #: Scenario of an episode, the reset ``info`` (and part of every step's ``info``).
 SCENARIO_KEYS = ("step_height", "step_mu_s", "step_mu_d", "ground_mu_s", "ground_mu_d", "start_gap")
+#: Columns of ``CrawlerStepTask.scenario`` (and of the rows ``CrawlerStepTask.draw`` returns), by name.
+SC_HEIGHT, SC_STEP_MU_S, SC_STEP_MU_D, SC_GROUND_MU_S, SC_GROUND_MU_D, SC_GAP = range(len(SCENARIO_KEYS))
 #: ``climbed()`` tests a 128-point sample of the belt outline; the exact belt (hull of the wheels) lies less than
 #: a millimetre outside that sample, so "exact belt beyond the face minus this margin [m]" is a safe pre-check.
 _BEYOND_MARGIN = 0.01
@@ -177,7 +186,11 @@ def _range(name: str, value: Sequence[float], limits: tuple[float, float]) -> tu
 
 @dataclass(frozen=True)
 class CrawlerStepConfig:
-    """The validated constructor arguments shared by the single and the vector env (see the module docstring)."""
+    """The validated constructor arguments shared by the single and the vector env (see the module docstring).
+
+    The one home of their defaults: both envs take these fields as keyword arguments (``CrawlerStepEnv(**kw)``,
+    ``CrawlerStepVectorEnv(num_envs, **kw)``) and pass them here by name (``from_kwargs``); variants are
+    ``dataclasses.replace(config, ...)``."""
 
     frame_skip: int = 20
     step_height_range: tuple[float, float] = (0.10, 0.20)
@@ -206,14 +219,25 @@ class CrawlerStepConfig:
             ("start_gap_range", START_GAP_LIMITS),
         ):
             object.__setattr__(self, name, _range(name, getattr(self, name), limits))
-        for name in ("forward_reward_weight", "height_reward_weight", "ctrl_cost_weight", "success_reward",
-                     "failure_penalty"):  # fmt: skip
+        for name in REWARD_WEIGHTS:
             object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 1e6))
         object.__setattr__(self, "max_pitch_deg", check_range("max_pitch_deg", self.max_pitch_deg, 1.0, 180.0))
         object.__setattr__(self, "max_backoff", check_range("max_backoff", self.max_backoff, 0.0, 10.0))
         object.__setattr__(self, "obs_noise", check_range("obs_noise", self.obs_noise, 0.0, 10.0))
+        if self.params is None:
+            object.__setattr__(self, "params", DEFAULT_PARAMS)
         if not isinstance(self.params, CrawlerParams):
             raise ValueError(f"params must be a CrawlerParams, got {type(self.params).__name__}")
+
+    @classmethod
+    def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str = "CrawlerStepConfig") -> CrawlerStepConfig:
+        """The config of an env's keyword arguments; an unknown name is a one-line ``ValueError`` naming it and
+        the allowed ones (instead of ``TypeError``)."""
+        allowed = [f.name for f in fields(cls)]
+        for key in kwargs:
+            if key not in allowed:
+                raise ValueError(f"{owner} got an unknown argument {key!r}; allowed: {', '.join(allowed)}")
+        return cls(**kwargs)
 
     @property
     def control_dt(self) -> float:
@@ -346,10 +370,9 @@ class CrawlerStepTask:
         self.front_body = float(self.sim.orbit.table[:, 0].max())
         self.prev = np.zeros((self.num, 2))
         self.x_start = np.zeros(self.num)
-        # Scenario per crawler: step height, step (mu_s, mu_d), ground (mu_s, mu_d), start gap.
-        self.scenario = np.zeros((self.num, 6))
-        self._weights = np.array([config.forward_reward_weight, config.height_reward_weight, config.ctrl_cost_weight,
-                                  config.success_reward, config.failure_penalty])  # fmt: skip
+        # Scenario per crawler, columns SCENARIO_KEYS (SC_HEIGHT, ...).
+        self.scenario = np.zeros((self.num, len(SCENARIO_KEYS)))
+        self._weights = np.array([getattr(config, w) for w in REWARD_WEIGHTS])
         self._max_pitch = math.radians(config.max_pitch_deg)
         self._raw = np.zeros((self.num, len(OBS_NAMES)))
         self._terms = np.zeros((self.num, len(REWARD_TERMS)))
@@ -360,8 +383,9 @@ class CrawlerStepTask:
 
     # ------------------------------------------------------------------------------------------------ reset
     def draw(self, rng: np.random.Generator, options: Mapping[str, Any]) -> np.ndarray:
-        """One scenario row (h, step mu_s, step mu_d, ground mu_s, ground mu_d, gap) from ``rng``; all four
-        draws happen even where ``options`` (already parsed) fix the value, so the generator advances alike."""
+        """One scenario row (columns ``SCENARIO_KEYS``) from ``rng``, drawn in this order: step height, step
+        mu_d, ground mu_d, start gap. All four draws happen even where ``options`` (already parsed) fix the value,
+        so the generator advances alike."""
         c = self.config
         h = rng.uniform(*c.step_height_range)
         mu_step = rng.uniform(*c.step_mu_d_range)
@@ -369,15 +393,20 @@ class CrawlerStepTask:
         gap = rng.uniform(*c.start_gap_range)
         step = options.get("step_friction") or Friction(MU_S_PER_MU_D * mu_step, mu_step)
         ground = options.get("ground_friction") or Friction(MU_S_PER_MU_D * mu_ground, mu_ground)
-        return np.array([options.get("step_height", h), step.mu_s, step.mu_d, ground.mu_s, ground.mu_d,
-                         options.get("start_gap", gap)])  # fmt: skip
+        row = np.empty(len(SCENARIO_KEYS))
+        row[SC_HEIGHT] = options.get("step_height", h)
+        row[SC_STEP_MU_S], row[SC_STEP_MU_D] = step.mu_s, step.mu_d
+        row[SC_GROUND_MU_S], row[SC_GROUND_MU_D] = ground.mu_s, ground.mu_d
+        row[SC_GAP] = options.get("start_gap", gap)
+        return row
 
     def reset(self, ids: np.ndarray, rows: np.ndarray) -> None:
-        """Place crawlers ``ids`` at rest before their scenarios ``rows`` (len(ids), 6)."""
+        """Place crawlers ``ids`` at rest before their scenarios ``rows`` (len(ids), len(SCENARIO_KEYS))."""
         sim = self.sim
         for i, row in zip(ids, rows, strict=True):
-            sim.set_friction((row[3], row[4]), (row[1], row[2]), idx=[int(i)])
-        sim.place(step_x=self.front_body + rows[:, 5], step_height=rows[:, 0], idx=ids, x0=0.0)
+            sim.set_friction((row[SC_GROUND_MU_S], row[SC_GROUND_MU_D]), (row[SC_STEP_MU_S], row[SC_STEP_MU_D]),
+                             idx=[int(i)])  # fmt: skip
+        sim.place(step_x=self.front_body + rows[:, SC_GAP], step_height=rows[:, SC_HEIGHT], idx=ids, x0=0.0)
         self.scenario[ids] = rows
         self.x_start[ids] = sim.state[ids, 0]
         self.prev[ids] = sim.state[ids, :2]
@@ -451,35 +480,11 @@ class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # 1 / (20 * 1 ms), set in __init__
 
     def __init__(
-        self,
-        frame_skip: int = 20,
-        step_height_range: tuple[float, float] = (0.10, 0.20),
-        step_mu_d_range: tuple[float, float] = (1.0, 1.4),
-        ground_mu_d_range: tuple[float, float] = (0.4, 0.6),
-        start_gap_range: tuple[float, float] = (0.10, 0.35),
-        forward_reward_weight: float = 10.0,
-        height_reward_weight: float = 10.0,
-        ctrl_cost_weight: float = 0.01,
-        success_reward: float = 10.0,
-        failure_penalty: float = 10.0,
-        max_pitch_deg: float = 80.0,
-        max_backoff: float = 0.3,
-        obs_noise: float = 0.0,
-        params: CrawlerParams | None = None,
-        render_mode: str | None = None,
-        width: int = 640,
-        height: int = 400,
+        self, *, render_mode: str | None = None, width: int = 640, height: int = 400, **config: Any
     ) -> None:
-        utils.EzPickle.__init__(
-            self, frame_skip, step_height_range, step_mu_d_range, ground_mu_d_range, start_gap_range,
-            forward_reward_weight, height_reward_weight, ctrl_cost_weight, success_reward, failure_penalty,
-            max_pitch_deg, max_backoff, obs_noise, params, render_mode, width, height,
-        )  # fmt: skip
-        self.config = CrawlerStepConfig(
-            frame_skip, step_height_range, step_mu_d_range, ground_mu_d_range, start_gap_range,
-            forward_reward_weight, height_reward_weight, ctrl_cost_weight, success_reward, failure_penalty,
-            max_pitch_deg, max_backoff, obs_noise, params or DEFAULT_PARAMS,
-        )  # fmt: skip
+        """``config``: any ``CrawlerStepConfig`` field by name (the Arguments table of the module docstring)."""
+        utils.EzPickle.__init__(self, render_mode=render_mode, width=width, height=height, **config)
+        self.config = CrawlerStepConfig.from_kwargs(config, "CrawlerStepEnv")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode

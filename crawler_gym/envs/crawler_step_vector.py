@@ -32,7 +32,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams
+from ..physics import BatchSimulator
 from .crawler_step import (
     FAIL_FLAGS,
     MAX_EPISODE_STEPS,
@@ -54,25 +54,14 @@ class CrawlerStepVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
+        *,
         max_episode_steps: int = MAX_EPISODE_STEPS,
-        frame_skip: int = 20,
-        step_height_range: tuple[float, float] = (0.10, 0.20),
-        step_mu_d_range: tuple[float, float] = (1.0, 1.4),
-        ground_mu_d_range: tuple[float, float] = (0.4, 0.6),
-        start_gap_range: tuple[float, float] = (0.10, 0.35),
-        forward_reward_weight: float = 10.0,
-        height_reward_weight: float = 10.0,
-        ctrl_cost_weight: float = 0.01,
-        success_reward: float = 10.0,
-        failure_penalty: float = 10.0,
-        max_pitch_deg: float = 80.0,
-        max_backoff: float = 0.3,
-        obs_noise: float = 0.0,
-        params: CrawlerParams | None = None,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 400,
+        **config: Any,
     ) -> None:
+        """``config``: any ``CrawlerStepConfig`` field by name, as for ``CrawlerStepEnv``."""
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
         if (
@@ -83,11 +72,7 @@ class CrawlerStepVectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.config = CrawlerStepConfig(
-            frame_skip, step_height_range, step_mu_d_range, ground_mu_d_range, start_gap_range,
-            forward_reward_weight, height_reward_weight, ctrl_cost_weight, success_reward, failure_penalty,
-            max_pitch_deg, max_backoff, obs_noise, params or DEFAULT_PARAMS,
-        )  # fmt: skip
+        self.config = CrawlerStepConfig.from_kwargs(config, "CrawlerStepVectorEnv")
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
         self.render_mode = render_mode
