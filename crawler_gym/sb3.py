@@ -7,8 +7,12 @@ crawlers in one ``BatchSimulator`` call and translates the API:
 - ``step_wait`` returns ``(obs, rewards, dones, infos)`` with ``dones = terminated | truncated`` and a list of
   one info dict per env. At an episode end the info is the ended episode's last info (with ``is_success``, the
   reward terms, ...), plus ``terminal_observation`` and ``TimeLimit.truncated`` (truncated and not terminated),
-  as SB3's ``DummyVecEnv`` gives them; the returned observation is already the next episode's (the native env
-  autoresets in the same step), and that episode's reset info goes to ``reset_infos``.
+  as SB3's ``DummyVecEnv`` gives them; the returned observation is already the next episode's, and that
+  episode's reset info goes to ``reset_infos``. Correct over the native env in any ``autoreset_mode``: in
+  ``SAME_STEP`` (the default) the native env has already reset the ended sub-envs; in ``NEXT_STEP`` or
+  ``DISABLED`` the adapter resets them itself, in the same ``step_wait``, with the native env's partial reset
+  (``reset(options={"reset_mask": dones})``). Both give the same observations, rewards, dones and infos (the
+  same draws from each sub-env's generator), so the mode only matters to other users of the wrapped env.
 - ``seed(s)`` / ``set_options(...)`` apply at the next ``reset()``, per env as SB3 prescribes.
 - ``get_attr`` / ``set_attr`` / ``env_method`` act on the one native vector env, which all sub-envs share:
   ``get_attr`` returns its attribute once per requested index, ``env_method`` calls the method once and returns
@@ -111,15 +115,21 @@ class CrawlerVecEnv(VecEnv):
             for info in step_infos:
                 info["TimeLimit.truncated"] = False
             return obs, rewards.astype(np.float32), dones, step_infos
-        final = _unbatch(infos["final_info"], n)
-        final_obs = infos["final_obs"]
+        if "final_info" in infos:  # SAME_STEP: the native env has reset the ended sub-envs already
+            final = _unbatch(infos["final_info"], n)
+            final_obs = infos["final_obs"]
+            new_reset_infos = step_infos
+        else:  # NEXT_STEP / DISABLED: this step's infos are the ended episodes' last; reset those sub-envs now
+            final, final_obs = step_infos, obs.copy()
+            obs, reset_info = self.venv.reset(options={"reset_mask": dones.copy()})
+            new_reset_infos = _unbatch(reset_info, n)
         out: list[dict[str, Any]] = []
         for i in range(n):
             if dones[i]:
                 info = final[i]
                 info["terminal_observation"] = final_obs[i]
                 info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                self.reset_infos[i] = step_infos[i]  # the new episode's reset info (scenario)
+                self.reset_infos[i] = new_reset_infos[i]  # the new episode's reset info (scenario)
             else:
                 info = step_infos[i]
                 info["TimeLimit.truncated"] = False

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -134,3 +135,27 @@ def test_constant_speed_policy():
     assert ConstantSpeedPolicy(0.6).predict(np.zeros(9))[0][0] == 1.0
     with pytest.raises(ValueError, match=r"speed must be in \[-0.6, 0.6\]"):
         ConstantSpeedPolicy(0.7)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED])
+def test_same_results_over_a_native_env_in_any_autoreset_mode(mode):
+    """Over NEXT_STEP / DISABLED the adapter resets ended sub-envs itself: observations, rewards, dones, infos
+    (terminal_observation, TimeLimit.truncated, is_success) and reset_infos are those over SAME_STEP."""
+    kw = {"num_envs": 3, "seed": 5, "max_episode_steps": 40, "obs_noise": 0.01}
+    ref, other = CrawlerVecEnv(**kw), CrawlerVecEnv(autoreset_mode=mode, **kw)
+    assert other.venv.metadata["autoreset_mode"] == mode
+    assert np.array_equal(ref.reset(), other.reset())
+    acts = np.random.default_rng(0).uniform(-0.2, 1.0, (130, 3, 1)).astype(np.float32)
+    acts[:, 0] = -1.0  # backs away: terminations too
+    ended = 0
+    for a in acts:
+        o1, r1, d1, i1 = ref.step(a)
+        o2, r2, d2, i2 = other.step(a)
+        assert o1.tobytes() == o2.tobytes() and r1.tobytes() == r2.tobytes() and np.array_equal(d1, d2)
+        for x, y in zip(i1, i2, strict=True):
+            assert sorted(x) == sorted(y)
+            for key in x:
+                assert np.array_equal(x[key], y[key]), key
+        assert ref.reset_infos == other.reset_infos
+        ended += int(d1.sum())
+    assert ended >= 4

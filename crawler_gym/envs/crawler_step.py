@@ -84,7 +84,12 @@ All four are always drawn (so the generator advances alike); ``reset(options=...
 >>> env = gym.make("crawler_gym:CrawlerStep-v0", render_mode="rgb_array", obs_noise=0.0)
 >>> obs, info = env.reset(seed=0, options={"step_height": 0.16, "start_gap": 0.2})
 >>> envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=64)  # CrawlerStepVectorEnv, one physics batch
+>>> from gymnasium.vector import AutoresetMode  # gymnasium's vector wrappers need NEXT_STEP (default: SAME_STEP)
+>>> envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=64, autoreset_mode=AutoresetMode.NEXT_STEP)
 ```
+
+``gym.make_vec`` also takes ``autoreset_mode`` (``SAME_STEP`` by default, as before; ``NEXT_STEP``;
+``DISABLED``): see ``crawler_gym.envs.crawler_step_vector`` for which to use with what.
 
 All arguments are keyword arguments. Every one but ``render_mode``, ``width`` and ``height`` is a field of
 ``CrawlerStepConfig``, which validates it and holds its default (the one home of the defaults below); an unknown
@@ -433,9 +438,13 @@ class CrawlerStepTask:
         return out
 
     # ----------------------------------------------------------------------------------------------- step
-    def step(self, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def step(
+        self, act: np.ndarray, active: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Apply the clipped normalised commands ``act`` (B,), advance ``frame_skip`` substeps.
 
+        ``active`` (B,) bool, default all: rows that are not active (a vector env's sub-envs waiting for their
+        next-step autoreset, which then overwrites their state) get zero reward, terms and flags and no warning.
         Returns reward (B,), terminated (B,), success (B,), terms (B, 5) as in ``REWARD_TERMS`` and flags
         (B, 3) as in ``FAIL_FLAGS`` (reused buffers: copy what you keep)."""
         sim = self.sim
@@ -447,6 +456,11 @@ class CrawlerStepTask:
         terms, flags, reward = self._terms, self._flags, self._reward
         _assess(sim.state, sim.scen, sim.status, self.wheels, self._act, self.prev, self.x_start, self._weights,
                 self._max_pitch, c.max_backoff, terms, flags, reward)  # fmt: skip
+        if active is not None:
+            idle = ~active
+            terms[idle] = 0.0
+            flags[idle] = False
+            reward[idle] = 0.0
         success = self._success
         success[:] = False
         if flags[:, 0].any():  # the climb criterion is costly: only where the belt may be past the face

@@ -14,11 +14,31 @@ trajectory of ``gym.make("crawler_gym:CrawlerStep-v0")`` reset with seed ``s + i
   option dicts, one per sub-env). Autoresets draw new scenarios without options.
 - Time limit: the vector env truncates itself after ``max_episode_steps`` steps (make_vec passes the registered
   1500), as ``TimeLimit`` does for the single env.
-- Autoreset: ``AutoresetMode.SAME_STEP``. A sub-env whose episode ends is reset within the same ``step``; its
-  last observation is ``infos["final_obs"][i]`` and its last info (with ``is_success``) is in
-  ``infos["final_info"]``, masked by ``infos["_final_obs"]`` / ``infos["_final_info"]``; the returned
-  observation and info of that sub-env are those of the new episode. The infos have exactly the layout that
-  ``gymnasium.vector.SyncVectorEnv`` in SAME_STEP mode builds from the single env's infos.
+- Autoreset: the keyword argument ``autoreset_mode`` (an ``AutoresetMode`` or its value string), see
+  https://farama.org/Vector-Autoreset-Mode:
+
+  - ``SAME_STEP`` (the default, also of ``gym.make_vec``): a sub-env whose episode ends is reset within the same
+    ``step``; its last observation is ``infos["final_obs"][i]`` and its last info (with ``is_success``) is in
+    ``infos["final_info"]``, masked by ``infos["_final_obs"]`` / ``infos["_final_info"]``; the returned
+    observation and info of that sub-env are those of the new episode. The infos have exactly the layout that
+    ``gymnasium.vector.SyncVectorEnv`` in SAME_STEP mode builds from the single env's infos.
+  - ``NEXT_STEP`` (gymnasium's own default): the step that ends an episode returns its last observation and
+    info; the sub-env's next ``step`` ignores its action, resets it and returns the new episode's first
+    observation and reset info with reward 0 and ``terminated = truncated = False`` (the infos are
+    ``SyncVectorEnv``'s in NEXT_STEP mode).
+  - ``DISABLED``: no autoreset; reset ended sub-envs with ``reset(options={"reset_mask": mask})`` before the next
+    ``step`` (a ``step`` with an ended sub-env raises ``RuntimeError``).
+
+  ``reset(options={"reset_mask": mask})`` ((num_envs,) bool, gymnasium's partial reset) resets only the masked
+  sub-envs in every mode; the other options in that dict apply to them, the unmasked sub-envs keep their state
+  and their current observation is returned.
+
+  Which to use: ``SAME_STEP`` for this project's training (``crawler_gym.sb3.CrawlerVecEnv``, which is
+  correct over either mode, and code that reads ``final_obs`` to bootstrap truncated episodes); ``NEXT_STEP``
+  for gymnasium's vector wrappers (``NormalizeObservation``, ``TransformObservation``, ``DtypeObservation``,
+  ``FlattenObservation``, ... refuse SAME_STEP; ``RecordEpisodeStatistics`` handles both) and CleanRL-style
+  loops; the same seeds and actions give the same episodes in both modes (NEXT_STEP spends one extra call per
+  episode on the reset). ``DISABLED`` for callers that manage episode ends themselves.
 - Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
 """
 
@@ -50,12 +70,15 @@ class CrawlerStepVectorEnv(VectorEnv):
     """``num_envs`` crawlers, one physics batch; see the module docstring and ``CrawlerStepEnv`` for the task."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
+    #: ``autoreset_mode`` unless given (``metadata`` of an instance carries its own).
+    DEFAULT_AUTORESET_MODE = AutoresetMode.SAME_STEP
 
     def __init__(
         self,
         num_envs: int = 1,
         *,
         max_episode_steps: int = MAX_EPISODE_STEPS,
+        autoreset_mode: AutoresetMode | str = DEFAULT_AUTORESET_MODE,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 400,
@@ -72,11 +95,17 @@ class CrawlerStepVectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            allowed = ", ".join(f"{m.name} ({m.value!r})" for m in AutoresetMode)
+            raise ValueError(f"autoreset_mode must be one of {allowed}, got {autoreset_mode!r}") from None
         self.config = CrawlerStepConfig.from_kwargs(config, "CrawlerStepVectorEnv")
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
         self.render_mode = render_mode
-        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps}
+        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps,
+                         "autoreset_mode": self.autoreset_mode}  # fmt: skip
         self.single_observation_space, self.single_action_space = make_spaces()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -85,6 +114,10 @@ class CrawlerStepVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._rng_seeds: list[int | None] = [None] * self.num_envs
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        # Sub-envs whose episode ended in the last step (NEXT_STEP: reset by the next step; DISABLED: must be
+        # reset by the caller) and the last returned observation (what a partial reset returns for the others).
+        self._ended = np.zeros(self.num_envs, dtype=bool)
+        self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
         self._needs_reset = True
         self._renderer = None
         self._action_shape = (self.num_envs, 1)
@@ -118,6 +151,14 @@ class CrawlerStepVectorEnv(VectorEnv):
         options: dict[str, Any] | Sequence[dict[str, Any]] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         n = self.num_envs
+        mask = np.ones(n, dtype=bool)
+        if isinstance(options, dict) and "reset_mask" in options:
+            options = dict(options)
+            mask = options.pop("reset_mask")
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,) or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a ({n},) bool numpy array with a True, got {mask!r}")
+            if self._needs_reset and not mask.all():
+                raise ValueError("options['reset_mask']: the first reset() must reset every sub-env")
         if seed is None:
             seeds: list[int | None] = [None] * n
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
@@ -135,16 +176,26 @@ class CrawlerStepVectorEnv(VectorEnv):
             if len(opts) != n:
                 raise ValueError(f"options must be a dict or a list of {n} dicts, got {options!r}")
             parsed = [parse_options(o) for o in opts]
-        for i, s in enumerate(seeds):
-            if s is not None:
-                self._rngs[i], self._rng_seeds[i] = seeding.np_random(s)
-        ids = np.arange(n)
-        rows = np.stack([self.task.draw(self._rng(i), parsed[i]) for i in ids])
-        self.task.reset(ids, rows)
-        self._steps[:] = 0
+        ids = np.flatnonzero(mask)
+        for i in ids:
+            if seeds[i] is not None:
+                self._rngs[i], self._rng_seeds[i] = seeding.np_random(seeds[i])
+        infos = self._reset_ids(ids, [parsed[i] for i in ids], self._obs, {})
         self._needs_reset = False
-        obs = self.task.observe([self._rng(i) for i in ids])
-        return obs, self._scenario_infos(ids, {})
+        return self._obs.copy(), infos
+
+    def _reset_ids(
+        self, ids: np.ndarray, options: Sequence[dict[str, Any]], obs: np.ndarray, infos: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Reset sub-envs ``ids`` (new scenarios from their own generators, ``options`` parsed), write their first
+        observations into ``obs`` and their reset infos into ``infos``."""
+        task = self.task
+        rows = np.stack([task.draw(self._rng(i), o) for i, o in zip(ids, options, strict=True)])
+        task.reset(ids, rows)
+        self._steps[ids] = 0
+        self._ended[ids] = False
+        obs[ids] = task.observe([self._rng(i) for i in ids] if self._noisy else None, ids)
+        return self._scenario_infos(ids, infos)
 
     def _scenario_infos(self, ids: np.ndarray, infos: dict[str, Any]) -> dict[str, Any]:
         """Set the scenario keys of ``ids`` in ``infos`` (masks included)."""
@@ -165,29 +216,67 @@ class CrawlerStepVectorEnv(VectorEnv):
         if self._needs_reset:
             raise RuntimeError("CrawlerStepVectorEnv: call reset() before step()")
         act = check_action(actions, self._action_shape)
+        mode = self.autoreset_mode
+        pending = self._ended if mode == AutoresetMode.NEXT_STEP and self._ended.any() else None
+        if mode == AutoresetMode.DISABLED and self._ended.any():
+            raise RuntimeError(
+                f"CrawlerStepVectorEnv: sub-envs {np.flatnonzero(self._ended).tolist()} ended their episodes; "
+                "reset them with reset(options={'reset_mask': mask}) first (autoreset_mode=DISABLED)"
+            )
+        if pending is not None:
+            return self._step_next(act, pending.copy())
         task = self.task
         reward, terminated, success, terms, flags = task.step(act)
         self._steps += 1
         truncated = self._steps >= self.max_episode_steps
         done = terminated | truncated
-        rngs = [self._rng(i) for i in range(self.num_envs)] if self.config.obs_noise > 0 else None
+        rngs = [self._rng(i) for i in range(self.num_envs)] if self._noisy else None
         obs = task.observe(rngs)
-        infos = self._step_infos(success, terms, flags, ~done)
+        same_step = mode == AutoresetMode.SAME_STEP
+        # SAME_STEP: the ended sub-envs' step infos go to final_info; otherwise they report like the others.
+        infos = self._step_infos(success, terms, flags, ~done if same_step else np.ones(self.num_envs, dtype=bool))
         if done.any():
-            ids = np.flatnonzero(done)
-            final_obs = np.full(self.num_envs, None, dtype=object)
-            for i in ids:
-                final_obs[i] = obs[i].copy()
-            final_info = self._step_infos(success, terms, flags, done)
-            # Autoreset (SAME_STEP): new scenarios from each sub-env's own generator, no options.
-            rows = np.stack([task.draw(self._rng(i), {}) for i in ids])
-            task.reset(ids, rows)
-            self._steps[ids] = 0
-            obs[ids] = task.observe(None if rngs is None else [rngs[i] for i in ids], ids)
-            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
-            infos["final_info"], infos["_final_info"] = final_info, done.copy()
-            self._scenario_infos(ids, infos)
+            if same_step:
+                ids = np.flatnonzero(done)
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in ids:
+                    final_obs[i] = obs[i].copy()
+                final_info = self._step_infos(success, terms, flags, done)
+                # Autoreset (SAME_STEP): new scenarios from each sub-env's own generator, no options.
+                self._reset_ids(ids, [{}] * len(ids), obs, infos)
+                infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+                infos["final_info"], infos["_final_info"] = final_info, done.copy()
+            else:  # NEXT_STEP resets them on the next step, DISABLED leaves that to the caller
+                self._ended[:] = done
+        self._obs[:] = obs
         return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
+
+    def _step_next(
+        self, act: np.ndarray, pending: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """A NEXT_STEP step in which the sub-envs ``pending`` reset (their actions are ignored: the physics
+        advances them too, one batch, and the reset then overwrites their state)."""
+        task = self.task
+        active = ~pending
+        reward, terminated, success, terms, flags = task.step(act, active=active)
+        self._steps[active] += 1
+        truncated = (self._steps >= self.max_episode_steps) & active
+        done = terminated | truncated
+        obs = np.empty(self.observation_space.shape, dtype=np.float32)
+        stepped = np.flatnonzero(active)
+        if len(stepped):
+            obs[stepped] = task.observe([self._rng(i) for i in stepped] if self._noisy else None, stepped)
+        infos = self._step_infos(success, terms, flags, active)
+        reset = np.flatnonzero(pending)
+        self._reset_ids(reset, [{}] * len(reset), obs, infos)
+        self._ended[:] = done
+        self._obs[:] = obs
+        return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
+
+    @property
+    def _noisy(self) -> bool:
+        """Whether observations draw sensor noise (then each sub-env's generator draws its own)."""
+        return self.config.obs_noise > 0
 
     def _step_infos(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray, mask: np.ndarray) -> dict:
         """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos."""
