@@ -118,6 +118,18 @@ name raises ``ValueError`` naming it and the allowed ones.
 videos (gymnasium's ``RecordVideo``, needs the ``video`` extra: ``pip install crawler_gym[video]``) play in real
 time.
 
+## Copies and states
+
+``copy.deepcopy`` and pickle copy an env mid-episode whole (physics, task bookkeeping, generator, wrappers): the
+copy continues bitwise as the original would. For planning and model-predictive control without copying
+objects, ``env.unwrapped.get_state()`` returns the env's state (physics, belt, contact states, task
+bookkeeping, generator) as a dict of copies and ``set_state(state)`` restores it into any env of the same
+config; ``CrawlerStepVectorEnv.get_state(indices)`` / ``set_state(state, indices)`` do the same per sub-env
+(one sub-env's state can be broadcast to all, to roll out candidates side by side).
+
+``params`` also takes the nested dict form of ``CrawlerParams`` (what ``EnvSpec.to_json`` writes), validated
+field by field: ``gym.make(EnvSpec.from_json(env.spec.to_json()))`` rebuilds the env.
+
 ## Version History
 
 * v0: Initial version.
@@ -125,15 +137,16 @@ time.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any, get_type_hints
 
 import gymnasium as gym
 import numba as nb
 import numpy as np
-from gymnasium import spaces, utils
+from gymnasium import spaces
 
 from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams, Friction
 from ..physics.geometry import wheels
@@ -189,6 +202,36 @@ def _range(name: str, value: Sequence[float], limits: tuple[float, float]) -> tu
     return lo, hi
 
 
+def coerce_dataclass(value: Any, cls: type, name: str) -> Any:
+    """``value`` as a ``cls`` dataclass: an instance passes; a (nested) dict, e.g. the ``dataclasses.asdict``
+    form that ``EnvSpec.to_json`` writes, is built field by field with ``cls``'s own validation. Errors are one
+    line naming the nested field (``params.geometry.mass must be in ...``, ``params.motor: unknown field ...``)."""
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{name} must be a {cls.__name__} or a dict of its fields, got {type(value).__name__}")
+    hints = get_type_hints(cls)
+    allowed = [f.name for f in fields(cls)]
+    kwargs: dict[str, Any] = {}
+    for key, item in value.items():
+        if key not in allowed:
+            raise ValueError(f"{name}: unknown field {key!r}; allowed: {', '.join(allowed)}")
+        typ = hints[key]
+        if typ is Friction and not isinstance(item, Mapping):
+            item = Friction.coerce(item, f"{name}.{key}")  # a (mu_s, mu_d) pair
+        elif isinstance(typ, type) and is_dataclass(typ):
+            item = coerce_dataclass(item, typ, f"{name}.{key}")
+        elif isinstance(item, list):
+            item = tuple(item)  # JSON has no tuples
+        kwargs[key] = item
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:  # the dataclasses name their fields "Class.field": name them by their path
+        msg = str(exc)
+        prefix = f"{cls.__name__}."
+        raise ValueError(f"{name}.{msg[len(prefix):]}" if msg.startswith(prefix) else f"{name}: {msg}") from None
+
+
 @dataclass(frozen=True)
 class CrawlerStepConfig:
     """The validated constructor arguments shared by the single and the vector env (see the module docstring).
@@ -231,8 +274,8 @@ class CrawlerStepConfig:
         object.__setattr__(self, "obs_noise", check_range("obs_noise", self.obs_noise, 0.0, 10.0))
         if self.params is None:
             object.__setattr__(self, "params", DEFAULT_PARAMS)
-        if not isinstance(self.params, CrawlerParams):
-            raise ValueError(f"params must be a CrawlerParams, got {type(self.params).__name__}")
+        # A dict is the nested form that EnvSpec.to_json / from_json round-trips.
+        object.__setattr__(self, "params", coerce_dataclass(self.params, CrawlerParams, "params"))
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str = "CrawlerStepConfig") -> CrawlerStepConfig:
@@ -360,9 +403,33 @@ def _assess(state, scen, status, whl, act, prev, x_start, weights, max_pitch, ma
         reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2] + terms[b, 4]
 
 
+def generator_state(rng: np.random.Generator | None) -> dict[str, Any] | None:
+    """A copy of ``rng``'s bit-generator state (None for None), restored by ``generator_from_state``."""
+    return None if rng is None else copy.deepcopy(rng.bit_generator.state)
+
+
+def generator_from_state(state: Mapping[str, Any] | None) -> np.random.Generator | None:
+    if state is None:
+        return None
+    try:
+        bit_generator = getattr(np.random, state["bit_generator"])()
+        bit_generator.state = state
+    except (AttributeError, KeyError, TypeError, ValueError):
+        raise ValueError(f"state['rng'] entries must be numpy bit-generator states, got {state!r}") from None
+    return np.random.Generator(bit_generator)
+
+
 class CrawlerStepTask:
     """Scenario draws, observation, reward and termination of ``B`` crawlers, batch-first, on one
     ``BatchSimulator(B)``. Used by ``CrawlerStepEnv`` (B = 1) and ``CrawlerStepVectorEnv`` (B = num_envs)."""
+
+    #: The ``BatchSimulator`` arrays that make up a crawler's dynamic state: CG state, belt (phase, speed,
+    #: command), contact displacements and states (free / stick / slip), step, friction, last contact forces,
+    #: status, time.
+    SIM_STATE = ("state", "belt", "xi", "contact", "scen", "fric", "out", "status", "time")
+    #: The task's own per-crawler bookkeeping: CG at the last step (reward), CG x at the start (backing away),
+    #: scenario, last command.
+    TASK_STATE = ("prev", "x_start", "scenario", "_act")
 
     def __init__(self, num: int, config: CrawlerStepConfig) -> None:
         self.config = config
@@ -415,6 +482,36 @@ class CrawlerStepTask:
         self.scenario[ids] = rows
         self.x_start[ids] = sim.state[ids, 0]
         self.prev[ids] = sim.state[ids, :2]
+
+    # ---------------------------------------------------------------------------------------------- state
+    def get_state(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Copies of the per-crawler state arrays of crawlers ``ids`` (default all), rows in that order: the
+        physics (``sim.<name>`` for ``SIM_STATE``) and the task's bookkeeping (``TASK_STATE``)."""
+        sel = slice(None) if ids is None else np.asarray(ids, dtype=int)
+        out = {f"sim.{k}": getattr(self.sim, k)[sel].copy() for k in self.SIM_STATE}
+        out.update({k.lstrip("_"): getattr(self, k)[sel].copy() for k in self.TASK_STATE})
+        return out
+
+    def set_state(self, state: Mapping[str, np.ndarray], ids: np.ndarray | None = None) -> None:
+        """Write a ``get_state`` result into crawlers ``ids`` (default all); a state of one row is broadcast."""
+        ids = np.arange(self.num) if ids is None else np.asarray(ids, dtype=int).reshape(-1)
+        targets = {f"sim.{k}": (self.sim, k) for k in self.SIM_STATE}
+        targets.update({k.lstrip("_"): (self, k) for k in self.TASK_STATE})
+        if not isinstance(state, Mapping) or sorted(state) != sorted(targets):
+            got = sorted(state) if isinstance(state, Mapping) else type(state).__name__
+            raise ValueError(f"state['task'] must have the keys {sorted(targets)}, got {got}")
+        values = {}
+        for key, (owner, attr) in targets.items():
+            dest = getattr(owner, attr)
+            value = np.asarray(state[key])
+            if value.shape[1:] != dest.shape[1:] or value.shape[0] not in (1, len(ids)):
+                raise ValueError(
+                    f"state['task']['{key}'] must have shape ({len(ids)} or 1, {', '.join(map(str, dest.shape[1:]))})"
+                    f", got {value.shape}"
+                )
+            values[key] = value
+        for key, (owner, attr) in targets.items():  # all checked: write
+            getattr(owner, attr)[ids] = values[key]
 
     def scenario_info(self, i: int) -> dict[str, float]:
         """The reset ``info`` of crawler ``i``: its scenario."""
@@ -488,7 +585,7 @@ class CrawlerStepTask:
         return info
 
 
-class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
+class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray]):
     """The crawler-climbs-a-step task, one crawler; see the module docstring."""
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # 1 / (20 * 1 ms), set in __init__
@@ -497,7 +594,6 @@ class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self, *, render_mode: str | None = None, width: int = 640, height: int = 400, **config: Any
     ) -> None:
         """``config``: any ``CrawlerStepConfig`` field by name (the Arguments table of the module docstring)."""
-        utils.EzPickle.__init__(self, render_mode=render_mode, width=width, height=height, **config)
         self.config = CrawlerStepConfig.from_kwargs(config, "CrawlerStepEnv")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -544,6 +640,32 @@ class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             self.render()
         return obs, float(reward[0]), bool(terminated[0]), False, info
 
+    # ---------------------------------------------------------------------------------------------- state
+    def get_state(self) -> dict[str, Any]:
+        """Everything the rest of the episode depends on, as copies, for planning / model-predictive control:
+        ``set_state`` of it (on this env or another one of the same config) continues bitwise as this env would.
+
+        Keys: ``"config"`` (the ``CrawlerStepConfig``), ``"task"`` (``CrawlerStepTask.get_state``: physics state,
+        belt phase / speed / command, contact displacements and stick / slip states, step and friction, the
+        task's bookkeeping; one row), ``"rng"`` (a list of one bit-generator state: scenario draws and sensor
+        noise), ``"info"`` (the last info; empty before the first reset). Wrappers keep their own state (e.g.
+        ``TimeLimit``'s step count): to copy a wrapped env whole, ``copy.deepcopy`` it (or pickle it)."""
+        return {"config": self.config, "task": self.task.get_state(), "rng": [generator_state(self.np_random)],
+                "info": copy.deepcopy(self._last_info)}  # fmt: skip
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a ``get_state`` result (of this env's config); raises ``ValueError`` naming what does not fit."""
+        check_state(state, ("config", "task", "rng", "info"), self.config, 1)
+        self.task.set_state(state["task"])
+        self._np_random = generator_from_state(state["rng"][0])
+        self._last_info = copy.deepcopy(dict(state["info"]))
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Pickle / deepcopy carry the whole env (mid-episode too); a renderer (pygame, GL) is rebuilt on demand.
+        d = self.__dict__.copy()
+        d["_renderer"] = None
+        return d
+
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn(
@@ -561,3 +683,14 @@ class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def check_state(state: Any, keys: tuple[str, ...], config: CrawlerStepConfig, rows: int) -> None:
+    """One-line ``ValueError`` unless ``state`` is a ``get_state`` result of ``config`` with ``rows`` rows."""
+    if not isinstance(state, Mapping) or sorted(state) != sorted(keys):
+        got = sorted(state) if isinstance(state, Mapping) else type(state).__name__
+        raise ValueError(f"state must be a get_state() result with the keys {sorted(keys)}, got {got}")
+    if state["config"] != config:
+        raise ValueError("state['config'] differs from this env's config: a state only fits an env of its config")
+    if not isinstance(state["rng"], Sequence) or len(state["rng"]) != rows:
+        raise ValueError(f"state['rng'] must be a list of {rows} generator states, got {state['rng']!r}")
