@@ -26,13 +26,21 @@ def _register_envs() -> None:
     # (re-import, importlib.reload), which gymnasium would warn about.
     from gymnasium.envs.registration import register, registry
 
-    if "CrawlerStep-v0" not in registry:
-        register(
-            id="CrawlerStep-v0",
-            entry_point="crawler_gym.envs.crawler_step:CrawlerStepEnv",
-            vector_entry_point="crawler_gym.envs.crawler_step_vector:CrawlerStepVectorEnv",
-            max_episode_steps=_MAX_EPISODE_STEPS,
-        )
+    from .envs.randomization import EVERYTHING_TOGETHER
+
+    # Variants of one task share the entry points and differ in their kwargs (as gymnasium's
+    # BipedalWalkerHardcore-v3 does): CrawlerStepRandomized-v0 is CrawlerStep-v0 with issue 7's "everything
+    # together" domain randomization (crawler_gym.envs.randomization).
+    variants = {"CrawlerStep-v0": {}, "CrawlerStepRandomized-v0": {"randomization": EVERYTHING_TOGETHER}}
+    for env_id, kwargs in variants.items():
+        if env_id not in registry:
+            register(
+                id=env_id,
+                entry_point="crawler_gym.envs.crawler_step:CrawlerStepEnv",
+                vector_entry_point="crawler_gym.envs.crawler_step_vector:CrawlerStepVectorEnv",
+                max_episode_steps=_MAX_EPISODE_STEPS,
+                kwargs=kwargs,
+            )
 
 
 _register_envs()

@@ -1,17 +1,368 @@
-"""Domain randomization (crawler_gym.envs.randomization) and the unchanged default CrawlerStep-v0."""
+"""Domain randomization (crawler_gym.envs.randomization): draws, their reach into the physics, latency, sensor
+noise and bias, options, infos, the registered CrawlerStepRandomized-v0, and the unchanged default CrawlerStep-v0."""
 
 from __future__ import annotations
 
+import copy
+import math
+import warnings
+from dataclasses import replace
+
+import gymnasium as gym
 import numpy as np
+import pytest
+from gymnasium.envs.registration import EnvSpec
 from reference_trajectory import REFERENCE, record
 
+import crawler_gym  # noqa: F401  (registers the envs)
+from crawler_gym.envs import CrawlerStepEnv, CrawlerStepVectorEnv
+from crawler_gym.envs.randomization import (
+    DRAW_ORDER,
+    EVERYTHING_TOGETHER,
+    OBS_NAMES,
+    DomainRandomization,
+    draw_randomization,
+)
+from crawler_gym.physics import DEFAULT_PARAMS
 
+ENV_ID = "crawler_gym:CrawlerStep-v0"
+RAND_ID = "crawler_gym:CrawlerStepRandomized-v0"
+#: Enables the randomization without changing the crawler (every other value comes from the options).
+ON = {"mass_scale": (0.5, 2.0)}
+
+
+def rand_info(info: dict) -> dict:
+    return {k: v for k, v in info.items() if k.startswith("rand_")}
+
+
+def settle(opts: dict, steps: int = 5, randomization=None, **kw) -> CrawlerStepEnv:
+    """A single env reset with ``opts`` (mass nominal unless given) and ``steps`` steps at rest."""
+    env = CrawlerStepEnv(randomization=randomization or ON, **kw)
+    env.reset(seed=0, options={"mass_scale": 1.0, "start_gap": 0.3, **opts})
+    for _ in range(steps):
+        env.step(np.zeros(1, np.float32))
+    return env
+
+
+# ------------------------------------------------------------------------------------------ off: v0 unchanged
 def test_default_env_is_bitwise_the_recorded_reference():
     """CrawlerStep-v0 (single and vector, with and without obs_noise, through resets) reproduces, bit for bit,
-    the trajectories recorded from the code before these changes."""
+    the trajectories recorded from the code before domain randomization existed."""
     expected = np.load(REFERENCE)
     got = record()
     assert sorted(got) == sorted(expected.files)
     for key in expected.files:
         assert got[key].dtype == expected[key].dtype and got[key].shape == expected[key].shape, key
         assert got[key].tobytes() == expected[key].tobytes(), (key, np.max(np.abs(got[key] - expected[key])))
+
+
+def test_off_has_no_draws_and_no_rand_infos():
+    for env in (gym.make(ENV_ID), gym.make(ENV_ID, randomization=None), gym.make(ENV_ID, randomization={})):
+        assert not env.unwrapped.config.randomization.enabled
+        _, info = env.reset(seed=0)
+        assert not rand_info(info)
+        _, *_, info = env.step(np.zeros(1, np.float32))
+        assert not rand_info(info)
+    assert DomainRandomization() == DomainRandomization.coerce(None) and not DomainRandomization().enabled
+
+
+# ---------------------------------------------------------------------------------------------------- draws
+def test_draws_are_reproducible_per_seed_and_reported():
+    a, b = gym.make(RAND_ID), gym.make(RAND_ID)
+    infos = [rand_info(a.reset(seed=s)[1]) for s in range(6)]
+    assert infos == [rand_info(b.reset(seed=s)[1]) for s in range(6)]
+    assert len({tuple(i.values()) for i in infos}) == 6
+    assert sorted(infos[0]) == sorted(f"rand_{n}" for n in DRAW_ORDER)
+    r = EVERYTHING_TOGETHER
+    for info in (rand_info(a.reset(seed=s)[1]) for s in range(40)):
+        for name in ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale",
+                     "cg_forward_offset", "cg_up_offset"):  # fmt: skip
+            lo, hi = getattr(r, name)
+            assert lo <= info[f"rand_{name}"] <= hi
+        assert info["rand_max_speed_scale"] == 1.0 and isinstance(info["rand_latency_steps"], int)
+        assert 0 <= info["rand_latency_steps"] <= 3 and all(info[f"rand_obs_bias_{n}"] == 0.0 for n in OBS_NAMES)
+    # the draws are what the pure function draws after the scenario (4 uniforms), from the env's generator
+    rng = np.random.default_rng(123)
+    _, info = a.reset(seed=123)
+    rng.uniform(size=4)
+    expected = draw_randomization(r, rng)
+    assert {f"rand_{k}": v for k, v in expected.items()} == rand_info(info)
+
+
+def test_widening_one_range_leaves_the_other_draws_of_a_seed():
+    narrow = draw_randomization(DomainRandomization(mass_scale=(0.9, 1.1)), np.random.default_rng(5))
+    wide = draw_randomization(DomainRandomization(mass_scale=(0.9, 1.1), latency_steps=(0, 4),
+                                                  contact_k_scale=(0.5, 2.0)), np.random.default_rng(5))  # fmt: skip
+    assert narrow["mass_scale"] == wide["mass_scale"] and list(narrow) == list(wide) == list(DRAW_ORDER)
+
+
+def test_reset_options_fix_each_draw():
+    env = gym.make(RAND_ID)
+    _, free = env.reset(seed=9)
+    fixed = {"mass_scale": 1.1, "latency_steps": 2, "cg_forward_offset": 0.004, "obs_bias_pitch": 0.03}
+    _, info = env.reset(seed=9, options=fixed)
+    for name, value in fixed.items():
+        assert info[f"rand_{name}"] == value
+    for name in ("inertia_scale", "contact_k_scale", "max_accel_scale"):  # the others drawn as without options
+        assert info[f"rand_{name}"] == free[f"rand_{name}"]
+    sim = env.unwrapped.sim
+    assert sim.crawler_values("mass")[0] == pytest.approx(27.5)
+    assert sim.crawler_values("cg_forward")[0] == pytest.approx(DEFAULT_PARAMS.geometry.cg_forward + 0.004)
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"mass_scale": 0.0}, r"options\['mass_scale'\] must be in \[0.05, 20\]"),
+        ({"latency_steps": 1.5}, r"options\['latency_steps'\] must be an int in \[0, 50\]"),
+        ({"cg_up_offset": 0.5}, r"options\['cg_up_offset'\] must be in \[-0.1, 0.1\]"),
+        ({"obs_bias_pitch": float("nan")}, r"options\['obs_bias_pitch'\] must be finite"),
+        ({"mass": 1.0}, r"unknown reset option 'mass'; allowed options: step_height, .*mass_scale"),
+    ],
+)
+def test_bad_draw_options_raise(options, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make(RAND_ID).reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize(
+    ("randomization", "match"),
+    [
+        ({"mass": (0.8, 1.2)}, r"^randomization: unknown field 'mass'; allowed: mass_scale, inertia_scale, "),
+        ({"mass_scale": (1.2, 0.8)}, r"^randomization.mass_scale\[1\] must be in \[1.2, 20\], got 0.8$"),
+        ({"mass_scale": 1.2}, r"^randomization.mass_scale must be a \(low, high\) pair of numbers"),
+        ({"latency_steps": (0, 2.5)}, r"^randomization.latency_steps must be a \(low, high\) pair of ints"),
+        ({"obs_noise_std": {"pich": 0.1}}, r"^randomization.obs_noise_std: unknown observation 'pich'; allowed: pitch"),
+        ({"obs_bias_std": {"pitch": -1}}, r"^randomization.obs_bias_std\['pitch'\] must be in \[0, 10\]"),
+        ("strong", r"^randomization must be a DomainRandomization, a dict of its fields or None, got str$"),
+    ],
+)
+def test_bad_randomization_arguments_raise_one_line(randomization, match):
+    with pytest.raises(ValueError, match=match):
+        CrawlerStepEnv(randomization=randomization)
+    with pytest.raises(ValueError, match=match):
+        CrawlerStepVectorEnv(num_envs=2, randomization=randomization)
+
+
+# ------------------------------------------------------------------------------------- each reaches the physics
+def test_heavier_draw_gives_a_larger_static_normal_force_sum():
+    forces = {}
+    for scale in (0.8, 1.0, 1.2):
+        env = settle({"mass_scale": scale})
+        forces[scale] = env.sim.normal_forces[0].sum()
+        assert forces[scale] == pytest.approx(scale * 25.0 * 9.81, rel=1e-3)  # at rest: the weight
+    assert forces[0.8] < forces[1.0] < forces[1.2]
+
+
+def test_stiffer_contact_sinks_less_and_more_damping_settles_slower():
+    z = {k: settle({"contact_k_scale": k}).sim.state[0, 1] for k in (0.5, 1.0, 2.0)}
+    assert z[0.5] < z[1.0] < z[2.0]  # CG height at rest: sinkage (m g / k)^(1/n) per point
+    sunk = {}
+    for b in (0.5, 1.0, 2.0):
+        env = settle({"contact_b_scale": b}, steps=0)
+        env.sim.state[0, 1] += 0.01  # lifted 1 cm: the belt sinks back at a rate the damper sets
+        for _ in range(25):
+            env.step(np.zeros(1, np.float32))
+        sunk[b] = env.sim.state[0, 1]
+    assert sunk[0.5] < sunk[1.0] < sunk[2.0]
+    env = settle({"contact_k_scale": 2.0, "contact_b_scale": 0.5}, steps=0)
+    assert env.sim.crawler_values("k")[0] == 2.0 * 11_000.0 and env.sim.crawler_values("b")[0] == 0.5 * 15_000.0
+
+
+def test_larger_inertia_pitches_slower():
+    peak = {}
+    for scale in (0.5, 1.0, 2.0):
+        env = settle({"inertia_scale": scale}, steps=0)
+        rates = []
+        for _ in range(15):  # full speed from rest: the belt's traction pitches the body
+            env.step(np.ones(1, np.float32))
+            rates.append(abs(env.sim.state[0, 5]))
+        peak[scale] = max(rates)
+        assert env.sim.crawler_values("inertia")[0] == pytest.approx(scale * DEFAULT_PARAMS.geometry.pitch_inertia)
+    assert peak[0.5] > peak[1.0] > peak[2.0]
+
+
+def test_motor_draws_set_the_belt_ramp_and_top_speed():
+    for scale in (0.7, 1.0, 1.3):
+        env = settle({"max_accel_scale": scale}, steps=0)
+        _, *_, info = env.step(np.ones(1, np.float32))
+        assert info["belt_speed"] == pytest.approx(1.5 * scale * 0.02, rel=1e-9)  # one 20 ms step of ramp
+    for scale in (0.8, 1.2):
+        env = settle({"max_speed_scale": scale}, steps=0)
+        for _ in range(40):
+            obs, *_, info = env.step(np.ones(1, np.float32))
+        assert info["belt_speed"] == pytest.approx(0.6 * scale, rel=1e-9)  # full command = its own top speed
+        assert obs[4] == 1.0 and obs[5] == np.float32(min(scale, 1.0))  # sent command; speed / nominal 0.6
+
+
+def test_cg_offset_moves_the_cg_and_the_belt_geometry_with_it():
+    base = settle({})
+    for dx, dz in ((0.01, 0.0), (-0.01, 0.005)):
+        env = settle({"cg_forward_offset": dx, "cg_up_offset": dz})
+        sim = env.sim
+        assert sim.crawler_values("cg_forward")[0] == pytest.approx(0.236 + dx)
+        assert np.allclose(sim.body_offset[0], (-dx, -dz))
+        assert sim.state[0, 2] != base.sim.state[0, 2]  # another rest pitch
+        # the start gap and the front distance are measured from the (shifted) belt front
+        front = sim.outline_world(4096)[0, :, 0].max()
+        obs = env.task.observe([env.np_random])[0]
+        assert obs[6] == pytest.approx(sim.scen[0, 0] - front, abs=1e-4)
+        assert sim.scen[0, 0] - front == pytest.approx(0.3, abs=5e-3)
+
+
+@pytest.mark.parametrize("k", [0, 1, 2, 3])
+def test_a_latency_of_k_steps_applies_the_action_k_steps_late(k):
+    env = settle({"latency_steps": k}, steps=0)
+    actions = np.random.default_rng(k).uniform(0.2, 1.0, (12, 1)).astype(np.float32)
+    applied, observed = [], []
+    for a in actions:
+        obs, *_ = env.step(a)
+        applied.append(env.sim.belt[0, 2])
+        observed.append(obs[4])
+    expected = [0.0] * k + [float(a[0]) * 0.6 for a in actions[: len(actions) - k]]
+    assert applied == pytest.approx(expected, abs=1e-12)  # until the first action arrives: command 0, at rest
+    assert observed == [np.float32(a[0]) for a in actions]  # the observation shows the command sent
+    if k:
+        assert env_speed_after(k, k) == 0.0  # the crawler waits at rest for the first k steps
+
+
+def env_speed_after(k: int, steps: int) -> float:
+    env = settle({"latency_steps": k}, steps=0)
+    for _ in range(steps):
+        _, *_, info = env.step(np.ones(1, np.float32))
+    return info["belt_speed"]
+
+
+# ------------------------------------------------------------------------------------------ sensor noise, bias
+def test_noise_std_per_component_is_measured_in_its_unit():
+    std = {n: 0.004 * (j + 1) for j, n in enumerate(OBS_NAMES)}  # 4 mm .. 36 mm, distinct per component
+    clean = settle({}, steps=0)
+    noisy = settle({}, steps=0, randomization={"obs_noise_std": std})
+    diffs = []
+    for _ in range(1200):  # at rest: no clip bound is near
+        oc, *_ = clean.step(np.zeros(1, np.float32))
+        on, *_ = noisy.step(np.zeros(1, np.float32))
+        diffs.append(on.astype(float) - oc.astype(float))
+    measured = np.array(diffs).std(axis=0)
+    assert np.array_equal(clean.sim.state, noisy.sim.state)  # noise never reaches the physics
+    np.testing.assert_allclose(measured, [std[n] for n in OBS_NAMES], rtol=0.08)
+    assert np.all(np.abs(np.array(diffs).mean(axis=0)) < 0.15 * measured)  # zero mean, no bias configured
+
+
+def test_bias_is_constant_within_an_episode_and_drawn_per_episode():
+    bias_std = {"pitch": 0.02, "step_distance": 0.01, "cg_height": 0.005}
+    noisy = CrawlerStepEnv(randomization={"obs_bias_std": bias_std})
+    clean = CrawlerStepEnv()
+    seen = []
+    for episode in range(3):
+        _, info = noisy.reset(seed=episode, options={"start_gap": 0.3})
+        clean.reset(seed=episode, options={"start_gap": 0.3})
+        bias = np.array([info[f"rand_obs_bias_{n}"] for n in OBS_NAMES])
+        assert np.count_nonzero(bias) == 3 and all(info[f"rand_obs_bias_{n}"] != 0.0 for n in bias_std)
+        for _ in range(30):
+            on, *_ = noisy.step(np.full(1, 0.3, np.float32))
+            oc, *_ = clean.step(np.full(1, 0.3, np.float32))
+            np.testing.assert_allclose(on.astype(float) - oc.astype(float), bias, atol=2e-7)  # float32 rounding
+        seen.append(bias)
+    assert len({tuple(b) for b in seen}) == 3
+
+
+def test_scalar_obs_noise_and_per_component_noise_add_in_quadrature():
+    env = CrawlerStepEnv(obs_noise=0.03, randomization={"obs_noise_std": {"pitch": 0.04, "belt_command": 0.01}})
+    expected = np.full(9, 0.03)
+    expected[4] = 0.01
+    expected[0] = 0.05
+    np.testing.assert_allclose(env.task.noise_std, expected, rtol=1e-12)
+
+
+# --------------------------------------------------------------------------------------- the registered variant
+def test_registered_variant_has_issue_7_ranges():
+    spec = gym.spec("CrawlerStepRandomized-v0")
+    assert spec.entry_point == gym.spec("CrawlerStep-v0").entry_point and spec.max_episode_steps == 1500
+    assert spec.vector_entry_point == gym.spec("CrawlerStep-v0").vector_entry_point
+    r = gym.make(RAND_ID).unwrapped.config.randomization
+    assert r == EVERYTHING_TOGETHER
+    assert (r.mass_scale, r.inertia_scale, r.contact_k_scale, r.contact_b_scale, r.max_accel_scale) == (
+        (0.8, 1.2), (0.8, 1.2), (0.5, 2.0), (0.5, 2.0), (0.7, 1.3))  # fmt: skip
+    assert r.latency_steps == (0, 3) and r.max_speed_scale == (1.0, 1.0)
+    assert round(3 * gym.make(RAND_ID).unwrapped.dt, 9) == 0.06  # 3 steps = 60 ms at 50 Hz
+    assert r.obs_noise_std == {"pitch": 0.02, "pitch_rate": 0.1, "forward_velocity": 0.05, "vertical_velocity": 0.05,
+                               "belt_command": 0.0, "belt_speed": 0.02, "step_distance": 0.01, "step_height": 0.005,
+                               "cg_height": 0.01}  # fmt: skip
+    assert max(abs(v) for v in r.cg_forward_offset + r.cg_up_offset) <= 0.01
+
+
+def test_gymnasium_check_env_is_clean_for_the_randomized_variant():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(RAND_ID)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert not caught, [str(w.message) for w in caught]
+
+
+def test_randomized_spec_json_round_trip():
+    env = gym.make(RAND_ID, randomization=replace(EVERYTHING_TOGETHER, obs_bias_std={"pitch": 0.01}))
+    again = gym.make(EnvSpec.from_json(env.spec.to_json()))
+    assert again.unwrapped.config == env.unwrapped.config
+    assert env.reset(seed=1)[0].tobytes() == again.reset(seed=1)[0].tobytes()
+
+
+def test_vector_equals_single_per_seed_with_randomization():
+    """make_vec(CrawlerStepRandomized-v0, 8) sub-env i equals gym.make reset with seed s + i: draws (infos),
+    latency, noise and physics, through autoresets (the parallel kernel for 8, the serial one for 1)."""
+    n, seed, steps = 8, 30, 120
+    actions = np.random.default_rng(4).uniform(0.0, 1.0, (steps, n, 1)).astype(np.float32)
+    envs = gym.make_vec(RAND_ID, num_envs=n, max_episode_steps=50)
+    obs, info = envs.reset(seed=seed)
+    v_obs, v_rew, v_done, v_info = [obs], [], [], [info]
+    for t in range(steps):
+        o, r, te, tr, infos = envs.step(actions[t])
+        v_obs.append(np.array([infos["final_obs"][i] if (te | tr)[i] else o[i] for i in range(n)]))
+        v_rew.append(r)
+        v_done.append(te | tr)
+        v_info.append(infos)
+    assert np.array(v_done).sum() >= 8
+    for i in range(n):
+        env = gym.make(RAND_ID, max_episode_steps=50)
+        obs, info = env.reset(seed=seed + i)
+        assert rand_info(info) == {k: v_info[0][k][i] for k in rand_info(info)}
+        np.testing.assert_allclose(obs, v_obs[0][i], rtol=0, atol=1e-6)
+        for t in range(steps):
+            obs, reward, terminated, truncated, info = env.step(actions[t, i])
+            np.testing.assert_allclose(obs, v_obs[t + 1][i], rtol=0, atol=1e-5)
+            assert abs(reward - v_rew[t][i]) <= 1e-9 and (terminated or truncated) == v_done[t][i]
+            if terminated or truncated:
+                obs, info = env.reset()  # the autoreset's draws: the same generator
+                nxt = {k: v_info[t + 1][k][i] for k in rand_info(info)}
+                assert rand_info(info) == nxt
+
+
+def test_copies_and_states_carry_the_latency_queue_and_draws():
+    env = gym.make(RAND_ID)
+    env.reset(seed=2, options={"latency_steps": 3})
+    acts = np.random.default_rng(0).uniform(0.0, 1.0, (80, 1)).astype(np.float32)
+    for a in acts[:10]:
+        env.step(a)
+    clone = copy.deepcopy(env)
+    state = env.unwrapped.get_state()
+    ref = [env.step(a)[0].tobytes() for a in acts[10:]]
+    assert [clone.step(a)[0].tobytes() for a in acts[10:]] == ref
+    fresh = gym.make(RAND_ID).unwrapped
+    fresh.set_state(state)
+    assert [fresh.step(a)[0].tobytes() for a in acts[10:]][:50] == ref[:50]
+    assert fresh.sim.crawler_values("mass")[0] == env.unwrapped.sim.crawler_values("mass")[0] != 25.0
+
+
+def test_nominal_crawler_after_a_randomized_episode_is_the_nominal_one_again():
+    env = CrawlerStepEnv(randomization=ON)
+    env.reset(seed=0, options={"mass_scale": 1.5, "cg_forward_offset": 0.01})
+    _, info = env.reset(seed=0, options={"mass_scale": 1.0})
+    assert info["rand_mass_scale"] == 1.0
+    ref = CrawlerStepEnv()
+    ref.reset(seed=0)
+    for name in ("mass", "inertia", "cg_forward", "cg_up", "k", "b", "max_speed", "max_accel"):
+        assert env.sim.crawler_values(name)[0] == ref.sim.crawler_values(name)[0], name
+    assert np.array_equal(env.sim.body_offset, ref.sim.body_offset) and env.sim.state[0, 2] == ref.sim.state[0, 2]
+    assert math.isclose(env.sim.state[0, 1], ref.sim.state[0, 1], abs_tol=0.0)

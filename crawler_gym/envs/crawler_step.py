@@ -39,7 +39,9 @@ sensor, its height sensor):
 
 Values are clipped to these bounds (e.g. the front distance saturates at -1 m, beyond any successful climb,
 and at +1 m). With ``obs_noise > 0`` zero-mean Gaussian noise of that standard deviation, in each component's
-own unit, is added to every sensed component (all but the command, index 4) before clipping.
+own unit, is added to every sensed component (all but the command, index 4) before clipping; the
+``randomization`` argument adds a standard deviation per component and a per-episode bias (see below).
+The command (index 4) is the last command the agent sent (with actuation latency the belt receives it later).
 
 ## Rewards
 
@@ -110,13 +112,32 @@ name raises ``ValueError`` naming it and the allowed ones.
 | `max_pitch_deg`         | float         | 80.0            | tipping threshold [deg]                                  |
 | `max_backoff`           | float         | 0.3             | allowed retreat of the CG behind its start [m]           |
 | `obs_noise`             | float         | 0.0             | std of the Gaussian sensor noise (component units)       |
-| `params`                | CrawlerParams | DEFAULT_PARAMS  | all physics parameters                                   |
+| `params`                | CrawlerParams | DEFAULT_PARAMS  | all physics parameters (or their nested dict)            |
+| `randomization`         | DomainRandomization, dict or None | off | per-episode domain randomization (below)        |
 | `render_mode`           | str or None   | None            | "rgb_array" (640x400x3 uint8 frames) or "human" (pygame) |
 | `width`, `height`       | int           | 640, 400        | frame size [px]                                          |
 
 ``metadata["render_fps"]`` is the control rate ``1 / (frame_skip * params.dt)`` (50 by default), so recorded
 videos (gymnasium's ``RecordVideo``, needs the ``video`` extra: ``pip install crawler_gym[video]``) play in real
 time.
+
+## Domain randomization
+
+``randomization=DomainRandomization(...)`` (or a dict of its fields; ``crawler_gym.envs.randomization``) draws,
+at every reset and from the env's own generator after the scenario, the crawler's mass, pitch inertia, CG
+offset, contact k and b, motor max_accel and max_speed (applied through ``BatchSimulator.set_crawler``), an
+actuation latency in whole control steps (the belt command stays 0 until the first action arrives) and a
+per-episode sensor bias; it also sets a sensor noise std per component. Off by default (``CrawlerStep-v0`` is
+bitwise what it was). Every draw is in ``info`` as ``rand_<name>`` (reset and step infos) and
+``reset(options={<name>: value})`` fixes it (names: ``randomization.DRAW_ORDER``, e.g. ``mass_scale``,
+``latency_steps``, ``obs_bias_pitch``). ``CrawlerStepRandomized-v0`` registers issue 7's "everything together"
+ranges (``randomization.EVERYTHING_TOGETHER``; the table is in that module's docstring):
+
+```python
+>>> env = gym.make("crawler_gym:CrawlerStepRandomized-v0")
+>>> obs, info = env.reset(seed=0, options={"mass_scale": 1.2, "latency_steps": 3})
+>>> info["rand_contact_k_scale"]  # drawn from 0.5-2
+```
 
 ## Copies and states
 
@@ -132,7 +153,11 @@ field by field: ``gym.make(EnvSpec.from_json(env.spec.to_json()))`` rebuilds the
 
 ## Version History
 
-* v0: Initial version.
+* v0: Initial version. Later, without changing ``CrawlerStep-v0``'s trajectories (tested bitwise against a
+  recording): keyword-only arguments (the defaults live in ``CrawlerStepConfig``), ``randomization`` and
+  ``CrawlerStepRandomized-v0``, ``get_state`` / ``set_state``, copies that continue mid-episode, ``params`` as a
+  nested dict, the vector env's ``autoreset_mode``. The reset options gained the randomization names; the
+  generator draws nothing more while the randomization is off.
 """
 
 from __future__ import annotations
@@ -151,6 +176,16 @@ from gymnasium import spaces
 from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams, Friction
 from ..physics.geometry import wheels
 from ..physics.parameters import check_range
+from .randomization import (
+    DRAW_ORDER,
+    LATENCY_LIMITS,
+    NOMINAL,
+    OBS_NAMES,
+    OFFSETS,
+    DomainRandomization,
+    draw_randomization,
+    parse_draw_option,
+)
 
 #: Registered episode limit [steps] (30 s at the default 50 Hz control).
 MAX_EPISODE_STEPS = 1500
@@ -158,10 +193,6 @@ MAX_EPISODE_STEPS = 1500
 MU_S_PER_MU_D = 1.2
 
 #: Observation bounds, see the module docstring's table.
-OBS_NAMES = (
-    "pitch", "pitch_rate", "forward_velocity", "vertical_velocity", "belt_command", "belt_speed",
-    "step_distance", "step_height", "cg_height",
-)  # fmt: skip
 OBS_LOW = np.array([-math.pi, -10.0, -2.0, -2.0, -1.0, -1.0, -1.0, 0.0, 0.0])
 OBS_HIGH = np.array([math.pi, 10.0, 2.0, 2.0, 1.0, 1.0, 1.0, 0.5, 1.0])
 #: Components that get sensor noise: all but the command (the controller knows what it sent).
@@ -171,7 +202,7 @@ OBS_NOISY = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
 STEP_HEIGHT_LIMITS = (0.0, 0.4)
 START_GAP_LIMITS = (0.0, 1.0)
 MU_D_LIMITS = (0.0, 5.0 / MU_S_PER_MU_D)  # so that mu_s = 1.2 mu_d stays within Friction's [0, 5]
-RESET_OPTIONS = ("step_height", "step_friction", "ground_friction", "start_gap")
+RESET_OPTIONS = ("step_height", "step_friction", "ground_friction", "start_gap", *DRAW_ORDER)
 
 #: Reward terms, in the order of ``CrawlerStepTask.step``'s ``terms`` columns.
 REWARD_TERMS = ("forward", "height", "ctrl", "success", "failure")
@@ -185,6 +216,14 @@ FAIL_FLAGS = ("tipped", "backed_off", "diverged")
 SCENARIO_KEYS = ("step_height", "step_mu_s", "step_mu_d", "ground_mu_s", "ground_mu_d", "start_gap")
 #: Columns of ``CrawlerStepTask.scenario`` (and of the rows ``CrawlerStepTask.draw`` returns), by name.
 SC_HEIGHT, SC_STEP_MU_S, SC_STEP_MU_D, SC_GROUND_MU_S, SC_GROUND_MU_D, SC_GAP = range(len(SCENARIO_KEYS))
+#: The ``info`` keys of the domain randomization draws (present when it is enabled), in ``DRAW_ORDER``.
+RAND_KEYS = tuple(f"rand_{name}" for name in DRAW_ORDER)
+_LATENCY = DRAW_ORDER.index("latency_steps")  # the physics draws come before it
+_NOMINAL_PHYSICS = np.array([NOMINAL[n] for n in DRAW_ORDER[:_LATENCY]])
+#: ``BatchSimulator.set_crawler`` value of each physics draw, and how the draw applies to the nominal value.
+_PHYSICS_DRAWS = {"mass_scale": "mass", "inertia_scale": "inertia", "cg_forward_offset": "cg_forward",
+                  "cg_up_offset": "cg_up", "contact_k_scale": "k", "contact_b_scale": "b",
+                  "max_accel_scale": "max_accel", "max_speed_scale": "max_speed"}  # fmt: skip
 #: ``climbed()`` tests a 128-point sample of the belt outline; the exact belt (hull of the wheels) lies less than
 #: a millimetre outside that sample, so "exact belt beyond the face minus this margin [m]" is a safe pre-check.
 _BEYOND_MARGIN = 0.01
@@ -254,6 +293,7 @@ class CrawlerStepConfig:
     max_backoff: float = 0.3
     obs_noise: float = 0.0
     params: CrawlerParams = field(default=DEFAULT_PARAMS)
+    randomization: DomainRandomization = field(default_factory=DomainRandomization)
 
     def __post_init__(self) -> None:
         fs = self.frame_skip
@@ -276,6 +316,7 @@ class CrawlerStepConfig:
             object.__setattr__(self, "params", DEFAULT_PARAMS)
         # A dict is the nested form that EnvSpec.to_json / from_json round-trips.
         object.__setattr__(self, "params", coerce_dataclass(self.params, CrawlerParams, "params"))
+        object.__setattr__(self, "randomization", DomainRandomization.coerce(self.randomization))
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str = "CrawlerStepConfig") -> CrawlerStepConfig:
@@ -319,6 +360,8 @@ def parse_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
             out[key] = check_range("options['start_gap']", value, *START_GAP_LIMITS)
         elif key in ("step_friction", "ground_friction"):
             out[key] = Friction.coerce(value, f"options['{key}']")
+        elif key in DRAW_ORDER:
+            out[key] = parse_draw_option(key, value)
         else:
             raise ValueError(f"unknown reset option {key!r}; allowed options: {', '.join(RESET_OPTIONS)}")
     return out
@@ -350,20 +393,21 @@ def _clip_unit(a, out):
 
 
 @nb.njit(cache=True)
-def _observe(state, belt, scen, whl, inv_umax, obs):
-    """Raw observations (B, 9), unclipped. The belt is the convex hull of the wheels, so its front-most point is
-    the front-most point of a wheel."""
+def _observe(state, belt, cmd, scen, whl, off, inv_umax, obs):
+    """Raw observations (B, 9), unclipped. The belt is the convex hull of the wheels (body frame, nominal CG; ``off``
+    (B, 2) shifts them to each crawler's CG), so its front-most point is the front-most point of a wheel. ``cmd``:
+    the last command sent [m/s at the nominal max speed]."""
     for b in range(state.shape[0]):
         x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
         c, s = math.cos(th), math.sin(th)
         front = -1e30
         for k in range(whl.shape[0]):
-            front = max(front, x + c * whl[k, 0] - s * whl[k, 1] + whl[k, 2])
+            front = max(front, x + c * (whl[k, 0] + off[b, 0]) - s * (whl[k, 1] + off[b, 1]) + whl[k, 2])
         obs[b, 0] = th
         obs[b, 1] = w
         obs[b, 2] = c * vx + s * vz
         obs[b, 3] = -s * vx + c * vz
-        obs[b, 4] = belt[b, 2] * inv_umax
+        obs[b, 4] = cmd[b] * inv_umax
         obs[b, 5] = belt[b, 1] * inv_umax
         obs[b, 6] = scen[b, 0] - front
         obs[b, 7] = scen[b, 1]
@@ -378,7 +422,8 @@ def _clip32(raw, low, high, out):
 
 
 @nb.njit(cache=True)
-def _assess(state, scen, status, whl, act, prev, x_start, weights, max_pitch, max_backoff, terms, flags, reward):
+def _assess(state, scen, status, whl, off, act, prev, x_start, weights, max_pitch, max_backoff, terms, flags,
+            reward):  # fmt: skip
     """Per crawler: reward terms (forward, height, ctrl, success = 0, failure), reward and flags (climb candidate,
     tipped, backed off, diverged, failed) as if not climbed (``CrawlerStepTask.step`` corrects climbed rows);
     updates ``prev`` (B, 2) to the current CG. ``weights``: forward, height, ctrl, success, failure."""
@@ -393,7 +438,7 @@ def _assess(state, scen, status, whl, act, prev, x_start, weights, max_pitch, ma
         c, s = math.cos(th), math.sin(th)
         rear = 1e30
         for k in range(whl.shape[0]):
-            rear = min(rear, x + c * whl[k, 0] - s * whl[k, 1] - whl[k, 2])
+            rear = min(rear, x + c * (whl[k, 0] + off[b, 0]) - s * (whl[k, 1] + off[b, 1]) - whl[k, 2])
         flags[b, 0] = status[b] == 0 and rear > scen[b, 0] - _BEYOND_MARGIN
         flags[b, 1] = abs(th) > max_pitch
         flags[b, 2] = x < x_start[b] - max_backoff
@@ -426,10 +471,13 @@ class CrawlerStepTask:
     #: The ``BatchSimulator`` arrays that make up a crawler's dynamic state: CG state, belt (phase, speed,
     #: command), contact displacements and states (free / stick / slip), step, friction, last contact forces,
     #: status, time.
-    SIM_STATE = ("state", "belt", "xi", "contact", "scen", "fric", "out", "status", "time")
+    #: status, time, and the per-crawler constants (``set_crawler`` values, rest height) with the CG they encode.
+    SIM_STATE = ("state", "belt", "xi", "contact", "scen", "fric", "out", "status", "time", "cst", "_cg")
     #: The task's own per-crawler bookkeeping: CG at the last step (reward), CG x at the start (backing away),
-    #: scenario, last command.
-    TASK_STATE = ("prev", "x_start", "scenario", "_act")
+    #: scenario, last action and command, randomization draws, latency, per-crawler max speed and body offset,
+    #: actions waiting in the latency queue.
+    TASK_STATE = ("prev", "x_start", "scenario", "_act", "_cmd", "draws", "latency", "umax", "offset", "_queue",
+                  "_custom")  # fmt: skip
 
     def __init__(self, num: int, config: CrawlerStepConfig) -> None:
         self.config = config
@@ -451,13 +499,32 @@ class CrawlerStepTask:
         self._flags = np.zeros((self.num, 5), dtype=np.bool_)
         self._reward = np.zeros(self.num)
         self._success = np.zeros(self.num, dtype=np.bool_)
-        self._act = np.zeros(self.num)
+        self._act = np.zeros(self.num)  # last normalised action
+        self._cmd = np.zeros(self.num)  # last command sent [m/s at the nominal max speed]
+        # Domain randomization: the draws of each crawler's episode (columns DRAW_ORDER), applied below.
+        rnd = config.randomization
+        self.randomized = rnd.enabled
+        self.draws = np.tile(np.array([float(NOMINAL[n]) for n in DRAW_ORDER]), (self.num, 1))
+        self.latency = np.zeros(self.num, dtype=np.int64)
+        self.umax = np.full(self.num, self.max_speed)  # each crawler's own max speed [m/s]
+        self.offset = np.zeros((self.num, 2))  # BatchSimulator.body_offset, kept for the compiled read-outs
+        # Latency queue: column j holds the normalised action to apply j steps from now (room for any allowed
+        # latency, so that reset options and states fit every env of a config).
+        self._queue = np.zeros((self.num, LATENCY_LIMITS[1] + 1))
+        self._nominal = {v: float(self.sim.crawler_values(v)[0]) for v in _PHYSICS_DRAWS.values()}
+        self._custom = np.zeros(self.num, dtype=bool)  # crawlers whose physics differs from the nominal
+        # Sensor noise std per component: the scalar obs_noise (all but the command) and the per-component one,
+        # in quadrature; with only obs_noise the draws are exactly the older ones.
+        self._noise_legacy = not rnd.noise_std.any()
+        self.noise_std = np.sqrt((config.obs_noise * OBS_NOISY) ** 2 + rnd.noise_std**2)
+        self.noisy = bool(self.noise_std.any())
 
     # ------------------------------------------------------------------------------------------------ reset
-    def draw(self, rng: np.random.Generator, options: Mapping[str, Any]) -> np.ndarray:
-        """One scenario row (columns ``SCENARIO_KEYS``) from ``rng``, drawn in this order: step height, step
-        mu_d, ground mu_d, start gap. All four draws happen even where ``options`` (already parsed) fix the value,
-        so the generator advances alike."""
+    def draw(self, rng: np.random.Generator, options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """One episode's scenario row (columns ``SCENARIO_KEYS``) and randomization row (columns ``DRAW_ORDER``)
+        from ``rng``, drawn in this order: step height, step mu_d, ground mu_d, start gap, then (only if the
+        randomization is enabled) ``draw_randomization``'s draws. Every draw happens even where ``options``
+        (already parsed) fix the value, so the generator advances alike."""
         c = self.config
         h = rng.uniform(*c.step_height_range)
         mu_step = rng.uniform(*c.step_mu_d_range)
@@ -470,18 +537,49 @@ class CrawlerStepTask:
         row[SC_STEP_MU_S], row[SC_STEP_MU_D] = step.mu_s, step.mu_d
         row[SC_GROUND_MU_S], row[SC_GROUND_MU_D] = ground.mu_s, ground.mu_d
         row[SC_GAP] = options.get("start_gap", gap)
-        return row
+        rand = draw_randomization(c.randomization, rng) if self.randomized else NOMINAL
+        draws = np.array([float(options.get(n, rand[n])) for n in DRAW_ORDER])
+        return row, draws
 
-    def reset(self, ids: np.ndarray, rows: np.ndarray) -> None:
-        """Place crawlers ``ids`` at rest before their scenarios ``rows`` (len(ids), len(SCENARIO_KEYS))."""
+    def reset(self, ids: np.ndarray, rows: np.ndarray, draws: np.ndarray | None = None) -> None:
+        """Place crawlers ``ids`` at rest before their scenarios ``rows`` (len(ids), len(SCENARIO_KEYS)), with the
+        randomization ``draws`` (len(ids), len(DRAW_ORDER); default nominal) applied."""
         sim = self.sim
+        ids = np.asarray(ids, dtype=int).reshape(-1)
         for i, row in zip(ids, rows, strict=True):
             sim.set_friction((row[SC_GROUND_MU_S], row[SC_GROUND_MU_D]), (row[SC_STEP_MU_S], row[SC_STEP_MU_D]),
                              idx=[int(i)])  # fmt: skip
-        sim.place(step_x=self.front_body + rows[:, SC_GAP], step_height=rows[:, SC_HEIGHT], idx=ids, x0=0.0)
+        if draws is not None:
+            self._apply_draws(ids, np.asarray(draws, dtype=float))
+        # The start gap is measured from the belt's front-most point: the nominal one, shifted by the body offset.
+        front = self.front_body + self.offset[ids, 0]
+        sim.place(step_x=front + rows[:, SC_GAP], step_height=rows[:, SC_HEIGHT], idx=ids, x0=0.0)
+        self._act[ids] = 0.0
+        self._cmd[ids] = 0.0
+        self._queue[ids] = 0.0
         self.scenario[ids] = rows
         self.x_start[ids] = sim.state[ids, 0]
         self.prev[ids] = sim.state[ids, :2]
+
+    def _apply_draws(self, ids: np.ndarray, draws: np.ndarray) -> None:
+        """Per-crawler physics (``BatchSimulator.set_crawler``), max speed, body offset and latency of ``draws``."""
+        self.draws[ids] = draws
+        self.latency[ids] = draws[:, _LATENCY].astype(np.int64)
+        physics = draws[:, :_LATENCY]
+        odd = np.any(physics != _NOMINAL_PHYSICS, axis=1)
+        need = odd | self._custom[ids]  # a nominal crawler that stays nominal is left alone
+        if not need.any():
+            return
+        sel = ids[need]
+        overrides = {}
+        for j, name in enumerate(DRAW_ORDER[:_LATENCY]):
+            nominal = self._nominal[_PHYSICS_DRAWS[name]]
+            value = physics[need, j]
+            overrides[_PHYSICS_DRAWS[name]] = nominal + value if name in OFFSETS else nominal * value
+        self.sim.set_crawler(idx=sel, **overrides)
+        self._custom[sel] = odd[need]
+        self.umax[sel] = self.sim.crawler_values("max_speed")[sel]
+        self.offset[sel] = self.sim.body_offset[sel]
 
     # ---------------------------------------------------------------------------------------------- state
     def get_state(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -513,23 +611,43 @@ class CrawlerStepTask:
         for key, (owner, attr) in targets.items():  # all checked: write
             getattr(owner, attr)[ids] = values[key]
 
+    def episode_values(self) -> dict[str, np.ndarray]:
+        """The (B,) per-episode values by ``info`` key: the scenario and, if enabled, the randomization draws
+        (views: copy what you keep)."""
+        out = {key: self.scenario[:, k] for k, key in enumerate(SCENARIO_KEYS)}
+        if self.randomized:
+            out.update({key: self.draws[:, k] for k, key in enumerate(RAND_KEYS)})
+            out["rand_latency_steps"] = self.latency
+        return out
+
     def scenario_info(self, i: int) -> dict[str, float]:
-        """The reset ``info`` of crawler ``i``: its scenario."""
-        return dict(zip(SCENARIO_KEYS, self.scenario[i].tolist(), strict=True))
+        """The reset ``info`` of crawler ``i``: its scenario (and its randomization draws, if enabled)."""
+        info = dict(zip(SCENARIO_KEYS, self.scenario[i].tolist(), strict=True))
+        if self.randomized:
+            info.update(zip(RAND_KEYS, self.draws[i].tolist(), strict=True))
+            info["rand_latency_steps"] = int(self.latency[i])
+        return info
 
     # ---------------------------------------------------------------------------------------- observation
     def observe(self, rngs: Sequence[np.random.Generator] | None = None, ids: np.ndarray | None = None) -> np.ndarray:
         """(B, 9) float32 observations, or (len(ids), 9) of crawlers ``ids``; ``rngs[j]`` draws the sensor noise
-        of the j-th returned row (needed if ``obs_noise > 0``)."""
+        of the j-th returned row (needed if ``noisy``: 9 normals per row, one per component). The episode's bias
+        is added too; both before the clip to the observation bounds."""
         sim = self.sim
-        _observe(sim.state, sim.belt, sim.scen, self.wheels, 1.0 / self.max_speed, self._raw)
+        _observe(sim.state, sim.belt, self._cmd, sim.scen, self.wheels, self.offset, 1.0 / self.max_speed, self._raw)
         raw = self._raw if ids is None else self._raw[ids]
-        sigma = self.config.obs_noise
-        if sigma > 0.0:
+        if self.noisy:
             if rngs is None or len(rngs) != raw.shape[0]:
-                raise ValueError("observe: obs_noise > 0 needs one generator per returned observation")
-            for j, rng in enumerate(rngs):
-                raw[j] += rng.normal(0.0, sigma, size=raw.shape[1]) * OBS_NOISY
+                raise ValueError("observe: sensor noise needs one generator per returned observation")
+            if self._noise_legacy:  # the scalar obs_noise alone: exactly the draws of CrawlerStep-v0
+                sigma = self.config.obs_noise
+                for j, rng in enumerate(rngs):
+                    raw[j] += rng.normal(0.0, sigma, size=raw.shape[1]) * OBS_NOISY
+            else:
+                for j, rng in enumerate(rngs):
+                    raw[j] += rng.normal(0.0, 1.0, size=raw.shape[1]) * self.noise_std
+        if self.randomized:
+            raw += self.draws[slice(None) if ids is None else ids, _LATENCY + 1 :]  # per-episode bias
         out = np.empty(raw.shape, dtype=np.float32)
         _clip32(raw, OBS_LOW, OBS_HIGH, out)
         return out
@@ -547,12 +665,22 @@ class CrawlerStepTask:
         sim = self.sim
         c = self.config
         self._act[:] = act
-        # Validated and clipped by check_action, so the command is within max_speed (what set_command checks).
-        sim.belt[:, 2] = self._act * self.max_speed
+        self._cmd[:] = self._act * self.max_speed
+        if self.latency.any():  # the queue: each action lands ``latency`` steps ahead, column 0 is applied now
+            q = self._queue
+            q[np.arange(self.num), self.latency] = self._act
+            applied = q[:, 0].copy()
+            q[:, :-1] = q[:, 1:]
+            q[:, -1] = 0.0
+        else:
+            applied = self._act
+        # Validated and clipped by check_action, so the command is within each crawler's max_speed (a fraction of
+        # it: what set_command checks); for the nominal crawler the same product as the observed command.
+        sim.belt[:, 2] = applied * self.umax
         sim.advance(c.frame_skip, check=False)  # a diverged crawler fails its episode instead of raising
         terms, flags, reward = self._terms, self._flags, self._reward
-        _assess(sim.state, sim.scen, sim.status, self.wheels, self._act, self.prev, self.x_start, self._weights,
-                self._max_pitch, c.max_backoff, terms, flags, reward)  # fmt: skip
+        _assess(sim.state, sim.scen, sim.status, self.wheels, self.offset, self._act, self.prev, self.x_start,
+                self._weights, self._max_pitch, c.max_backoff, terms, flags, reward)  # fmt: skip
         if active is not None:
             idle = ~active
             terms[idle] = 0.0
@@ -569,7 +697,8 @@ class CrawlerStepTask:
                 reward[success] = terms[success, :4].sum(axis=1)
         if flags[:, 3].any():
             bad = np.flatnonzero(flags[:, 3]).tolist()
-            gym.logger.warn(f"CrawlerStep: non-finite physics state in batch entries {bad}; ending their episodes")
+            gym.logger.warn(f"CrawlerStep: diverged (non-finite physics state or impossible energy) in batch "
+                            f"entries {bad}; ending their episodes")  # fmt: skip
         return reward, success | flags[:, 4], success, terms, flags[:, 1:4]
 
     def step_info(self, i: int, success: np.ndarray, terms: np.ndarray, flags: np.ndarray) -> dict[str, Any]:
@@ -581,7 +710,7 @@ class CrawlerStepTask:
         info.update(zip(_TERM_KEYS, terms[i].tolist(), strict=True))
         info["is_success"] = bool(success[i])
         info.update(zip(FAIL_FLAGS, flags[i].tolist(), strict=True))
-        info.update(zip(SCENARIO_KEYS, self.scenario[i].tolist(), strict=True))
+        info.update(self.scenario_info(i))
         return info
 
 
@@ -620,7 +749,8 @@ class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         opts = parse_options(options)
-        self.task.reset(np.zeros(1, dtype=int), self.task.draw(self.np_random, opts)[None])
+        row, draws = self.task.draw(self.np_random, opts)
+        self.task.reset(np.zeros(1, dtype=int), row[None], draws[None])
         obs = self.task.observe((self.np_random,))[0]
         info = self.task.scenario_info(0)
         self._last_info = info

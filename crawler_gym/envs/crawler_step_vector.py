@@ -57,7 +57,6 @@ from .crawler_step import (
     FAIL_FLAGS,
     MAX_EPISODE_STEPS,
     REWARD_TERMS,
-    SCENARIO_KEYS,
     CrawlerStepConfig,
     CrawlerStepTask,
     check_action,
@@ -193,23 +192,23 @@ class CrawlerStepVectorEnv(VectorEnv):
         """Reset sub-envs ``ids`` (new scenarios from their own generators, ``options`` parsed), write their first
         observations into ``obs`` and their reset infos into ``infos``."""
         task = self.task
-        rows = np.stack([task.draw(self._rng(i), o) for i, o in zip(ids, options, strict=True)])
-        task.reset(ids, rows)
+        drawn = [task.draw(self._rng(i), o) for i, o in zip(ids, options, strict=True)]
+        task.reset(ids, np.stack([row for row, _ in drawn]), np.stack([d for _, d in drawn]))
         self._steps[ids] = 0
         self._ended[ids] = False
         obs[ids] = task.observe([self._rng(i) for i in ids] if self._noisy else None, ids)
         return self._scenario_infos(ids, infos)
 
     def _scenario_infos(self, ids: np.ndarray, infos: dict[str, Any]) -> dict[str, Any]:
-        """Set the scenario keys of ``ids`` in ``infos`` (masks included)."""
+        """Set the per-episode keys (scenario, randomization draws) of ``ids`` in ``infos`` (masks included)."""
         n = self.num_envs
-        for k, key in enumerate(SCENARIO_KEYS):
+        for key, values in self.task.episode_values().items():
             arr = infos.get(key)
             if arr is None:
-                arr, mask = np.zeros(n), np.zeros(n, dtype=bool)
+                arr, mask = np.zeros(n, dtype=values.dtype), np.zeros(n, dtype=bool)
             else:
                 mask = infos[f"_{key}"]
-            arr[ids] = self.task.scenario[ids, k]
+            arr[ids] = values[ids]
             mask[ids] = True
             infos[key], infos[f"_{key}"] = arr, mask
         return infos
@@ -279,7 +278,7 @@ class CrawlerStepVectorEnv(VectorEnv):
     @property
     def _noisy(self) -> bool:
         """Whether observations draw sensor noise (then each sub-env's generator draws its own)."""
-        return self.config.obs_noise > 0
+        return self.task.noisy
 
     def _step_infos(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray, mask: np.ndarray) -> dict:
         """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos."""
@@ -301,8 +300,8 @@ class CrawlerStepVectorEnv(VectorEnv):
         put("is_success", success.copy())
         for k, name in enumerate(FAIL_FLAGS):
             put(name, flags[:, k].copy())
-        for k, key in enumerate(SCENARIO_KEYS):
-            put(key, self.task.scenario[:, k].copy())
+        for key, values in self.task.episode_values().items():
+            put(key, values.copy())
         if not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
             for key in list(infos):
                 if not key.startswith("_"):
