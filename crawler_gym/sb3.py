@@ -65,7 +65,11 @@ class CrawlerVecEnv(VecEnv):
         max_episode_steps: time limit [steps] (default: the registered 1500).
         env: an existing ``CrawlerStepVectorEnv`` to wrap instead (then ``num_envs`` and ``env_kwargs`` are
             ignored).
-        env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges, ...).
+        env_id: a registered id whose vector entry point is ``CrawlerStepVectorEnv`` (e.g.
+            ``"CrawlerStepRandomized-v0"``): its registered kwargs apply, ``env_kwargs`` override them. Default: the
+            plain ``CrawlerStepVectorEnv`` (``CrawlerStep-v0``).
+        env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges,
+            ``randomization``, ``autoreset_mode``, ...).
     """
 
     def __init__(
@@ -74,8 +78,11 @@ class CrawlerVecEnv(VecEnv):
         seed: int | None = None,
         max_episode_steps: int = MAX_EPISODE_STEPS,
         env: CrawlerStepVectorEnv | None = None,
+        env_id: str | None = None,
         **env_kwargs: Any,
     ) -> None:
+        if env is None and env_id is not None:
+            env = _make_native(env_id, num_envs, max_episode_steps, env_kwargs)
         self.venv = env if env is not None else CrawlerStepVectorEnv(
             num_envs, max_episode_steps=max_episode_steps, **env_kwargs
         )
@@ -161,7 +168,23 @@ class CrawlerVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
 
+def _make_native(env_id: str, num_envs: int, max_episode_steps: int, kwargs: dict[str, Any]) -> CrawlerStepVectorEnv:
+    """The native vector env of a registered CrawlerStep id (``module:`` prefixes allowed), through the registry."""
+    name = env_id.split(":")[-1]
+    try:
+        spec = gym.spec(name)
+    except gym.error.Error as exc:
+        raise ValueError(f"env_id {env_id!r} is not registered ({exc})") from None
+    native = f"{CrawlerStepVectorEnv.__module__}:{CrawlerStepVectorEnv.__name__}"
+    if spec.vector_entry_point != native:
+        raise ValueError(f"env_id {env_id!r} is not a CrawlerStep env: CrawlerVecEnv needs the vector entry point "
+                         f"{native}, got {spec.vector_entry_point!r}")  # fmt: skip
+    return gym.make_vec(name, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                        max_episode_steps=max_episode_steps, **kwargs)  # fmt: skip
+
+
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs: Any) -> CrawlerVecEnv:
-    """``CrawlerVecEnv(num_envs, seed, **env_kwargs)``; wrap it in ``VecMonitor`` (episode statistics, success
-    rate) and ``VecNormalize`` as usual."""
+    """``CrawlerVecEnv(num_envs, seed, **env_kwargs)`` (``env_id=`` picks a registered variant, e.g.
+    ``"CrawlerStepRandomized-v0"``); wrap it in ``VecMonitor`` (episode statistics, success rate) and
+    ``VecNormalize`` as usual."""
     return CrawlerVecEnv(num_envs=num_envs, seed=seed, **env_kwargs)

@@ -366,3 +366,36 @@ def test_nominal_crawler_after_a_randomized_episode_is_the_nominal_one_again():
         assert env.sim.crawler_values(name)[0] == ref.sim.crawler_values(name)[0], name
     assert np.array_equal(env.sim.body_offset, ref.sim.body_offset) and env.sim.state[0, 2] == ref.sim.state[0, 2]
     assert math.isclose(env.sim.state[0, 1], ref.sim.state[0, 1], abs_tol=0.0)
+
+
+@pytest.mark.parametrize("mode", ["SameStep", "NextStep"])
+def test_randomized_vector_infos_match_sync_vector_env(mode):
+    """rand_* infos (floats; the latency an int array) with SyncVectorEnv's layout, in both autoreset modes."""
+    from gymnasium.vector import AutoresetMode
+    from test_vector_env import assert_same, assert_same_infos
+
+    native = gym.make_vec(RAND_ID, num_envs=3, max_episode_steps=12, autoreset_mode=mode)
+    sync = gym.make_vec(RAND_ID, num_envs=3, vectorization_mode="sync", max_episode_steps=12,
+                        vector_kwargs={"autoreset_mode": AutoresetMode(mode)})  # fmt: skip
+    a, b = native.reset(seed=3), sync.reset(seed=3)
+    assert_same(a[0], b[0])
+    assert_same_infos(a[1], b[1])
+    assert a[1]["rand_latency_steps"].dtype == b[1]["rand_latency_steps"].dtype == np.int64
+    for act in np.random.default_rng(1).uniform(-1.0, 1.0, (30, 3, 1)).astype(np.float32):
+        x, y = native.step(act), sync.step(act)
+        for p, q in zip(x[:4], y[:4], strict=True):
+            np.testing.assert_allclose(np.asarray(p, float), np.asarray(q, float), rtol=0, atol=1e-6)
+        assert_same_infos_close(x[4], y[4])
+
+
+def assert_same_infos_close(a: dict, b: dict):
+    assert sorted(a) == sorted(b)
+    for key in a:
+        if isinstance(a[key], dict):
+            assert_same_infos_close(a[key], b[key])
+        elif key == "final_obs":
+            for x, y in zip(a[key], b[key], strict=True):
+                assert (x is None and y is None) or np.allclose(x, y, rtol=0, atol=1e-6)
+        else:
+            assert np.asarray(a[key]).dtype == np.asarray(b[key]).dtype, key
+            np.testing.assert_allclose(np.asarray(a[key], float), np.asarray(b[key], float), rtol=0, atol=1e-9)

@@ -159,3 +159,20 @@ def test_same_results_over_a_native_env_in_any_autoreset_mode(mode):
         assert ref.reset_infos == other.reset_infos
         ended += int(d1.sum())
     assert ended >= 4
+
+
+def test_registered_variants_through_env_id():
+    from crawler_gym.envs.randomization import EVERYTHING_TOGETHER
+
+    venv = make_sb3_vec_env(3, seed=0, env_id="crawler_gym:CrawlerStepRandomized-v0", max_episode_steps=30)
+    assert venv.venv.config.randomization == EVERYTHING_TOGETHER and venv.venv.max_episode_steps == 30
+    venv.reset()
+    assert 0 <= venv.reset_infos[1]["rand_latency_steps"] <= 3
+    _, _, _, infos = venv.step(np.zeros((3, 1), np.float32))
+    assert 0.8 <= infos[2]["rand_mass_scale"] <= 1.2
+    over = make_sb3_vec_env(2, env_id="CrawlerStepRandomized-v0", randomization=None)  # kwargs override the spec
+    assert not over.venv.config.randomization.enabled
+    with pytest.raises(ValueError, match=r"env_id 'CartPole-v1' is not a CrawlerStep env"):
+        make_sb3_vec_env(2, env_id="CartPole-v1")
+    with pytest.raises(ValueError, match=r"env_id 'Nope-v0' is not registered"):
+        make_sb3_vec_env(2, env_id="Nope-v0")

@@ -39,6 +39,12 @@ trajectory of ``gym.make("crawler_gym:CrawlerStep-v0")`` reset with seed ``s + i
   ``FlattenObservation``, ... refuse SAME_STEP; ``RecordEpisodeStatistics`` handles both) and CleanRL-style
   loops; the same seeds and actions give the same episodes in both modes (NEXT_STEP spends one extra call per
   episode on the reset). ``DISABLED`` for callers that manage episode ends themselves.
+- Domain randomization (``randomization=``, or ``gym.make_vec("crawler_gym:CrawlerStepRandomized-v0", ...)``):
+  each sub-env draws its own crawler at each reset from its own generator (so sub-env ``i`` with seed ``s + i``
+  is the single env with seed ``s + i``); the draws are in the infos as ``rand_<name>`` arrays with masks, like
+  the scenario keys (``rand_latency_steps`` an int array, as ``SyncVectorEnv`` batches it).
+- States: ``get_state(indices)`` / ``set_state(state, indices)`` copy and restore sub-envs (see
+  ``CrawlerStepEnv``); ``copy.deepcopy`` and pickle copy the whole vector env.
 - Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
 """
 
