@@ -7,8 +7,12 @@ crawlers in one ``BatchSimulator`` call and translates the API:
 - ``step_wait`` returns ``(obs, rewards, dones, infos)`` with ``dones = terminated | truncated`` and a list of
   one info dict per env. At an episode end the info is the ended episode's last info (with ``is_success``, the
   reward terms, ...), plus ``terminal_observation`` and ``TimeLimit.truncated`` (truncated and not terminated),
-  as SB3's ``DummyVecEnv`` gives them; the returned observation is already the next episode's (the native env
-  autoresets in the same step), and that episode's reset info goes to ``reset_infos``.
+  as SB3's ``DummyVecEnv`` gives them; the returned observation is already the next episode's, and that
+  episode's reset info goes to ``reset_infos``. Correct over the native env in any ``autoreset_mode``: in
+  ``SAME_STEP`` (the default) the native env has already reset the ended sub-envs; in ``NEXT_STEP`` or
+  ``DISABLED`` the adapter resets them itself, in the same ``step_wait``, with the native env's partial reset
+  (``reset(options={"reset_mask": dones})``). Both give the same observations, rewards, dones and infos (the
+  same draws from each sub-env's generator), so the mode only matters to other users of the wrapped env.
 - ``seed(s)`` / ``set_options(...)`` apply at the next ``reset()``, per env as SB3 prescribes.
 - ``get_attr`` / ``set_attr`` / ``env_method`` act on the one native vector env, which all sub-envs share:
   ``get_attr`` returns its attribute once per requested index, ``env_method`` calls the method once and returns
@@ -61,7 +65,11 @@ class CrawlerVecEnv(VecEnv):
         max_episode_steps: time limit [steps] (default: the registered 1500).
         env: an existing ``CrawlerStepVectorEnv`` to wrap instead (then ``num_envs`` and ``env_kwargs`` are
             ignored).
-        env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges, ...).
+        env_id: a registered id whose vector entry point is ``CrawlerStepVectorEnv`` (e.g.
+            ``"CrawlerStepRandomized-v0"``): its registered kwargs apply, ``env_kwargs`` override them. Default: the
+            plain ``CrawlerStepVectorEnv`` (``CrawlerStep-v0``).
+        env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges,
+            ``randomization``, ``autoreset_mode``, ...).
     """
 
     def __init__(
@@ -70,9 +78,14 @@ class CrawlerVecEnv(VecEnv):
         seed: int | None = None,
         max_episode_steps: int = MAX_EPISODE_STEPS,
         env: CrawlerStepVectorEnv | None = None,
+        env_id: str | None = None,
         **env_kwargs: Any,
     ) -> None:
-        self.venv = env if env is not None else CrawlerStepVectorEnv(num_envs, max_episode_steps, **env_kwargs)
+        if env is None and env_id is not None:
+            env = _make_native(env_id, num_envs, max_episode_steps, env_kwargs)
+        self.venv = env if env is not None else CrawlerStepVectorEnv(
+            num_envs, max_episode_steps=max_episode_steps, **env_kwargs
+        )
         super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: np.ndarray | None = None
         if seed is not None:
@@ -109,15 +122,21 @@ class CrawlerVecEnv(VecEnv):
             for info in step_infos:
                 info["TimeLimit.truncated"] = False
             return obs, rewards.astype(np.float32), dones, step_infos
-        final = _unbatch(infos["final_info"], n)
-        final_obs = infos["final_obs"]
+        if "final_info" in infos:  # SAME_STEP: the native env has reset the ended sub-envs already
+            final = _unbatch(infos["final_info"], n)
+            final_obs = infos["final_obs"]
+            new_reset_infos = step_infos
+        else:  # NEXT_STEP / DISABLED: this step's infos are the ended episodes' last; reset those sub-envs now
+            final, final_obs = step_infos, obs.copy()
+            obs, reset_info = self.venv.reset(options={"reset_mask": dones.copy()})
+            new_reset_infos = _unbatch(reset_info, n)
         out: list[dict[str, Any]] = []
         for i in range(n):
             if dones[i]:
                 info = final[i]
                 info["terminal_observation"] = final_obs[i]
                 info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                self.reset_infos[i] = step_infos[i]  # the new episode's reset info (scenario)
+                self.reset_infos[i] = new_reset_infos[i]  # the new episode's reset info (scenario)
             else:
                 info = step_infos[i]
                 info["TimeLimit.truncated"] = False
@@ -149,7 +168,23 @@ class CrawlerVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
 
+def _make_native(env_id: str, num_envs: int, max_episode_steps: int, kwargs: dict[str, Any]) -> CrawlerStepVectorEnv:
+    """The native vector env of a registered CrawlerStep id (``module:`` prefixes allowed), through the registry."""
+    name = env_id.split(":")[-1]
+    try:
+        spec = gym.spec(name)
+    except gym.error.Error as exc:
+        raise ValueError(f"env_id {env_id!r} is not registered ({exc})") from None
+    native = f"{CrawlerStepVectorEnv.__module__}:{CrawlerStepVectorEnv.__name__}"
+    if spec.vector_entry_point != native:
+        raise ValueError(f"env_id {env_id!r} is not a CrawlerStep env: CrawlerVecEnv needs the vector entry point "
+                         f"{native}, got {spec.vector_entry_point!r}")  # fmt: skip
+    return gym.make_vec(name, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                        max_episode_steps=max_episode_steps, **kwargs)  # fmt: skip
+
+
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs: Any) -> CrawlerVecEnv:
-    """``CrawlerVecEnv(num_envs, seed, **env_kwargs)``; wrap it in ``VecMonitor`` (episode statistics, success
-    rate) and ``VecNormalize`` as usual."""
+    """``CrawlerVecEnv(num_envs, seed, **env_kwargs)`` (``env_id=`` picks a registered variant, e.g.
+    ``"CrawlerStepRandomized-v0"``); wrap it in ``VecMonitor`` (episode statistics, success rate) and
+    ``VecNormalize`` as usual."""
     return CrawlerVecEnv(num_envs=num_envs, seed=seed, **env_kwargs)
