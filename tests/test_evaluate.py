@@ -1,6 +1,8 @@
 """training.evaluate: Wilson intervals, the --heights parser, the sweep files against a hand-run count."""
 
+import contextlib
 import csv
+import io
 import json
 import math
 
@@ -120,27 +122,30 @@ def _hand_run(policy, options):
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("evaluation")
-    summary = evaluate.main(
-        [
-            "--policy",
-            "baseline",
-            "--heights",
-            "0.155:0.17:0.005",
-            "--episodes",
-            "6",
-            "--out",
-            str(out),
-            "--num-envs",
-            "10",
-            "--friction-height",
-            "0.16",
-            "--friction-mu-d",
-            "0.4:1.2:0.4",
-            "--friction-episodes",
-            "3",
-        ]
-    )
-    return out, summary
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        summary = evaluate.main(
+            [
+                "--policy",
+                "baseline",
+                "--heights",
+                "0.155:0.17:0.005",
+                "--episodes",
+                "6",
+                "--out",
+                str(out),
+                "--num-envs",
+                "10",
+                "--friction-height",
+                "0.16",
+                "--friction-mu-d",
+                "0.4:1.2:0.4",
+                "--friction-episodes",
+                "3",
+                "--no-progress",
+            ]
+        )
+    return out, summary, text.getvalue()
 
 
 def _read(path):
@@ -149,7 +154,7 @@ def _read(path):
 
 
 def test_sweep_files_and_columns(sweep):
-    out, summary = sweep
+    out, summary, _ = sweep
     for name in (
         "success_vs_height.csv",
         "success_vs_height.png",
@@ -193,7 +198,7 @@ def test_sweep_files_and_columns(sweep):
 
 def test_sweep_agrees_with_a_hand_run_count(sweep):
     """Successes per height in the CSV = the episodes run one by one through gym.make with the same scenarios."""
-    out, _ = sweep
+    out, _, _ = sweep
     episodes = _read(out / "episodes.csv")
     table = {float(r["step_height_m"]): int(r["successes"]) for r in _read(out / "success_vs_height.csv")}
     pol = ConstantSpeedPolicy()
@@ -220,3 +225,20 @@ def test_start_gaps_are_shared_and_within_the_env_range():
     a, b = evaluate.start_gaps(50, seed=3), evaluate.start_gaps(50, seed=3)
     assert np.array_equal(a, b) and not np.array_equal(a, evaluate.start_gaps(50, seed=4))
     assert a.min() >= 0.10 and a.max() <= 0.35
+
+
+def test_printed_tables_sit_under_their_own_headers(sweep):
+    """The friction table follows the friction header (it used to be the height table again), and the 50 % height
+    line reports the logistic fit with its interval."""
+    _, summary, text = sweep
+    lines = text.splitlines()
+    i_f = next(i for i, ln in enumerate(lines) if ln.startswith("success vs step friction at 160 mm"))
+    assert lines[i_f + 1].split()[:2] == ["step", "mu_d"]
+    assert [float(ln.split()[0]) for ln in lines[i_f + 2 : i_f + 5]] == pytest.approx([0.4, 0.8, 1.2])
+    i_h = next(i for i, ln in enumerate(lines) if ln.startswith("success vs step height (6 episodes"))
+    assert lines[i_h + 1].split()[:2] == ["step", "[mm]"]
+    assert [float(ln.split()[0]) for ln in lines[i_h + 2 : i_h + 6]] == pytest.approx([155, 160, 165, 170])
+    h50 = summary["policies"]["baseline"]["height_50"]
+    assert h50["bracketed"] and h50["separated"]  # the constant speed climbs 160 and fails 165 from every gap
+    assert h50["ci_low_m"] == pytest.approx(0.160, abs=2e-5) and h50["ci_high_m"] == pytest.approx(0.165, abs=2e-5)
+    assert "baseline: 162.5 mm (95 % CI 160.0-165.0 mm)" in text
