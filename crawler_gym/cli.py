@@ -1,8 +1,13 @@
-"""``crawler-gym`` command line: paper reproduction, rendering, and the main job.
+"""``crawler-gym`` command line: paper reproduction, rendering, training, evaluation, and the main job.
 
     crawler-gym reproduce --out DIR       160/165 mm runs (CSV + PNG, the paper's Figs. 13-14), threshold bisection
     crawler-gym render --step-height 0.16 --policy baseline --out DIR
+    crawler-gym train --config configs/ppo.yaml --out runs/ppo      (crawler_gym.training.train, same options)
+    crawler-gym evaluate --policy baseline --policy MODEL.zip       (crawler_gym.training.evaluate, same options)
+    crawler-gym evaluate robustness --policy MODEL.zip              (the robustness suite)
     crawler-gym all --out results/        reproduction + evaluation of the baseline and the shipped policy
+
+Every user error ends with one line on stderr naming the option and what it allows, exit status 2.
 """
 
 from __future__ import annotations
@@ -12,32 +17,50 @@ import json
 import math
 import sys
 import time
+import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 from . import __version__
+from .cli_args import ArgumentParser, fail, float_in, positive_int
 from .physics import DEFAULT_PARAMS, climb_threshold, geometric_step_limit, simulate
 from .physics.geometry import geometric_limit_pitch
 from .physics.parameters import PAPER_CLIMBED_HEIGHT, PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT
 from .policies import shipped_model
 
+PROG = "crawler-gym"
+#: Subcommands whose arguments belong to another module's parser (forwarded as they are).
+FORWARDED = {"train": "crawler_gym.training.train", "evaluate": "crawler_gym.training.evaluate"}
 
-def reproduce(out: Path, dt: float = 0.001) -> dict:
+
+def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
     """Paper Sec. 4 at the baseline constant speed: trajectories at 160 and 165 mm and the climb threshold."""
-    from .plotting import plot_trajectory
+    from .evaluation.runner import progress_bar
+    from .plotting import plot_paper_figures, plot_trajectory
 
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for h, fig in ((PAPER_CLIMBED_HEIGHT, "fig13"), (PAPER_FAILED_HEIGHT, "fig14")):
-        tr = simulate(h, dt=dt)
-        stem = f"{fig}_trajectory_{h * 1e3:.0f}mm"
-        tr.to_csv(out / f"{stem}.csv")
-        plot_trajectory(tr, out / f"{stem}.png")
-        rows.append({"step_height_m": h, "climbed": tr.climbed, "climb_time_s": tr.climb_time,
-                     "max_pitch_deg": math.degrees(tr.max_pitch), "csv": f"{stem}.csv",
-                     "png": f"{stem}.png"})  # fmt: skip
-    t0 = time.perf_counter()
-    thr = climb_threshold(dt=dt)
-    thr_half = climb_threshold(dt=dt / 2)
+    rows, trajs = [], []
+    t_start = time.perf_counter()
+    with progress_bar(4, "reproduction", progress, unit="run") as bar:
+        for h, fig in ((PAPER_CLIMBED_HEIGHT, "fig13"), (PAPER_FAILED_HEIGHT, "fig14")):
+            bar.set_postfix_str(f"{h * 1e3:.0f} mm run")
+            tr = simulate(h, dt=dt)
+            trajs.append(tr)
+            stem = f"{fig}_trajectory_{h * 1e3:.0f}mm"
+            tr.to_csv(out / f"{stem}.csv")
+            plot_trajectory(tr, out / f"{stem}.png")
+            rows.append({"step_height_m": h, "climbed": tr.climbed, "climb_time_s": tr.climb_time,
+                         "max_pitch_deg": math.degrees(tr.max_pitch), "csv": f"{stem}.csv",
+                         "png": f"{stem}.png"})  # fmt: skip
+            bar.update(1)
+        plot_paper_figures(trajs, out / "fig13_14_trajectories.png")
+        t0 = time.perf_counter()
+        bar.set_postfix_str(f"threshold bisection at dt = {dt * 1e3:g} ms")
+        thr = climb_threshold(dt=dt)
+        bar.update(1)
+        bar.set_postfix_str(f"threshold bisection at dt = {dt * 5e2:g} ms")
+        thr_half = climb_threshold(dt=dt / 2)
+        bar.update(1)
     summary = {
         "crawler_gym_version": __version__,
         "baseline_speed_m_s": DEFAULT_PARAMS.baseline_speed,
@@ -46,13 +69,15 @@ def reproduce(out: Path, dt: float = 0.001) -> dict:
         "rigid_static_limit_m": geometric_step_limit(),
         "rigid_static_limit_pitch_deg": math.degrees(geometric_limit_pitch()),
         "runs": rows,
+        "combined_figure": "fig13_14_trajectories.png",
         "threshold_m": thr,
         "threshold_half_dt_m": thr_half,
         "bisection_wall_s": time.perf_counter() - t0,
+        "wall_s": time.perf_counter() - t_start,
     }
     (out / "reproduction.json").write_text(json.dumps(summary, indent=2))
     print(f"crawler_gym {__version__}: paper reproduction at constant belt speed "
-          f"{DEFAULT_PARAMS.baseline_speed} m/s")
+          f"{DEFAULT_PARAMS.baseline_speed} m/s")  # fmt: skip
     print(f"{'step [mm]':>10} {'paper':>10} {'simulated':>10} {'max pitch':>10} {'time to climb':>14}")
     for r, paper in zip(rows, ("climbs", "fails"), strict=True):
         got = "climbs" if r["climbed"] else "fails"
@@ -63,57 +88,142 @@ def reproduce(out: Path, dt: float = 0.001) -> dict:
     print(f"static limits: paper {PAPER_STATIC_LIMIT * 1e3:.0f} mm; rigid CG-over-edge limit of this geometry "
           f"{summary['rigid_static_limit_m'] * 1e3:.1f} mm "
           f"at {summary['rigid_static_limit_pitch_deg']:.1f}°")  # fmt: skip
-    print(f"written to {out}/")
+    print(f"written to {out}/ in {summary['wall_s']:.0f} s")
     return summary
 
 
+# ----------------------------------------------------------------------------------------------- validation
+def _check_dt(dt: float) -> None:
+    """The physics' own range for ``dt`` (``CrawlerParams``), for dt and the half step of the convergence check."""
+    try:
+        replace(DEFAULT_PARAMS, dt=dt)
+        replace(DEFAULT_PARAMS, dt=dt / 2)
+    except ValueError as exc:
+        raise ValueError(f"--dt [s] (the reproduction also runs dt / 2): {exc}") from None
+
+
+def _check_policy(spec: str) -> None:
+    if spec == "baseline":
+        return
+    p = Path(spec)
+    if not (p.is_file() or p.is_dir() or p.with_suffix(".zip").is_file()):
+        raise ValueError(f"--policy: {spec} not found (give 'baseline' or the path of an SB3 model .zip)")
+
+
+def _step_height_type():
+    from .envs.crawler_step import STEP_HEIGHT_LIMITS
+
+    lo, hi = STEP_HEIGHT_LIMITS
+    parse = float_in("--step-height", lo, hi, "m", low_open=True)
+
+    def with_hint(text: str) -> float:
+        try:
+            return parse(text)
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(f"{exc} (metres: 0.16 is a 160 mm step)") from None
+
+    return with_hint
+
+
+# -------------------------------------------------------------------------------------------------- commands
 def _render(args: argparse.Namespace) -> None:
     from .envs.rendering import render_episode
 
-    path = render_episode(args.step_height, policy=args.policy, out_dir=args.out, fmt=args.format, seed=args.seed)
+    path = render_episode(args.step_height, policy=args.policy, out_dir=args.out, fmt=args.format, seed=args.seed,
+                          max_steps=args.max_steps)  # fmt: skip
     print(f"wrote {path}")
 
 
 def _all(args: argparse.Namespace) -> None:
-    out = Path(args.out)
-    reproduce(out / "reproduction")
-    from crawler_gym.training import evaluate
+    from .training import evaluate
 
     policies = ["baseline"]
     if shipped_model().exists():
         policies.append(str(shipped_model()))
     else:
         print(f"no shipped model at {shipped_model()}: evaluating the baseline only", file=sys.stderr)
-    ev = ["--out", str(out / "evaluation"), "--episodes", str(args.episodes)]
+    ev = ["--out", str(Path(args.out) / "evaluation"), "--episodes", str(args.episodes), "--num-envs",
+          str(args.num_envs)]  # fmt: skip
+    if args.no_progress:
+        ev.append("--no-progress")
     for pol in policies:
         ev += ["--policy", pol]
+    reproduce(Path(args.out) / "reproduction", progress=not args.no_progress)
     evaluate.main(ev)
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(prog="crawler-gym", description="crawler_gym command line")
+def build_parser() -> ArgumentParser:
+    ap = ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     ap.add_argument("--version", action="version", version=f"crawler_gym {__version__}")
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    r = sub.add_parser("reproduce", help="paper Sec. 4: 160/165 mm at constant speed, threshold bisection")
-    r.add_argument("--out", default="results/reproduction")
-    r.add_argument("--dt", type=float, default=0.001)
-    v = sub.add_parser("render", help="render one episode to a GIF or MP4")
-    v.add_argument("--step-height", type=float, default=0.16)
-    v.add_argument("--policy", default="baseline", help="'baseline' or the path of an SB3 model zip")
-    v.add_argument("--out", default="results/render")
-    v.add_argument("--format", choices=("gif", "mp4"), default="gif")
-    v.add_argument("--seed", type=int, default=0)
-    a = sub.add_parser("all", help="the main job: reproduction and evaluation, every figure and table")
-    a.add_argument("--out", default="results")
-    a.add_argument("--episodes", type=int, default=100)
+    sub = ap.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=ArgumentParser)
+    r = sub.add_parser("reproduce", help="paper Sec. 4: 160/165 mm at constant speed, threshold bisection",
+                       description="Paper Sec. 4 at the constant 0.12 m/s: the 160 mm climb and the 165 mm failure "
+                       "(CSV, PNG, Figs. 13/14 together), the climb threshold at dt and dt / 2.")  # fmt: skip
+    r.add_argument("--out", default="results/reproduction", help="output folder")
+    r.add_argument("--dt", type=float, default=DEFAULT_PARAMS.dt, help="physics time step [s]")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    v = sub.add_parser("render", help="render one episode to a GIF or MP4",
+                       description="Render one CrawlerStep-v0 episode to a GIF (Pillow) or MP4 (moviepy).")  # fmt: skip
+    v.add_argument("--step-height", type=_step_height_type(), default=0.16, help="step height [m]")
+    v.add_argument("--policy", default="baseline", help="'baseline' (constant 0.12 m/s) or the path of an SB3 zip")
+    v.add_argument("--out", default="results/render", help="output folder")
+    v.add_argument("--format", choices=("gif", "mp4"), default="gif", help="file format")
+    v.add_argument("--seed", type=int, default=0, help="reset seed (draws the frictions and the start gap)")
+    v.add_argument("--max-steps", type=positive_int("--max-steps"), help="stop after this many control steps "
+                   "(default: the registered 1500, 30 s)")  # fmt: skip
+    sub.add_parser("train", add_help=False, help="train a policy (crawler-gym train --help for its options)")
+    sub.add_parser("evaluate", add_help=False, help="evaluate policies (crawler-gym evaluate --help; "
+                   "crawler-gym evaluate robustness --help)")  # fmt: skip
+    a = sub.add_parser("all", help="the main job: reproduction and evaluation, every figure and table",
+                       description="Reproduction and the evaluation of the baseline and the shipped policy.")
+    a.add_argument("--out", default="results", help="output folder (reproduction/ and evaluation/ inside)")
+    a.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="episodes per height")
+    a.add_argument("--num-envs", type=positive_int("--num-envs"), default=256, help="crawlers simulated at once")
+    a.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    return ap
+
+
+def _forward(cmd: str, argv: list[str]) -> int:
+    import importlib
+
+    try:
+        mod = importlib.import_module(FORWARDED[cmd])
+    except ImportError as exc:
+        fail(f"{PROG} {cmd}", f"needs the train extra ({exc.name} is missing): pip install 'crawler_gym[train]'")
+    mod.main(argv)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in FORWARDED:
+        return _forward(argv[0], argv[1:])
+    ap = build_parser()
     args = ap.parse_args(argv)
-    if args.cmd == "reproduce":
-        reproduce(Path(args.out), dt=args.dt)
-    elif args.cmd == "render":
-        _render(args)
-    else:
-        _all(args)
+    if args.cmd is None:
+        ap.print_help()
+        sys.exit(2)
+    prog = f"{PROG} {args.cmd}"
+    try:
+        if args.cmd == "reproduce":
+            _check_dt(args.dt)
+        elif args.cmd == "render":
+            _check_policy(args.policy)
+    except ValueError as exc:
+        fail(prog, str(exc))
+    try:
+        if args.cmd == "reproduce":
+            reproduce(Path(args.out), dt=args.dt, progress=not args.no_progress)
+        elif args.cmd == "render":
+            _render(args)
+        else:
+            _all(args)
+    except (zipfile.BadZipFile, ImportError) as exc:  # a file that is no SB3 model, a missing extra
+        fail(prog, f"{type(exc).__name__}: {exc}")
+    except KeyboardInterrupt:
+        sys.exit(130)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

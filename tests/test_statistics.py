@@ -143,3 +143,21 @@ def test_iqm_interval_percentiles_and_degenerate_cases():
     assert iqm_interval(x, reps=20_000, seed=0) == iqm_interval(x, reps=20_000, seed=0)  # reproducible
     with pytest.raises(ValueError):
         stratified_bootstrap(np.zeros((0, 2)))
+
+
+def test_a_fall_inside_one_grid_cell_widens_the_interval_to_that_cell():
+    """100 % at 175 mm, 7 % at 180 mm (the shipped policy on a 5 mm grid): one partial height leaves the slope
+    unidentified, so the interval is the cell 175-180 mm (the profile alone would claim 177.9-180), and the line
+    says that the grid limits the answer."""
+    h = np.repeat([0.170, 0.175, 0.180, 0.185], 100)
+    y = np.concatenate([np.ones(200), np.ones(7), np.zeros(93), np.zeros(100)]).astype(bool)
+    r = fit_height_50(h, y)
+    assert not r.resolved and r.bracketed and 0.175 < r.height_50_m < 0.180
+    assert r.ci_low_m == pytest.approx(0.175) and r.ci_high_m == pytest.approx(0.180, abs=2e-5)
+    assert "sharper than the height grid" in r.describe()
+    # Two partial heights identify the slope: no widening, the profile interval stands.
+    y2 = np.concatenate([np.ones(100), np.ones(80), np.zeros(20), np.ones(10), np.zeros(90), np.zeros(100)]).astype(
+        bool
+    )
+    r2 = fit_height_50(h, y2)
+    assert r2.resolved and 0.175 < r2.ci_low_m < r2.height_50_m < r2.ci_high_m < 0.180

@@ -72,7 +72,9 @@ class Height50:
     ``height_50_m`` is None when the likelihood is largest at an end of the tested heights (``side`` then says
     which: "above" the highest or "below" the lowest) or when success does not fall with height at all
     (``side`` "flat"); ``ci_low_m`` / ``ci_high_m`` are None where the interval runs into an end of the tested
-    heights. ``bracketed`` is True only when the estimate and its whole interval lie inside them."""
+    heights. ``bracketed`` is True only when the estimate and its whole interval lie inside them. ``resolved`` is
+    False when fewer than two tested heights have a success rate strictly between 0 and 100 %: the slope is then
+    not identified and the interval is widened to the grid cell(s) where the observed rate crosses 50 %."""
 
     height_50_m: float | None
     ci_low_m: float | None
@@ -81,6 +83,7 @@ class Height50:
     bracketed: bool
     side: str | None
     separated: bool
+    resolved: bool
     episodes: int
     heights_tested: tuple[float, float]
     method: str = "logistic MLE on every episode, 95 % profile-likelihood interval"
@@ -92,7 +95,10 @@ class Height50:
         """One line, e.g. ``162.4 mm (95 % CI 160.3-164.8 mm)`` or ``not bracketed: ...``."""
         lo, hi = (v * 1e3 for v in self.heights_tested)
         if self.bracketed:
-            return f"{self.height_50_m * 1e3:.1f} mm (95 % CI {self.ci_low_m * 1e3:.1f}-{self.ci_high_m * 1e3:.1f} mm)"
+            line = f"{self.height_50_m * 1e3:.1f} mm (95 % CI {self.ci_low_m * 1e3:.1f}-{self.ci_high_m * 1e3:.1f} mm)"
+            if not self.resolved and not self.separated:
+                line += "; the fall is sharper than the height grid: test more heights inside the interval"
+            return line
         if self.side == "flat":
             return f"not bracketed: success does not fall with step height over {lo:.1f}-{hi:.1f} mm"
         if self.side == "above":
@@ -198,6 +204,19 @@ def fit_height_50(
     elif at_max[0] == 0:
         side = "below"
     est = None if side else float(grid[mid])
+    # With fewer than two heights strictly between 0 and 100 % the slope is not identified: the likelihood then
+    # prefers a step at the one partial height, and the profile interval can exclude heights where the data
+    # say nothing (a steep fall between two grid heights). Widen the interval to the grid cell(s) where the
+    # observed rate crosses 50 % and say that the height grid limits the answer.
+    rate = k / n
+    resolved = int(np.sum((k > 0) & (k < n))) >= 2
+    if est is not None and not resolved:
+        below = x[(x <= est) & (rate >= 0.5)]
+        above = x[(x >= est) & (rate <= 0.5)]
+        if len(below) and ci_low is not None:
+            ci_low = min(ci_low, float(below.max()))
+        if len(above) and ci_high is not None:
+            ci_high = max(ci_high, float(above.min()))
     return Height50(
         height_50_m=est,
         ci_low_m=ci_low,
@@ -206,6 +225,7 @@ def fit_height_50(
         bracketed=est is not None and ci_low is not None and ci_high is not None,
         side=side,
         separated=bool(y.any() and not y.all() and h[y].max() < h[~y].min()),
+        resolved=resolved,
         episodes=int(len(h)),
         heights_tested=(float(h.min()), float(h.max())),
     )

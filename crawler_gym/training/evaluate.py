@@ -144,14 +144,19 @@ def parse_env_kwargs(env_id: str, text: str | None) -> dict[str, Any]:
         spec = gym.spec(env_id)
     except gym.error.Error as exc:
         raise ValueError(f"--env-id: {exc}") from None
+    not_ours = f"--env-id {env_id} is not a crawler_gym step env (needs a native vector env and a step config)"
     if spec.vector_entry_point is None:
-        raise ValueError(f"--env-id {env_id} has no native vector env (vector_entry_point): not a crawler_gym env")
+        raise ValueError(not_ours)
     from crawler_gym.evaluation.runner import env_config
 
     try:
-        env_config(env_id, kwargs)
+        cfg = env_config(env_id, kwargs)
     except TypeError as exc:  # an unknown keyword argument
         raise ValueError(f"--env-kwargs: {exc}") from None
+    except AttributeError:
+        raise ValueError(not_ours) from None
+    if not hasattr(cfg, "start_gap_range"):
+        raise ValueError(not_ours)
     return kwargs
 
 

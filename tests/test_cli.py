@@ -1,0 +1,86 @@
+"""crawler-gym command line, run as a user runs it (a subprocess): user errors exit 2 with one line and no
+traceback, help shows units and defaults, train / evaluate are forwarded."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str, cwd: Path = ROOT, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy"}
+    return subprocess.run([sys.executable, "-m", "crawler_gym.cli", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)  # fmt: skip
+
+
+def assert_user_error(res: subprocess.CompletedProcess, *words: str) -> str:
+    assert res.returncode == 2, (res.returncode, res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr + res.stdout
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["render", "--step-height", "160"], ["crawler-gym render", "--step-height", "(0, 0.4] m", "metres", "160"]),
+        (["render", "--step-height", "abc"], ["--step-height", "(0, 0.4] m"]),
+        (["render", "--policy", "nope.zip"], ["--policy", "nope.zip", "not found"]),
+        (["render", "--format", "avi"], ["--format", "avi"]),
+        (["reproduce", "--dt", "0"], ["crawler-gym reproduce", "--dt", "dt"]),
+        (["reproduce", "--dt", "1"], ["--dt"]),
+        (["all", "--episodes", "0"], ["crawler-gym all", "--episodes", ">= 1", "0"]),
+        (["frobnicate"], ["crawler-gym", "frobnicate"]),
+        (["evaluate", "--heights", "0.3:0.1:0.01"], ["crawler-gym evaluate", "--heights", "LO:HI:STEP"]),
+        (["evaluate", "--episodes", "0"], ["crawler-gym evaluate", "--episodes"]),
+        (["evaluate", "--policy", "nope.zip"], ["--policy", "nope.zip"]),
+        (["evaluate", "--env-kwargs", '{"obs_nosie": 0.1}'], ["--env-kwargs", "obs_nosie"]),
+        (["evaluate", "--env-id", "CartPole-v1"], ["--env-id", "CartPole-v1"]),
+    ],
+)
+def test_user_errors_are_one_line_exit_2(args, words, tmp_path):
+    res = run(*args, "--out", str(tmp_path / "out")) if args[0] not in ("frobnicate",) else run(*args)
+    assert_user_error(res, *words)
+    assert not (tmp_path / "out").exists()  # nothing run, nothing written
+
+
+def test_no_command_shows_help():
+    res = run()
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    for cmd in ("reproduce", "render", "train", "evaluate", "all"):
+        assert cmd in res.stdout
+    assert res.stdout.startswith("usage: crawler-gym")
+
+
+def test_help_has_units_and_defaults():
+    out = run("render", "--help").stdout
+    assert "step height [m] (default: 0.16)" in " ".join(out.split())
+    out = " ".join(run("reproduce", "--help").stdout.split())
+    assert "physics time step [s] (default: 0.001)" in out
+    out = " ".join(run("evaluate", "--help").stdout.split())
+    assert "step heights [m], HI included (default: 0.10:0.22:0.005)" in out and "robustness" in out
+    out = " ".join(run("all", "--help").stdout.split())
+    assert "(default: 100)" in out
+
+
+def test_train_is_forwarded():
+    res = run("train", "--help")
+    assert res.returncode == 0 and "--config" in res.stdout and "--total-timesteps" in res.stdout
+
+
+def test_evaluate_runs_and_shows_a_progress_bar(tmp_path):
+    res = run("evaluate", "--heights", "0.16:0.165:0.005", "--episodes", "4", "--num-envs", "8",
+              "--no-friction-sweep", "--no-profile", "--out", str(tmp_path))  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "baseline: 162.5 mm (95 % CI 160.0-165.0 mm)" in res.stdout
+    assert "height sweep" in res.stderr  # the tqdm bar's description
+    assert (tmp_path / "success_vs_height.csv").is_file()
