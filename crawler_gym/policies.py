@@ -126,3 +126,49 @@ def load_policy(path: str | Path, algo: str = "PPO", device: str = "cpu") -> SB3
             vn = pickle.load(fh)  # a VecNormalize without its venv: normalize_obs needs only its statistics
         vn.training = False
     return SB3Policy(model, vn)
+
+
+class DelayedActionPolicy:
+    """Wrap a policy so that its actions reach the env ``steps`` control steps late (an actuation latency of
+    ``steps * frame_skip * dt``, 20 ms a step at the default 50 Hz); until then the command is ``initial``
+    (0: the belt stays stopped, as at rest).
+
+    The delay line of each batch row restarts where ``episode_start`` is True (a row without ``episode_start``
+    information restarts on the first call or when the batch size changes). An evaluation-side stand-in for
+    the env's own latency randomization: the observation's command channel then shows the applied command.
+    """
+
+    def __init__(self, policy: Any, steps: int, initial: float = 0.0) -> None:
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 0 <= steps <= 1000:
+            raise ValueError(f"steps must be an int in [0, 1000], got {steps!r}")
+        self.policy = policy
+        self.steps = int(steps)
+        self.initial = float(check_range("initial", initial, -1.0, 1.0))
+        self._queue: np.ndarray | None = None  # (steps, n, action_dim), oldest first
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        act, state = self.policy.predict(observation, state=state, episode_start=episode_start,
+                                         deterministic=deterministic)  # fmt: skip
+        act = np.asarray(act, dtype=np.float32)
+        if self.steps == 0:
+            return act, state
+        single = act.ndim == 1
+        a = act[None] if single else act
+        q = self._queue
+        if q is None or q.shape[1:] != a.shape:
+            q = self._queue = np.full((self.steps, *a.shape), self.initial, dtype=np.float32)
+        elif episode_start is not None:
+            q[:, np.asarray(episode_start, dtype=bool).reshape(-1)] = self.initial
+        out = q[0].copy()
+        q[:-1] = q[1:]
+        q[-1] = a
+        return (out[0] if single else out), state
+
+    def __repr__(self) -> str:
+        return f"DelayedActionPolicy({self.policy!r}, steps={self.steps})"

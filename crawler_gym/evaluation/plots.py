@@ -108,7 +108,7 @@ def plot_robustness(rows: Sequence[Mapping[str, Any]], path: Path, title: str = 
             if r is not None:
                 grid[i, j] = float(r["success_rate"])
     ref = {r["perturbation"]: r.get("reference_height_m") for r in rows}
-    fig, ax = plt.subplots(figsize=(1.6 + 1.25 * len(cols), 1.2 + 0.55 * len(perts)), dpi=120)
+    fig, ax = plt.subplots(figsize=(max(6.5, 2.6 + 1.25 * len(cols)), 1.4 + 0.6 * len(perts)), dpi=120)
     im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
     for i, p in enumerate(perts):
         for j, (pol, h) in enumerate(cols):
@@ -126,7 +126,7 @@ def plot_robustness(rows: Sequence[Mapping[str, Any]], path: Path, title: str = 
         ylabels.append(f"{p}\n(const.-speed ref. {rh_s})")
     ax.set_yticks(range(len(perts)), ylabels, fontsize=7)
     fig.colorbar(im, ax=ax, label="success rate", fraction=0.03)
-    ax.set_title(title or "success under perturbations (Wilson 95 % CI in brackets)", fontsize=9)
+    ax.set_title(title or "success under perturbations\n(Wilson 95 % CI in brackets)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

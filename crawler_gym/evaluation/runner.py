@@ -118,7 +118,7 @@ class _NoBar:
 
 
 @contextmanager
-def progress_bar(total: int, desc: str, enabled: bool = True, unit: str = "ep") -> Iterator[Any]:
+def progress_bar(total: int | None, desc: str, enabled: bool = True, unit: str = "ep") -> Iterator[Any]:
     """A tqdm bar on stderr (``update(n)``), or a silent stand-in if ``enabled`` is False or tqdm is missing."""
     bar: Any = _NoBar()
     if enabled:
@@ -160,7 +160,9 @@ def run_episodes(
     registered time limit).
 
     Args:
-        policy: an object with SB3's ``predict(obs, state, episode_start, deterministic)``.
+        policy: an object with SB3's ``predict(obs, state, episode_start, deterministic)`` (its recurrent state
+            is carried, ``episode_start`` is True on each batch's first step); if it has ``bind_batch(ids)``, that
+            is called with the scenario index of every sub-env before each batch.
         scenarios: the reset options of each episode.
         num_envs: crawlers simulated at once.
         record: the index of one scenario whose time series (``TRACE_KEYS``, state after each step) to return.
@@ -198,8 +200,13 @@ def run_episodes(
             active[:k] = True
             t = 0
             rec = None if record is None or not (start <= record < start + k) else record - start
+            if hasattr(policy, "bind_batch"):  # a policy that acts per scenario (e.g. one speed per episode)
+                policy.bind_batch(np.concatenate([ids, np.full(batch - k, ids[-1])]))
+            # SB3's predict signature: recurrent policies (and the action-delay wrapper) reset on episode_start.
+            state, starts = None, np.ones(batch, dtype=bool)
             while active.any():
-                act, _ = policy.predict(obs, deterministic=True)
+                act, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
+                starts = np.zeros(batch, dtype=bool)
                 act = np.asarray(act, dtype=np.float32).reshape(batch, 1)
                 act[~active] = 0.0
                 obs, _, term, trunc, infos = env.step(act)
