@@ -27,11 +27,38 @@ def test_rgb_array_frame_has_the_documented_shape_and_content():
     assert len(colours) > 10 and frame.std() > 20  # not blank
     from crawler_gym.envs import rendering
 
+    # The legend draws the force and contact colours too: look for them outside its box.
+    x, y, w, h = env.unwrapped._renderer.legend_rect
+    scene = frame.copy()
+    scene[y : y + h, x : x + w] = 0
     for colour in (rendering._CONCRETE, rendering._BODY, rendering._TILE, rendering._STICK, rendering._FORCE):
-        assert np.any(np.all(frame == colour, axis=-1)), colour  # step, body, floor, contact, force arrows
+        assert np.any(np.all(scene == colour, axis=-1)), colour  # step, body, floor, contact, force arrows
     small = gym.make(ENV_ID, render_mode="rgb_array", width=320, height=200)
     small.reset(seed=0)
     assert small.render().shape == (200, 320, 3)
+
+
+def test_force_arrow_legend():
+    """The legend sits in the lower-left corner with an arrow of LEGEND_FORCE_N at the drawing's N-to-px scale."""
+    from crawler_gym.envs import rendering
+
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0, options={"step_height": 0.15, "start_gap": 0.3})  # at rest, far from the step
+    frame = env.render()
+    r = env.unwrapped._renderer
+    x, y, w, h = r.legend_rect
+    assert x == 0 and y + h == frame.shape[0] and w > 150
+    box = frame[y : y + h, x : x + w]
+    for colour in (rendering._FORCE, rendering._STICK, rendering._SLIP, rendering._TEXT):
+        assert np.any(np.all(box == colour, axis=-1)), colour
+    # The arrow's length: the blue pixels of the legend span 100 N * 1 mm/N * 320 px/m = 32 px.
+    cols = np.flatnonzero(np.any(np.all(box == rendering._FORCE, axis=-1), axis=0))
+    span = cols.max() - cols.min() + 1
+    assert abs(span - rendering._M_PER_N * r.LEGEND_FORCE_N * r.scale) <= 3
+    small = gym.make(ENV_ID, render_mode="rgb_array", width=200, height=120)
+    small.reset(seed=0)
+    small.render()
+    assert small.unwrapped._renderer.legend_rect is None  # no room for it
 
 
 def test_frames_change_as_the_crawler_moves():

@@ -2,7 +2,8 @@
 
 ``CrawlerRenderer`` draws one crawler of a ``BatchSimulator`` into an ``(height, width, 3)`` uint8 frame: the
 tile floor, the concrete step, the belt outline with its sprockets, the belt reference points (contact points
-marked: green sticking, red slipping), the contact force arrows of the last substep, the CG and a line of text.
+marked: green sticking, red slipping), the contact force arrows of the last substep, the CG, a line of text and a
+legend (a 100 N arrow at the drawing scale, the point colours) in the lower-left corner.
 ``rgb_array`` needs no display (pygame draws into an off-screen surface); ``human`` opens a pygame window, or
 falls back to SDL's dummy video driver (no window) where there is no display.
 
@@ -76,6 +77,8 @@ class CrawlerRenderer:
         self.window = None
         self.clock = None
         self._font = None
+        self._small_font = None
+        self.legend_rect: tuple[int, int, int, int] | None = None
         self._x_left: float | None = None
         self._scen: tuple[float, float] | None = None
 
@@ -155,11 +158,15 @@ class CrawlerRenderer:
         draw.arc(surf, (0, 0, 0), rect, math.pi, 3 * math.pi / 2, r)
 
         self._text(sim, b, info)
+        self._legend()
         frame = np.transpose(np.array(pg.surfarray.pixels3d(surf)), (1, 0, 2))
         return np.ascontiguousarray(frame, dtype=np.uint8)
 
     def _arrow(self, a: np.ndarray, b: np.ndarray, x_left: float) -> None:
-        (ax, ay), (bx, by) = self._px(np.stack([a, b]), x_left)
+        self._arrow_px(*self._px(np.stack([a, b]), x_left))
+
+    def _arrow_px(self, start: tuple[float, float], end: tuple[float, float]) -> None:
+        (ax, ay), (bx, by) = start, end
         self.pg.draw.line(self.surface, _FORCE, (ax, ay), (bx, by), 2)
         ln = math.hypot(bx - ax, by - ay)
         if ln < 4:
@@ -170,15 +177,50 @@ class CrawlerRenderer:
         right = (bx - head * (ux - 0.5 * uy), by - head * (uy + 0.5 * ux))
         self.pg.draw.polygon(self.surface, _FORCE, [(bx, by), left, right])
 
-    def _text(self, sim: BatchSimulator, b: int, info: dict[str, Any] | None) -> None:
+    #: Force of the legend's arrow [N] (drawn at the frame's scale, like every contact force arrow).
+    LEGEND_FORCE_N = 100.0
+
+    def _legend(self) -> None:
+        """One row in the floor's lower-left corner: a contact-force arrow of ``LEGEND_FORCE_N`` at the drawing's
+        scale, and the sticking / slipping point colours. Its box is ``self.legend_rect`` (x, y, w, h) [px];
+        None where the frame is too small for it (< 300 px wide or < 150 px high)."""
+        self.legend_rect = None
+        if self.width < 300 or self.height < 150 or not self._ensure_font():
+            return
+        pg, surf, font = self.pg, self.surface, self._small_font
+        x, y0 = 8, self.height - 8 - font.get_height()
+        cy = y0 + font.get_height() // 2
+        length = _M_PER_N * self.LEGEND_FORCE_N * self.scale
+        items: list[tuple[str, Any]] = [
+            (f"contact force ({self.LEGEND_FORCE_N:.0f} N)", ("arrow", length)),
+            ("sticking", ("dot", _STICK)),
+            ("slipping", ("dot", _SLIP)),
+        ]
+        for label, (kind, arg) in items:
+            if kind == "arrow":
+                self._arrow_px((x, cy), (x + arg, cy))
+                x += int(arg) + 5
+            else:
+                pg.draw.circle(surf, arg, (x + 4, cy), 3.0)
+                x += 11
+            text = font.render(label, True, _TEXT)
+            surf.blit(text, (x, y0))
+            x += text.get_width() + 12
+        self.legend_rect = (0, y0 - 4, x, self.height - (y0 - 4))
+
+    def _ensure_font(self) -> bool:
         pg = self.pg
         if self._font is None:
             try:
                 pg.font.init()
                 self._font = pg.font.Font(None, max(14, int(self.height * 0.05)))
+                self._small_font = pg.font.Font(None, max(13, int(self.height * 0.04)))
             except Exception:  # pragma: no cover - a pygame build without its font module
                 self._font = False
-        if not self._font:
+        return bool(self._font)
+
+    def _text(self, sim: BatchSimulator, b: int, info: dict[str, Any] | None) -> None:
+        if not self._ensure_font():
             return
         line = (
             f"t {sim.time[b]:5.2f} s   belt {sim.belt[b, 1]:+.2f} m/s (cmd {sim.belt[b, 2]:+.2f})   "
