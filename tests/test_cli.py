@@ -84,3 +84,18 @@ def test_evaluate_runs_and_shows_a_progress_bar(tmp_path):
     assert "baseline: 162.5 mm (95 % CI 160.0-165.0 mm)" in res.stdout
     assert "height sweep" in res.stderr  # the tqdm bar's description
     assert (tmp_path / "success_vs_height.csv").is_file()
+
+
+def test_readme_examples_run():
+    """The README's environment examples (a random agent, the shipped model on 64 crawlers) run as written."""
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## The environment") : text.index("## The paper, reproduced")]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert len(blocks) == 2
+    for code in blocks:
+        res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300,
+                             env={**os.environ, "NUMBA_NUM_THREADS": "1"})  # fmt: skip
+        assert res.returncode == 0, res.stderr
+    assert "climbed 175 mm: 100% of 64 random start gaps" in res.stdout  # the shipped policy holds 175 mm
