@@ -151,7 +151,7 @@ def parse_env_kwargs(env_id: str, text: str | None) -> dict[str, Any]:
 
     try:
         cfg = env_config(env_id, kwargs)
-    except TypeError as exc:  # an unknown keyword argument
+    except (TypeError, ValueError) as exc:  # an unknown keyword argument or an out-of-range value
         raise ValueError(f"--env-kwargs: {exc}") from None
     except AttributeError:
         raise ValueError(not_ours) from None
