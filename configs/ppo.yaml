@@ -1,6 +1,7 @@
 # PPO on CrawlerStep-v0: the config of the shipped policy (crawler_gym/models/ppo_crawler_step).
 #   python -m training.train --config configs/ppo.yaml --out runs/ppo_main
 # Budget: <= 40 min wall time on 2 CPU cores (~24k env steps/s with the evaluations, so 45M steps take ~32 min).
+algo: PPO
 env_id: CrawlerStep-v0
 env_kwargs:
   # Uniform step heights, weighted towards the hard ones: the constant-speed limits are ~162 mm (0.12 m/s) and

@@ -1,4 +1,5 @@
 # Smoke test of the training pipeline (tests/test_training.py): a few thousand steps, tiny batches.
+algo: PPO
 env_id: CrawlerStep-v0
 env_kwargs:
   step_height_range: [0.14, 0.19]

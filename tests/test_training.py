@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -178,3 +179,235 @@ def test_shipped_policy_beats_the_baseline_above_the_static_limit():
     assert base == 0.0 and learned >= 0.7
     low = [Scenario(h, (1.44, 1.2), (0.6, 0.5), 0.2) for h in (0.10, 0.12, 0.14, 0.16)]
     assert run_episodes(pol, low, num_envs=4)["success"].all()
+
+
+# ------------------------------------------------------------------ run folders, validation, short runs (issue 9)
+RECURRENT_SMOKE = ROOT / "configs" / "recurrent_ppo_smoke.yaml"
+
+
+def _snapshot(root: Path) -> dict[str, tuple[int, int, bytes]]:
+    """Every file under ``root`` with its size, mtime and content: 'nothing changed on disk'."""
+    return {
+        str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns, p.read_bytes())
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def _refused(argv, capsys) -> str:
+    """Run the CLI expecting a user error: exit 2 and exactly one line on stderr (returned)."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        train.main(argv)
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke") / "run"
+    train.main(["--config", str(SMOKE), "--out", str(out), "--no-progress-bar"])
+    return out
+
+
+def test_a_non_empty_run_folder_is_refused_and_left_unchanged(smoke_run, tmp_path, capsys):
+    before = _snapshot(smoke_run)
+    err = _refused(["--config", str(SMOKE), "--out", str(smoke_run), "--no-progress-bar"], capsys)
+    assert "not empty" in err and "--resume" in err and "--overwrite" in err
+    assert _snapshot(smoke_run) == before
+    # Any non-empty folder, not only a run: the user's files are never replaced silently.
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep me")
+    _refused(["--config", str(SMOKE), "--out", str(other)], capsys)
+    err = _refused(["--config", str(SMOKE), "--out", str(other), "--resume"], capsys)
+    assert "run.json" in err and (other / "notes.txt").read_text() == "keep me"
+    assert sorted(p.name for p in other.iterdir()) == ["notes.txt"]
+    _refused(["--config", str(SMOKE), "--out", str(other), "--resume", "--overwrite"], capsys)
+
+
+def test_overwrite_replaces_the_run(smoke_run, tmp_path):
+    out = tmp_path / "run"
+    shutil.copytree(smoke_run, out)
+    (out / "stray.txt").write_text("old")
+    summary = train.main(["--config", str(SMOKE), "--out", str(out), "--overwrite", "--total-timesteps", "1024",
+                          "--no-progress-bar"])  # fmt: skip
+    assert summary["num_timesteps"] == 1024 and not (out / "stray.txt").exists()
+    assert [s for s, _, _ in train.find_checkpoints(out)] == [1024]
+    assert train.run_status(out)["status"] == "complete"
+
+
+def test_a_foreign_resume_is_refused(smoke_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(smoke_run, out)
+    before = _snapshot(out)
+    # Another config (the recurrent smoke net) asked to continue this run.
+    err = _refused(["--resume", "--config", str(RECURRENT_SMOKE), "--out", str(out)], capsys)
+    assert "another run" in err and "algo" in err and "policy" in err
+    # The same config with another seed is another run too.
+    err = _refused(["--resume", "--config", str(SMOKE), "--out", str(out), "--seed", "1"], capsys)
+    assert "another run" in err and "seed" in err
+    assert _snapshot(out) == before
+    # A checkpoint this run did not write (copied in from elsewhere) is refused even with the right config.
+    ck = out / "checkpoints"
+    shutil.copy(ck / "rl_model_2048_steps.zip", ck / "rl_model_4096_steps.zip")
+    shutil.copy(ck / "rl_model_vecnormalize_2048_steps.pkl", ck / "rl_model_vecnormalize_4096_steps.pkl")
+    before = _snapshot(out)
+    err = _refused(["--resume", "--out", str(out), "--total-timesteps", "8192"], capsys)
+    assert "rl_model_4096_steps.zip" in err and "not written by this run" in err
+    assert _snapshot(out) == before
+
+
+@pytest.mark.parametrize(
+    ("setting", "key"),
+    [
+        ("env_kwargs.step_heigth_range=[0.1, 0.2]", "step_heigth_range"),
+        ("normalize.norm_obz=true", "norm_obz"),
+        ("eval.n_eval_episode=3", "n_eval_episode"),
+        ("eval.env_kwargs.step_mu_range=[1, 1]", "step_mu_range"),
+        ("checkpoint.save_frq=10", "save_frq"),
+        ("policy_kwargs.net_arc=[8]", "net_arc"),
+        ("n_stepz=64", "n_stepz"),
+        ("buffer_size=1000", "buffer_size"),  # a SAC hyperparameter in a PPO config
+    ],
+)
+def test_a_nested_typo_is_one_line_and_writes_nothing(setting, key, tmp_path, capsys):
+    out = tmp_path / "run"
+    err = _refused(["--config", str(SMOKE), "--out", str(out), "--set", setting], capsys)
+    assert key in err and "allowed" in err
+    assert not out.exists()
+
+
+def test_a_typo_in_the_config_file_is_one_line_and_writes_nothing(tmp_path, capsys):
+    """The case of the issue: a misspelled key inside env_kwargs of a YAML file."""
+    cfg = yaml.safe_load(SMOKE.read_text())
+    cfg["env_kwargs"]["step_heigth_range"] = cfg["env_kwargs"].pop("step_height_range")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "run"
+    err = _refused(["--config", str(bad), "--out", str(out)], capsys)
+    assert "env_kwargs" in err and "step_heigth_range" in err and "step_height_range" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "setting", ["env_kwargs.step_height_range=[0.3, 0.1]", "frame_stack=1", "n_envs=0", "algo=DQN",
+                "env_id=CartPole-v1", "env_id=Nope-v0", "learning_rate=cos_3e-4"]  # fmt: skip
+)
+def test_a_bad_value_is_one_line_and_writes_nothing(setting, tmp_path, capsys):
+    out = tmp_path / "run"
+    err = _refused(["--config", str(SMOKE), "--out", str(out), "--set", setting], capsys)
+    assert setting.split("=")[0].split(".")[-1] in err or "algo" in err
+    assert not out.exists()
+
+
+def test_a_short_run_says_its_rounding_and_still_evaluates_and_saves(tmp_path, capsys):
+    out = tmp_path / "run"
+    capsys.readouterr()
+    summary = train.main(["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1500", "--no-progress-bar",
+                          "--set", "eval.eval_freq=100000", "--set", "checkpoint.save_freq=100000"])  # fmt: skip
+    said = capsys.readouterr().out
+    assert "total_timesteps 1500: training ends at 2048 steps (whole rollouts of n_steps 128 x n_envs 8)" in said
+    assert summary["num_timesteps"] == 2048 and summary["last_eval"]["num_timesteps"] == 2048
+    with np.load(out / "eval" / "evaluations.npz") as ev:
+        assert list(ev["timesteps"]) == [2048]  # eval_freq (100k) never came: the end-of-run evaluation
+    assert [s for s, _, _ in train.find_checkpoints(out)] == [2048]
+    assert (out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()
+    assert not list(out.rglob("*.tmp"))
+    # Resuming a complete run at its length trains nothing, evaluates nothing new and keeps the files valid.
+    again = train.main(["--resume", "--out", str(out), "--total-timesteps", "2048", "--no-progress-bar"])
+    assert again["session_steps"] == 0 and again["resumed_from_steps"] == 2048
+    with np.load(out / "eval" / "evaluations.npz") as ev:
+        assert list(ev["timesteps"]) == [2048]
+
+
+# ---------------------------------------------------------------------------- algorithms, history, callbacks (7)
+@pytest.mark.parametrize("name", ["recurrent_ppo", "sac", "tqc"])
+def test_smoke_training_of_each_algorithm(name, tmp_path):
+    cfg = train.load_config(ROOT / "configs" / f"{name}_smoke.yaml")
+    out = tmp_path / name
+    summary = train.train(cfg, out)
+    assert summary["algo"] == cfg["algo"] and summary["num_timesteps"] >= cfg["total_timesteps"]
+    assert summary["last_eval"]["num_timesteps"] == summary["num_timesteps"]
+    cls = train.algo_class(cfg["algo"])
+    model = cls.load(out / "model.zip")
+    assert type(model).__name__ == cfg["algo"] and model.num_timesteps == summary["num_timesteps"]
+    obs = _obs(4)
+    act, _ = model.predict(obs, deterministic=True)
+    assert act.shape == (4, 1) and np.all(np.abs(act) <= 1)
+    assert list((out / "tb").glob(f"{cfg['algo']}_1/events.out.tfevents.*"))
+    if name != "recurrent_ppo":  # off-policy: the replay buffer is checkpointed (asked for) and reloaded
+        steps = summary["num_timesteps"]
+        assert (out / "checkpoints" / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
+        more = train.train({**cfg, "total_timesteps": steps + 256}, out, resume=True)
+        assert more["resumed_from_steps"] == steps and more["num_timesteps"] == steps + 256
+
+
+def test_hyperparameters_are_checked_against_the_chosen_algorithm(tmp_path):
+    raw = yaml.safe_load((ROOT / "configs" / "sac_smoke.yaml").read_text())
+    with pytest.raises(ValueError, match=r"unknown config key\(s\) \['n_epochs'\].*SAC hyperparameters"):
+        train.resolve_config({**raw, "n_epochs": 3})
+    with pytest.raises(ValueError, match="policy must be one of"):
+        train.resolve_config({**raw, "policy": "MlpLstmPolicy"})
+    assert train.resolve_config({**raw, "algo": "tqc"})["algo"] == "TQC"  # case-insensitive, Zoo names
+    ppo = yaml.safe_load(SMOKE.read_text())
+    assert train.resolve_config({**ppo, "algo": "ppo_lstm", "policy": "MlpLstmPolicy"})["algo"] == "RecurrentPPO"
+
+
+def test_frame_stack_gives_the_policy_an_observation_history(tmp_path):
+    out = tmp_path / "run"
+    train.main(["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1024", "--set", "frame_stack=3",
+                "--no-progress-bar"])  # fmt: skip
+    model = train.algo_class("PPO").load(out / "model.zip")
+    single = _obs(1).shape[1]
+    assert model.observation_space.shape == (3 * single,)
+    assert yaml.safe_load((out / "config.yaml").read_text())["frame_stack"] == 3
+
+
+def test_callbacks_report_after_each_evaluation_and_can_stop(tmp_path):
+    records = []
+    summary = train.train(train.load_config(SMOKE), tmp_path / "a", callbacks=[records.append])
+    with np.load(tmp_path / "a" / "eval" / "evaluations.npz") as ev:
+        logged = [int(t) for t in ev["timesteps"]]
+    assert [r["num_timesteps"] for r in records] == [1024, 2048] == logged
+    assert all(r["eval_success_rate"] is not None and r["wall_time_s"] > 0 for r in records)
+    assert records[-1]["eval_mean_reward"] == pytest.approx(summary["last_eval"]["mean_reward"])
+    # A report returning False (a pruned trial) stops the run; it still ends saved.
+    stopped = train.train(train.load_config(SMOKE, {"total_timesteps": 8192}), tmp_path / "b",
+                          callbacks=[lambda r: False])  # fmt: skip
+    assert stopped["num_timesteps"] == 1024 and (tmp_path / "b" / "model.zip").is_file()
+
+
+def test_env_ids_come_from_the_registry(tmp_path):
+    """A variant registered with kwargs (as CrawlerStepRandomized-v0 is) trains with its kwargs under env_kwargs,
+    and its constructor's signature is what env_kwargs are checked against."""
+    import gymnasium as gym
+
+    spec = gym.spec("CrawlerStep-v0")
+    vid = "CrawlerStepTrainTestVariant-v0"
+    if vid not in gym.registry:
+        gym.register(vid, entry_point=spec.entry_point, vector_entry_point=spec.vector_entry_point,
+                     max_episode_steps=400, kwargs={"step_height_range": (0.11, 0.12)})  # fmt: skip
+    cfg = train.load_config(SMOKE, {"env_id": vid, "env_kwargs": {}})
+    venv = train.make_env(cfg, 2, seed=0)
+    native = venv.venv.venv
+    assert native.config.step_height_range == (0.11, 0.12) and native.max_episode_steps == 400
+    venv.close()
+    venv = train.make_env(cfg, 2, seed=0, env_kwargs={"step_height_range": [0.15, 0.16]})  # config over registry
+    assert venv.venv.venv.config.step_height_range == (0.15, 0.16)
+    venv.close()
+    with pytest.raises(ValueError, match="step_hieght_range"):
+        train.load_config(SMOKE, {"env_id": vid, "env_kwargs": {"step_hieght_range": [0.1, 0.2]}})
+
+
+def test_config_inheritance_and_fingerprint(tmp_path):
+    child = train.load_config(RECURRENT_SMOKE)
+    base = train.load_config(SMOKE)
+    assert child["algo"] == "RecurrentPPO" and child["n_steps"] == base["n_steps"]
+    assert child["policy_kwargs"] == {**base["policy_kwargs"], "lstm_hidden_size": 16}
+    from crawler_gym.training.config import fingerprint
+
+    assert fingerprint(base) == fingerprint(train.load_config(SMOKE, {"total_timesteps": 99, "verbose": 2}))
+    assert fingerprint(base) != fingerprint(train.load_config(SMOKE, {"eval.n_envs": 4}))
