@@ -131,7 +131,11 @@ class BatchSimulator:
     def _ids(self, idx) -> np.ndarray:
         if idx is None:
             return np.arange(self.batch_size)
-        ids = np.arange(self.batch_size)[idx] if isinstance(idx, slice) else np.asarray(idx, dtype=int).reshape(-1)
+        arr = np.asarray(idx)
+        if isinstance(idx, slice) or arr.dtype == bool:  # a slice or a boolean mask over the batch
+            ids = np.arange(self.batch_size)[idx]
+        else:
+            ids = arr.astype(int).reshape(-1)
         if np.any((ids < 0) | (ids >= self.batch_size)):
             raise ValueError(f"idx must index crawlers 0..{self.batch_size - 1}, got {ids.tolist()}")
         return ids
