@@ -332,7 +332,7 @@ class CrawlerParams:
 
 #: Measured (benchmarks/stability.py: k 1e4-1e9 x dt 0.1-10 ms, 0.12 and 0.6 m/s into 0.10-0.20 m steps): every
 #: run with ``stability_number`` <= 0.66 stayed physical (kinetic energy <= 0.43 of the kernel's ``energy_cap``, no
-#: flag); from 0.84 on runs gain impossible energy (flagged, or up to 0.99 of the cap). Beyond this limit (margin
+#: flag); from 0.84 on some runs gain impossible energy (flagged, or up to 0.99 of the cap). Beyond this limit (margin
 #: below 0.84) ``BatchSimulator`` warns (``StabilityWarning``), naming the bound.
 STABILITY_LIMIT = 0.5
 

@@ -446,7 +446,9 @@ def settled_pose(params: CrawlerParams | None = None) -> tuple[float, float]:
     key = replace(p, ground_friction=DEFAULT_PARAMS.ground_friction, step_friction=DEFAULT_PARAMS.step_friction)
     if key in _SETTLED:
         return _SETTLED[key]
-    sim = BatchSimulator(1, key)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)  # the simulator asking for this pose has warned already
+        sim = BatchSimulator(1, key)
     z_touch = -float(sim.orbit.table[:, 1].min())
     sim.state[:] = 0.0
     sim.state[0, 1] = z_touch
