@@ -60,3 +60,23 @@ def test_energy_rise_only_where_a_contact_closes_bounded_and_shrinking_with_dt()
     # Measured: 7.9e-3, 1.4e-3, 1.9e-4 J (of ~50 J dropped): the force-free penetration is ~ (v dt)^(n+1).
     assert rise[0.001] < 0.02
     assert rise[0.0005] < rise[0.001] / 2 and rise[0.00025] < rise[0.0005] / 2
+
+
+def test_contact_depths_are_the_kernels_next_substep_depths():
+    """The diagnostic's geometry is the kernel's: the depths of the current state are those the next substep starts
+    from (shoes and step edge; also with a moved CG)."""
+    sim = BatchSimulator(2)
+    sim.set_crawler(idx=[1], cg_forward=0.25, cg_up=0.01)
+    sim.place(step_x=0.45, step_height=0.15)
+    sim.set_command(0.3)
+    seen_edge = False
+    for _ in range(40):
+        sim.advance(50)
+        depth = sim.contact_depths()
+        sim.advance(1)
+        pre = sim.out[..., kernel.O_DEPTH]
+        touching = depth > 1e-12  # (the kernel is built with fast-math reciprocals: agreement to rounding)
+        np.testing.assert_allclose(pre[touching], depth[touching], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(pre[depth < -1e-12], 0.0)
+        seen_edge |= bool(touching[:, -1].any())
+    assert seen_edge  # the step edge contact was exercised
