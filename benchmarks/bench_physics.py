@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from crawler_gym.physics import DEFAULT_PARAMS, BatchSimulator, simulate
+from crawler_gym.physics.simulate import DEFAULT_START_GAP, _start_run
 
 
 def _time(fn, repeats: int) -> float:
@@ -103,10 +104,17 @@ def main(argv: list[str] | None = None) -> None:
         rows.append((batch, rate, rate * dt / batch))
     one = _driving_batch(1)
     t_kernel = _time(lambda: one.advance(2000), args.repeats) / 2000
-    # The public simulate(): one constant-speed run (records every 10 ms, climb criterion on every record).
+    # The public simulate(): one constant-speed run (records every 10 ms, climb criterion on every record), against
+    # the kernel alone on the same run (same set-up, one advance() call, nothing recorded).
     sim_dur = 20.0
     t_simulate = _time(lambda: simulate(0.16, duration=sim_dur, stop_on_climb=False), args.repeats)
-    kernel_rate = rows[0][2]
+
+    def _bare_run():
+        sim = _start_run(np.array([0.16]), DEFAULT_PARAMS.baseline_speed, DEFAULT_PARAMS, DEFAULT_START_GAP, None,
+                         None)  # fmt: skip
+        sim.advance(int(round(sim_dur / dt)))
+
+    kernel_rate = sim_dur / _time(_bare_run, args.repeats)
     t_numpy = _time(lambda: [numpy_reference_substep(one) for _ in range(200)], args.repeats) / 200
     big = _driving_batch(256)
     t_kernel_b = _time(lambda: big.advance(200), args.repeats) / 200
@@ -137,7 +145,7 @@ def main(argv: list[str] | None = None) -> None:
           f"(reference: bare 'import numba, numpy' {ref_import:.2f} s)")  # fmt: skip
     print()
     print(f"simulate(0.16 m, {sim_dur:g} s, records every 10 ms): {sim_dur / t_simulate:,.0f} sim-s per wall-s "
-          f"(the kernel alone, same run: {kernel_rate:,.0f}; ratio {sim_dur / t_simulate / kernel_rate:.2f})")
+          f"(the kernel alone on the same run: {kernel_rate:,.0f}; ratio {sim_dur / t_simulate / kernel_rate:.2f})")
     print()
     print(f"place() with per-crawler values (set_crawler + static rest solve): {place_cost[1] * 1e3:.3f} ms for 1 "
           f"crawler, {place_cost[1000] * 1e3:.4f} ms per crawler for 1000 (nominal crawler, cached 10 s settle: "

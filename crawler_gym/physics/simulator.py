@@ -411,7 +411,10 @@ def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: f
     level = np.abs(pitch) < math.radians(6.0)
     settled = (np.abs(omega) < 0.3) & (np.abs(vz) < 0.05)
     ok = level & settled & (step_height > 0)
-    if not ok.any():  # the outline test is the costly part: only where the rest can hold
+    if ok.any():  # a necessary condition first: one outline point beyond the face (cheap, rules out the approach)
+        one = outline[..., 0, :]
+        ok &= x + np.cos(pitch) * one[..., 0] - np.sin(pitch) * one[..., 1] > step_x
+    if not ok.any():  # the full outline test is the costly part: only where the rest can hold
         return ok
     c, s = np.cos(pitch)[:, None], np.sin(pitch)[:, None]
     wx = x[:, None] + c * outline[..., 0] - s * outline[..., 1]
