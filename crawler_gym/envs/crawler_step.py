@@ -470,7 +470,6 @@ class CrawlerStepTask:
 
     #: The ``BatchSimulator`` arrays that make up a crawler's dynamic state: CG state, belt (phase, speed,
     #: command), contact displacements and states (free / stick / slip), step, friction, last contact forces,
-    #: status, time.
     #: status, time, and the per-crawler constants (``set_crawler`` values, rest height) with the CG they encode.
     SIM_STATE = ("state", "belt", "xi", "contact", "scen", "fric", "out", "status", "time", "cst", "_cg")
     #: The task's own per-crawler bookkeeping: CG at the last step (reward), CG x at the start (backing away),
