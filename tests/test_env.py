@@ -184,6 +184,11 @@ def test_bad_constructor_arguments_raise(kwargs, match):
         CrawlerStepEnv(**kwargs)
 
 
+def test_an_unknown_argument_is_also_the_type_error_python_raises():
+    with pytest.raises(TypeError, match=r"got an unknown argument 'obs_nosie'"):  # callers catching TypeError
+        CrawlerStepEnv(obs_nosie=0.1)
+
+
 # ------------------------------------------------------------------------------------------------------ actions
 @pytest.mark.parametrize("bad", [np.array([np.nan], np.float32), np.array([np.inf]), [-np.inf]])
 def test_non_finite_action_raises_naming_the_action(bad):

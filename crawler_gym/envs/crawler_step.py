@@ -241,6 +241,11 @@ def _range(name: str, value: Sequence[float], limits: tuple[float, float]) -> tu
     return lo, hi
 
 
+class UnknownArgumentError(ValueError, TypeError):
+    """An unknown constructor argument: a ``ValueError`` (bad input, one line naming it and the allowed ones) that
+    is also the ``TypeError`` Python raises for an unexpected keyword, so callers that catch either keep working."""
+
+
 def coerce_dataclass(value: Any, cls: type, name: str) -> Any:
     """``value`` as a ``cls`` dataclass: an instance passes; a (nested) dict, e.g. the ``dataclasses.asdict``
     form that ``EnvSpec.to_json`` writes, is built field by field with ``cls``'s own validation. Errors are one
@@ -325,7 +330,7 @@ class CrawlerStepConfig:
         allowed = [f.name for f in fields(cls)]
         for key in kwargs:
             if key not in allowed:
-                raise ValueError(f"{owner} got an unknown argument {key!r}; allowed: {', '.join(allowed)}")
+                raise UnknownArgumentError(f"{owner} got an unknown argument {key!r}; allowed: {', '.join(allowed)}")
         return cls(**kwargs)
 
     @property
