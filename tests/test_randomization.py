@@ -399,3 +399,12 @@ def assert_same_infos_close(a: dict, b: dict):
         else:
             assert np.asarray(a[key]).dtype == np.asarray(b[key]).dtype, key
             np.testing.assert_allclose(np.asarray(a[key], float), np.asarray(b[key], float), rtol=0, atol=1e-9)
+
+
+def test_sb3_check_env_is_clean_for_the_randomized_variant():
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(gym.make(RAND_ID).unwrapped, warn=True)
+    assert not caught, [str(w.message) for w in caught]
