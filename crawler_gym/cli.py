@@ -174,8 +174,11 @@ def build_parser() -> ArgumentParser:
     sub.add_parser("train", add_help=False, help="train a policy (crawler-gym train --help for its options)")
     sub.add_parser("evaluate", add_help=False, help="evaluate policies (crawler-gym evaluate --help; "
                    "crawler-gym evaluate robustness --help)")  # fmt: skip
-    a = sub.add_parser("all", help="the main job: reproduction and evaluation, every figure and table",
-                       description="Reproduction and the evaluation of the baseline and the shipped policy.")
+    a = sub.add_parser(
+        "all",
+        help="the main job: reproduction and evaluation, every figure and table",
+        description="Reproduction and the evaluation of the baseline and the shipped policy.",
+    )
     a.add_argument("--out", default="results", help="output folder (reproduction/ and evaluation/ inside)")
     a.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="episodes per height")
     a.add_argument("--num-envs", type=positive_int("--num-envs"), default=256, help="crawlers simulated at once")

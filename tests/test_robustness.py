@@ -43,6 +43,7 @@ def test_files_and_columns(suite):
         ]  # fmt: skip
     with open(out / "reference.csv", newline="") as fh:
         assert next(csv.reader(fh)) == ["perturbation", "speed_m_s", "height_m", "episodes_per_height"]
+    assert {int(r["episodes_per_height"]) for r in _read(out / "reference.csv")} == {2}  # 2 gaps, 1 seed suffices
     rows = _read(out / "robustness.csv")
     assert [(r["perturbation"], float(r["step_height_m"])) for r in rows] == [
         ("none", 0.155), ("none", 0.165), ("mass_x0.8", 0.155), ("mass_x0.8", 0.165), ("delay_60ms", 0.155),

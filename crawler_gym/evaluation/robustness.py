@@ -13,7 +13,8 @@ control steps applied on the evaluation side (``crawler_gym.policies.DelayedActi
   value, once per ``--seeds`` entry (the seed drives the sensor noise and any randomization draws), at the
   paper's concrete step on tile; success with its Wilson 95 % interval;
 - the constant-speed reference: for each speed of ``--speeds`` the highest step height climbed in >= 50 % of the
-  same gap x seed grid (a batched bisection to ``--tolerance``, all speeds at once), and the best of them.
+  same gap x seed grid (a batched bisection to ``--tolerance`` in 100-250 mm, all speeds at once; one seed
+  where the world has no random draws, since a constant command ignores the sensors), and the best of them.
 
 Outputs in ``--out``: ``robustness.csv`` (``ROBUSTNESS_COLUMNS``, one row per world x policy x height),
 ``reference.csv`` (``REFERENCE_COLUMNS``, one row per world x speed), ``robustness.json`` (settings, worlds,
@@ -53,7 +54,7 @@ DEFAULT_HEIGHTS = (0.165, 0.170, 0.175)
 DEFAULT_GAPS = "0.10:0.35:0.01"
 DEFAULT_SPEEDS = "0.1:0.6:0.05"
 #: Bracket of the constant-speed reference search [m] and its resolution.
-REFERENCE_BRACKET = (0.08, 0.25)
+REFERENCE_BRACKET = (0.10, 0.25)
 REFERENCE_TOLERANCE = 0.0025
 
 
@@ -152,6 +153,15 @@ class _SpeedPerScenario:
         return self._batch.copy(), state
 
 
+def _has_random_draws(world: Perturbation) -> bool:
+    """Whether episodes of ``world`` differ between seeds for a policy that ignores its observations."""
+    rnd = world.env_kwargs.get("randomization")
+    if rnd is None:
+        return False
+    fields = rnd if isinstance(rnd, Mapping) else getattr(rnd, "__dict__", {})
+    return any(k != "obs_noise_std" and k != "obs_bias_std" for k in fields)
+
+
 def _delayed(policy: Any, steps: int) -> Any:
     if steps <= 0:
         return policy
@@ -202,7 +212,12 @@ def constant_speed_reference(
     """For each constant speed [m/s]: the highest step height [m] climbed in at least half of the gap x seed
     grid, bisected to ``tolerance`` in ``bracket`` (None if even the bracket's low end fails; its high end if
     that is climbed). All speeds advance together, 3 heights each per round (the bracket shrinks 4-fold)."""
-    umax = env_config(env_id, world.env_kwargs).params.motor.max_speed
+    cfg = env_config(env_id, world.env_kwargs)
+    umax = cfg.params.motor.max_speed
+    if not _has_random_draws(world):
+        # A constant command ignores the observations, and without randomization nothing else differs between
+        # seeds: one seed gives the same episodes as all of them.
+        seeds = list(seeds)[:1]
     lo = np.full(len(speeds), bracket[0])
     hi = np.full(len(speeds), bracket[1])
     n_cell = len(gaps) * len(seeds)
@@ -270,7 +285,8 @@ def run_suite(
                 per_speed = constant_speed_reference(world, speeds, gaps, seeds, env_id, num_envs, step_friction,
                                                      ground_friction, tolerance=tolerance, bar=bar)  # fmt: skip
             for v, h in per_speed.items():
-                refs.append({"perturbation": world.name, "speed_m_s": v, "height_m": h, "episodes_per_height": n_cell})
+                n_ref = len(gaps) * (len(seeds) if _has_random_draws(world) else 1)
+                refs.append({"perturbation": world.name, "speed_m_s": v, "height_m": h, "episodes_per_height": n_ref})
             climbed = {v: h for v, h in per_speed.items() if h is not None}
             if climbed:
                 ref_v = max(climbed, key=lambda v: (climbed[v], -v))
