@@ -2,9 +2,12 @@
 
 - ``ConstantSpeedPolicy``: the paper's experiment, a constant belt speed (default ``params.baseline_speed``,
   0.12 m/s): the reference a learned policy has to beat.
-- ``load_policy(path)``: a trained SB3 PPO model (``.zip``), with the observation normalisation of a
-  ``VecNormalize`` saved beside it as ``vecnormalize.pkl`` applied inside ``predict``, so it acts on the raw
+- ``load_policy(path)``: a trained SB3 / sb3-contrib model (``.zip``; PPO unless the run's ``config.yaml`` names
+  another ``algo``), with the observation normalisation of a ``VecNormalize`` saved beside it as
+  ``vecnormalize.pkl`` and the config's ``frame_stack`` history applied inside ``predict``, so it acts on the raw
   observations of the env.
+- ``DelayedActionPolicy(policy, steps)``: another policy's actions, ``steps`` control steps late (actuation
+  latency on the evaluation side).
 
 Both take one observation ``(9,)`` (returning an action ``(1,)``) or a batch ``(n, 9)`` (returning ``(n, 1)``).
 """
@@ -61,11 +64,18 @@ class ConstantSpeedPolicy:
 
 
 class SB3Policy:
-    """An SB3 model whose ``predict`` first applies the saved ``VecNormalize`` observation normalisation."""
+    """An SB3 model whose ``predict`` first applies the saved ``VecNormalize`` observation normalisation and, for a
+    model trained on ``VecFrameStack(n_stack=frame_stack)``, stacks the last ``frame_stack`` normalised
+    observations as that wrapper does (oldest first; zeros before the episode's first observation; a row restarts
+    where ``episode_start`` is True, or when the batch size changes)."""
 
-    def __init__(self, model: Any, vecnormalize: Any | None = None) -> None:
+    def __init__(self, model: Any, vecnormalize: Any | None = None, frame_stack: int | None = None) -> None:
+        if frame_stack is not None and (isinstance(frame_stack, bool) or int(frame_stack) < 1):
+            raise ValueError(f"frame_stack must be None or an int >= 1, got {frame_stack!r}")
         self.model = model
         self.vecnormalize = vecnormalize
+        self.frame_stack = int(frame_stack) if frame_stack and int(frame_stack) > 1 else None
+        self._stack: np.ndarray | None = None  # (n, frame_stack, obs_dim)
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
         obs = np.asarray(observation, dtype=np.float32)
@@ -74,6 +84,19 @@ class SB3Policy:
             return obs
         return np.asarray(vn.normalize_obs(obs), dtype=np.float32)
 
+    def _stacked(self, obs: np.ndarray, episode_start: np.ndarray | None) -> np.ndarray:
+        single = obs.ndim == 1
+        o = obs[None] if single else obs
+        st = self._stack
+        if st is None or st.shape[0] != o.shape[0] or st.shape[2] != o.shape[1]:
+            st = self._stack = np.zeros((o.shape[0], self.frame_stack, o.shape[1]), dtype=np.float32)
+        elif episode_start is not None:
+            st[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0.0
+        st[:, :-1] = st[:, 1:].copy()
+        st[:, -1] = o
+        flat = st.reshape(o.shape[0], -1).copy()
+        return flat[0] if single else flat
+
     def predict(
         self,
         observation: np.ndarray,
@@ -81,26 +104,65 @@ class SB3Policy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        return self.model.predict(
-            self.normalize(observation), state=state, episode_start=episode_start, deterministic=deterministic
-        )
+        obs = self.normalize(observation)
+        if self.frame_stack:
+            obs = self._stacked(obs, episode_start)
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
     def __repr__(self) -> str:
         norm = "with VecNormalize" if self.vecnormalize is not None else "no VecNormalize"
-        return f"SB3Policy({type(self.model).__name__}, {norm})"
+        stack = f", frame_stack={self.frame_stack}" if self.frame_stack else ""
+        return f"SB3Policy({type(self.model).__name__}, {norm}{stack})"
 
 
-def load_policy(path: str | Path, algo: str = "PPO", device: str = "cpu") -> SB3Policy:
+#: Algorithms ``load_policy`` knows by name: stable_baselines3's, and sb3-contrib's RecurrentPPO and TQC.
+CONTRIB_ALGOS = ("RecurrentPPO", "TQC", "ARS", "CrossQ", "MaskablePPO", "QRDQN", "TRPO")
+#: Case-insensitive spellings (the RL Zoo's ``ppo_lstm`` is RecurrentPPO).
+_ALGO_NAMES = {n.lower(): n for n in ("PPO", "A2C", "SAC", "TD3", "DDPG", "DQN", *CONTRIB_ALGOS)}
+_ALGO_NAMES.update(ppo_lstm="RecurrentPPO", recurrent_ppo="RecurrentPPO")
+
+
+def _run_config(model_path: Path) -> dict[str, Any]:
+    """The ``config.yaml`` of the run a model belongs to: beside it (the run folder's model.zip) or one folder up
+    (best_model/, checkpoints/); {} if there is none."""
+    import yaml
+
+    for folder in (model_path.parent, model_path.parent.parent):
+        cfg = folder / "config.yaml"
+        if cfg.is_file():
+            data = yaml.safe_load(cfg.read_text()) or {}
+            return data if isinstance(data, dict) else {}
+    return {}
+
+
+def _algo_class(name: str) -> Any:
+    import importlib
+
+    module = "sb3_contrib" if name in CONTRIB_ALGOS else "stable_baselines3"
+    try:
+        mod = importlib.import_module(module)
+    except ImportError:
+        raise ValueError(f"algo {name} needs {module.replace('_', '-')}: pip install 'crawler_gym[train]'") from None
+    cls = getattr(mod, name, None)
+    if cls is None:
+        raise ValueError(f"algo must name a stable_baselines3 or sb3_contrib algorithm (e.g. 'PPO'), got {name!r}")
+    return cls
+
+
+def load_policy(
+    path: str | Path, algo: str | None = None, device: str = "cpu", frame_stack: int | None = None
+) -> SB3Policy:
     """Load an SB3 model zip (a file, or a folder holding ``best_model.zip``, ``model.zip`` or one zip) and the
     ``vecnormalize.pkl`` beside it if present.
 
     Args:
         path: the model zip or its folder.
-        algo: the stable_baselines3 algorithm class name that saved it (default "PPO").
+        algo: the algorithm class name that saved it (``PPO``, ``SAC``, ``RecurrentPPO``, ``TQC``, ...); None: the
+            ``algo`` of the run's ``config.yaml`` (beside the model or one folder up), else "PPO".
         device: torch device for the policy (default "cpu": inference of a small MLP).
+        frame_stack: the ``VecFrameStack`` depth it was trained with; None: the config's ``frame_stack``, else
+            none.
     """
-    import stable_baselines3
-
     p = Path(path)
     if p.is_dir():
         zips = sorted(p.glob("*.zip"))
@@ -115,9 +177,9 @@ def load_policy(path: str | Path, algo: str = "PPO", device: str = "cpu") -> SB3
         p = p.with_suffix(".zip")
     if not p.is_file():
         raise FileNotFoundError(f"policy file not found: {path}")
-    cls = getattr(stable_baselines3, algo, None)
-    if cls is None:
-        raise ValueError(f"algo must name a stable_baselines3 algorithm (e.g. 'PPO'), got {algo!r}")
+    cfg = _run_config(p) if algo is None or frame_stack is None else {}
+    name = algo or str(cfg.get("algo") or "PPO")
+    cls = _algo_class(_ALGO_NAMES.get(name.lower(), name))
     model = cls.load(str(p), device=device)
     vn = None
     vn_path = p.parent / VECNORMALIZE_FILE
@@ -125,7 +187,8 @@ def load_policy(path: str | Path, algo: str = "PPO", device: str = "cpu") -> SB3
         with open(vn_path, "rb") as fh:
             vn = pickle.load(fh)  # a VecNormalize without its venv: normalize_obs needs only its statistics
         vn.training = False
-    return SB3Policy(model, vn)
+    stack = frame_stack if frame_stack is not None else cfg.get("frame_stack")
+    return SB3Policy(model, vn, frame_stack=stack)
 
 
 class DelayedActionPolicy:

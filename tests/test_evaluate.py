@@ -242,3 +242,55 @@ def test_printed_tables_sit_under_their_own_headers(sweep):
     assert h50["bracketed"] and h50["separated"]  # the constant speed climbs 160 and fails 165 from every gap
     assert h50["ci_low_m"] == pytest.approx(0.160, abs=2e-5) and h50["ci_high_m"] == pytest.approx(0.165, abs=2e-5)
     assert "baseline: 162.5 mm (95 % CI 160.0-165.0 mm)" in text
+
+
+# ----------------------------------------------------------------------------------------- loading policies
+class _Echo:
+    """A stand-in model whose action is the observation it was given (to see what SB3Policy feeds it)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.asarray(obs).copy(), state
+
+
+def test_frame_stack_matches_sb3_vecframestack():
+    """SB3Policy's history = VecFrameStack's over the same env (oldest first, zeros before the first obs)."""
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    from crawler_gym.policies import SB3Policy
+    from crawler_gym.sb3 import make_sb3_vec_env
+
+    stacked = VecFrameStack(make_sb3_vec_env(2, seed=4), n_stack=3)
+    raw = make_sb3_vec_env(2, seed=4)
+    pol = SB3Policy(_Echo(), None, frame_stack=3)
+    a = np.full((2, 1), 0.5, dtype=np.float32)
+    want, got = stacked.reset(), pol.predict(raw.reset(), episode_start=np.ones(2, bool))[0]
+    for _ in range(4):
+        assert np.array_equal(want, got)
+        want, got = stacked.step(a)[0], pol.predict(raw.step(a)[0], episode_start=np.zeros(2, bool))[0]
+    assert np.array_equal(want, got) and want.shape == (2, 27)
+    # A row that starts a new episode restarts its history.
+    out = pol.predict(np.ones((2, 9), np.float32), episode_start=np.array([True, False]))[0]
+    assert np.all(out[0, :18] == 0) and np.any(out[1, :18] != 0)
+
+
+def test_load_policy_reads_algo_and_frame_stack_from_the_run_config(tmp_path):
+    import yaml
+    from sb3_contrib import RecurrentPPO
+
+    from crawler_gym.policies import load_policy
+    from crawler_gym.sb3 import make_sb3_vec_env
+
+    run = tmp_path / "run"
+    run.mkdir()
+    RecurrentPPO("MlpLstmPolicy", make_sb3_vec_env(1), n_steps=8, batch_size=8,
+                 policy_kwargs={"lstm_hidden_size": 8}).save(run / "model.zip")  # fmt: skip
+    (run / "config.yaml").write_text(yaml.safe_dump({"algo": "RecurrentPPO"}))
+    pol = load_policy(run)
+    assert type(pol.model).__name__ == "RecurrentPPO" and pol.frame_stack is None
+    # The runner carries the LSTM state across steps: a short evaluation runs and ends every episode.
+    res = evaluate.run_episodes(pol, [evaluate.Scenario(0.10, (1.44, 1.2), (0.6, 0.5), g) for g in (0.1, 0.2)],
+                                num_envs=2)  # fmt: skip
+    assert set(res["outcome"]) <= {"success", "tipped", "backed_off", "diverged", "time_limit"}
+    assert all(res["steps"] > 0)
+    with pytest.raises(ValueError, match="algo must name"):
+        load_policy(run, algo="NoSuchAlgo")
