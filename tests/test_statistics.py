@@ -161,3 +161,62 @@ def test_a_fall_inside_one_grid_cell_widens_the_interval_to_that_cell():
     )
     r2 = fit_height_50(h, y2)
     assert r2.resolved and 0.175 < r2.ci_low_m < r2.height_50_m < r2.ci_high_m < 0.180
+
+
+# ------------------------------------------------------------------------------- multi-seed aggregation
+def _fake_run(folder, steps, success, progress, summary=None, nested=True):
+    import json
+
+    (folder / "eval").mkdir(parents=True)
+    np.savez(folder / "eval" / "evaluations.npz", timesteps=np.array(steps), results=np.zeros((len(steps), 4)),
+             ep_lengths=np.ones((len(steps), 4)), successes=np.array(success, dtype=float))  # fmt: skip
+    (folder / "checkpoints").mkdir()
+    prog = {str(k): ({"wall_time_s": v, "fingerprint": "x"} if nested else v) for k, v in progress.items()}
+    (folder / "checkpoints" / "progress.json").write_text(json.dumps(prog))
+    if summary:
+        (folder / "training_summary.json").write_text(json.dumps(summary))
+
+
+def test_learning_curve_reads_the_run_folder(tmp_path):
+    from crawler_gym.evaluation.seeds import learning_curve
+
+    _fake_run(tmp_path / "a", [100, 200, 300], [[0, 0, 0, 1], [0, 1, 1, 1], [1, 1, 1, 1]], {200: 20.0},
+              {"num_timesteps": 400, "wall_time_s": 50.0})  # fmt: skip
+    c = learning_curve(tmp_path / "a")
+    assert c["env_steps"].tolist() == [100, 200, 300]
+    assert c["success"].tolist() == [0.25, 0.75, 1.0]
+    assert c["wall_s"] == pytest.approx([10.0, 20.0, 35.0])  # (0, 0), (200, 20 s), (400, 50 s) interpolated
+    _fake_run(tmp_path / "b", [100], [[1, 1, 0, 0]], {100: 7.0}, nested=False)  # the older {steps: seconds} form
+    assert learning_curve(tmp_path / "b")["wall_s"] == pytest.approx([7.0])
+    assert len(learning_curve(tmp_path / "none")["env_steps"]) == 0
+
+
+def test_seeds_command_aggregates_runs(tmp_path):
+    """Two 'seeds' of the constant-speed baseline (identical by construction) and one of the shipped policy in a
+    fake run folder: per-run metrics, IQM with a degenerate interval for identical runs, the learning-curve PNG."""
+    import csv
+    import shutil
+
+    from crawler_gym.evaluation import seeds
+    from crawler_gym.policies import shipped_model
+
+    run = tmp_path / "ppo_s0"
+    shutil.copytree(shipped_model().parent, run)
+    _fake_run(run, [1000, 2000], [[0, 1], [1, 1]], {1000: 5.0}, {"num_timesteps": 2000, "wall_time_s": 9.0})
+    out = tmp_path / "out"
+    summary = seeds.main([
+        "--group", "const=baseline,baseline", "--group", f"ppo={run}", "--heights", "0.155:0.17:0.005",
+        "--success-heights", "0.165", "--gaps", "0.10:0.30:0.1", "--reps", "2000", "--num-envs", "16",
+        "--out", str(out), "--no-progress",
+    ])  # fmt: skip
+    for name in ("seeds.csv", "aggregate.csv", "seeds.json", "learning_curves.png"):
+        assert (out / name).is_file(), name
+    with open(out / "aggregate.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == list(seeds.AGGREGATE_COLUMNS)
+    const = {r["metric"]: r for r in rows if r["group"] == "const"}
+    assert float(const["height_50_m"]["iqm"]) == pytest.approx(0.1625, abs=1e-4)
+    assert float(const["height_50_m"]["ci_low"]) == float(const["height_50_m"]["ci_high"])  # identical seeds
+    assert float(const["success_165mm"]["iqm"]) == 0.0
+    ppo = summary["runs"]["ppo"][str(run)]
+    assert ppo["success_165mm"] == 1.0  # the shipped policy climbs 165 mm from every gap

@@ -1,10 +1,11 @@
-"""Evaluate crawler_gym policies: success rate vs step height (and vs step friction), belt-speed profiles, and the
-robustness suite.
+"""Evaluate crawler_gym policies: success rate vs step height (and vs step friction), belt-speed profiles, the
+robustness suite and multi-seed aggregates.
 
     crawler-gym evaluate --policy baseline --policy crawler_gym/models/ppo_crawler_step/model.zip \\
         [--heights 0.10:0.22:0.005] [--episodes 100] [--step-friction 1.44,1.2] [--ground-friction 0.6,0.5] \\
         [--env-id CrawlerStep-v0] [--env-kwargs '{"obs_noise": 0.01}'] [--out results/evaluation] [--seed 0]
     crawler-gym evaluate robustness --policy ... [--heights 0.165,0.175] (see crawler-gym evaluate robustness -h)
+    crawler-gym evaluate seeds --group ppo=runs/s0,runs/s1,... (multi-seed IQM, see crawler-gym evaluate seeds -h)
 
 (``python -m training.evaluate`` in a clone, ``python -m crawler_gym.training.evaluate`` anywhere: the same.)
 
@@ -163,7 +164,8 @@ def parse_env_kwargs(env_id: str, text: str | None) -> dict[str, Any]:
 def build_parser() -> ArgumentParser:
     ap = ArgumentParser(
         prog="crawler-gym evaluate",
-        description=__doc__.split("\n\n")[0] + "\n\nSubcommand: 'robustness' (crawler-gym evaluate robustness -h).",
+        description=__doc__.split("\n\n")[0]
+        + "\n\nSubcommands: 'robustness' and 'seeds' (crawler-gym evaluate robustness -h, ... seeds -h).",
     )
     ap.add_argument(
         "--policy",
@@ -212,6 +214,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         from crawler_gym.evaluation import robustness
 
         return robustness.main(argv[1:])
+    if argv and argv[0] == "seeds":
+        from crawler_gym.evaluation import seeds
+
+        return seeds.main(argv[1:])
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
