@@ -20,6 +20,12 @@ def _plt():
     return plt
 
 
+def _baseline_speed() -> float:
+    from ..physics import DEFAULT_PARAMS
+
+    return DEFAULT_PARAMS.baseline_speed
+
+
 def _tip_deg() -> float:
     from ..envs.crawler_step import CrawlerStepConfig
 
@@ -47,7 +53,7 @@ def plot_success(
         lo = np.array([r["ci_low"] for r in rs])
         hi = np.array([r["ci_high"] for r in rs])
         color = "0.35" if label == "baseline" else f"C{i}"
-        name = "baseline (constant 0.12 m/s)" if label == "baseline" else label
+        name = f"baseline (constant {_baseline_speed():g} m/s)" if label == "baseline" else label
         ax.plot(x, y, "o-", ms=3, color=color, label=name)
         ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
     if vline is not None:
@@ -79,7 +85,7 @@ def plot_profiles(traces: list[tuple[str, dict, bool]], height: float, path: Pat
         a0.set_ylim(-0.65, 0.65)
         a0.grid(alpha=0.3)
         a0.legend(fontsize=8, loc="lower right")
-        name = "baseline (0.12 m/s)" if label == "baseline" else label
+        name = f"baseline ({_baseline_speed():g} m/s)" if label == "baseline" else label
         a0.set_title(f"{name}: {'climbed' if ok else 'failed'} {height * 1e3:.0f} mm", fontsize=10)
         a1.plot(tr["time_s"], tr["pitch_deg"], color="tab:green", lw=1.4)
         a1.axhline(tip, color="tab:red", lw=0.8, ls=":", label=f"tip-over limit ({tip:g} deg)")

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..physics.parameters import CONCRETE, PAPER_STATIC_LIMIT, TILE
+from ..physics.parameters import CONCRETE, PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT, TILE
 from .runner import (
     DEFAULT_ENV_ID,
     TRACE_KEYS,
@@ -152,14 +152,14 @@ def height_50(ep_rows: Sequence[dict], label: str):
 
 def profile_height(rows: Sequence[dict], label: str) -> float:
     """The speed-profile height: the highest height above the paper's static limit where ``label`` succeeds in at
-    least half the episodes, else the lowest height above it, else 165 mm."""
+    least half the episodes, else the lowest height above it, else the paper's failed height (165 mm)."""
     above = [r for r in rows if r["policy"] == label and r["step_height_m"] > PAPER_STATIC_LIMIT]
     good = [r["step_height_m"] for r in above if r["success_rate"] >= 0.5]
     if good:
         return max(good)
     if above:
         return min(r["step_height_m"] for r in above)
-    return 0.165
+    return PAPER_FAILED_HEIGHT
 
 
 def speed_profiles(

@@ -54,7 +54,7 @@ from crawler_gym.evaluation.sweeps import (
     speed_profiles,
     write_csv,
 )
-from crawler_gym.physics.parameters import PAPER_STATIC_LIMIT
+from crawler_gym.physics.parameters import PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT
 
 __all__ = [
     "DEFAULT_ENV_ID", "DEFAULT_GROUND_FRICTION", "DEFAULT_STEP_FRICTION", "EPISODE_COLUMNS", "FRICTION_COLUMNS",
@@ -178,14 +178,17 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--heights", default=DEFAULT_HEIGHTS, metavar="LO:HI:STEP", help="step heights [m], HI included")
     ap.add_argument("--episodes", type=positive_int("--episodes"), default=100,
                     help="episodes (start gaps) per height and per friction value")  # fmt: skip
-    ap.add_argument("--step-friction", default="1.44,1.2", metavar="MU_S,MU_D", help="step friction [-]")
-    ap.add_argument("--ground-friction", default="0.6,0.5", metavar="MU_S,MU_D", help="ground friction [-]")
+    ap.add_argument("--step-friction", default="{:g},{:g}".format(*DEFAULT_STEP_FRICTION), metavar="MU_S,MU_D",
+                    help="step friction [-] (Table 2: concrete)")  # fmt: skip
+    ap.add_argument("--ground-friction", default="{:g},{:g}".format(*DEFAULT_GROUND_FRICTION), metavar="MU_S,MU_D",
+                    help="ground friction [-] (Table 2: plastic tile)")  # fmt: skip
     ap.add_argument("--env-id", default=DEFAULT_ENV_ID, help="registered env id (with a native vector env)")
     ap.add_argument("--env-kwargs", metavar="JSON", help="env constructor kwargs as a JSON object")
     ap.add_argument("--out", default="results/evaluation", help="output folder")
     ap.add_argument("--seed", type=int, default=0, help="seed of the start-gap draws")
     ap.add_argument("--num-envs", type=positive_int("--num-envs"), default=256, help="crawlers simulated at once")
-    ap.add_argument("--friction-height", type=float, default=0.165, help="step height of the friction sweep [m]")
+    ap.add_argument("--friction-height", type=float, default=PAPER_FAILED_HEIGHT,
+                    help="step height of the friction sweep [m] (the paper's failed height)")  # fmt: skip
     ap.add_argument(
         "--friction-mu-d",
         default=DEFAULT_FRICTION_MU_D,
