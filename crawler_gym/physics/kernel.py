@@ -1,13 +1,14 @@
 """The compiled substep loop: belt contacts against the terrain, forces, rigid-body update.
 
-All arrays are batch-first (``B`` crawlers, ``N`` reference points each). One call advances every crawler by
+All arrays are batch-first (``B`` crawlers, ``N`` track shoes each: the paper's crawler track elements, one
+reference point per shoe, Sec. 2 and Fig. 1). One call advances every crawler by
 ``n_sub`` substeps of ``dt``; one crawler is a batch of one, so the single env and the vector env share this code.
 
 Per substep and crawler (paper Fig. 4 flowchart):
 
 1. belt speed follows the command, rate-limited (``max_accel``) and bounded (``max_speed``);
-2. reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position ``r0 + A r_i`` (Eq. 1),
-   velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
+2. the shoes' reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position
+   ``r0 + A r_i`` (Eq. 1), velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
 3. contacts: every reference point against the ground, the step top and the step face (nearest-face normal),
    plus one contact of the step's rounded edge against the belt surface (the edge is a convex corner: it meets
    the belt between reference points, with the belt's normal; points ignore the edge's rounding square);
@@ -433,6 +434,41 @@ def advance_serial(n_sub, state, belt, xis, contact, scen, fric, table, feats, c
     acc = np.zeros(N_ACC)
     for b in range(state.shape[0]):
         _advance_one(b, n_sub, state, belt, xis, contact, scen, fric, table, feats, cst, out, status, acc)
+
+
+@nb.njit(cache=True)
+def contact_depths(state, belt, scen, table, feats, cst, depth):
+    """(B, N + 1) contact depths [m] of the current state (the points at their current belt phase, then the step
+    edge), with the kernel's geometry; <= 0 is no contact. For diagnostics (``mechanical_energy``)."""
+    m_tab = table.shape[0] - 1
+    n_pts = depth.shape[1] - 1
+    for b in range(state.shape[0]):
+        cb = cst[b]
+        length = cb[C_LEN]
+        scale = m_tab / length
+        spacing = length / n_pts
+        x, z, th = state[b, 0], state[b, 1], state[b, 2]
+        c, s = math.cos(th), math.sin(th)
+        sx, sh = scen[b, 0], scen[b, 1]
+        rho = min(cb[C_RHO], 0.5 * sh) if sh > 0.0 else 0.0
+        for i in range(n_pts):
+            si = belt[b, 0] + i * spacing
+            if si >= length:
+                si -= length
+            ui = si * scale
+            j = int(ui)
+            if j >= m_tab:
+                j = m_tab - 1
+            f = ui - j
+            lx = table[j, 0] * (1.0 - f) + table[j + 1, 0] * f + cb[C_OX]
+            lz = table[j, 1] * (1.0 - f) + table[j + 1, 1] * f + cb[C_OZ]
+            depth[b, i] = _terrain(x + c * lx - s * lz, z + s * lx + c * lz, sx, sh, rho)[0]
+        depth[b, n_pts] = 0.0
+        if sh > 0.0:
+            ccx, ccz = sx + rho - x, sh - rho - z
+            qx = c * ccx + s * ccz - cb[C_OX]
+            qz = -s * ccx + c * ccz - cb[C_OZ]
+            depth[b, n_pts] = rho - _belt_closest(qx, qz, feats)[0]
 
 
 @nb.njit(cache=True)
