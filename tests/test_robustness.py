@@ -21,8 +21,8 @@ def suite(tmp_path_factory):
     out = tmp_path_factory.mktemp("robustness")
     summary = robustness.main([
         "--policy", "baseline", "--heights", "0.155,0.165", "--gaps", "0.10:0.30:0.2", "--seeds", "0,1",
-        "--perturbations", "none,mass_x0.8,delay_60ms", "--speeds", "0.12:0.12:0.1", "--tolerance", "0.003",
-        "--num-envs", "16", "--out", str(out), "--no-progress",
+        "--perturbations", "none,mass_x0.8,latency_60ms,rand_max_accel", "--speeds", "0.12:0.12:0.1",
+        "--tolerance", "0.003", "--num-envs", "16", "--out", str(out), "--no-progress",
     ])  # fmt: skip
     return out, summary
 
@@ -43,11 +43,12 @@ def test_files_and_columns(suite):
         ]  # fmt: skip
     with open(out / "reference.csv", newline="") as fh:
         assert next(csv.reader(fh)) == ["perturbation", "speed_m_s", "height_m", "episodes_per_height"]
-    assert {int(r["episodes_per_height"]) for r in _read(out / "reference.csv")} == {2}  # 2 gaps, 1 seed suffices
+    per = {r["perturbation"]: int(r["episodes_per_height"]) for r in _read(out / "reference.csv")}
+    assert per == {"none": 2, "mass_x0.8": 2, "latency_60ms": 2, "rand_max_accel": 4}  # 1 seed unless drawn
     rows = _read(out / "robustness.csv")
     assert [(r["perturbation"], float(r["step_height_m"])) for r in rows] == [
-        ("none", 0.155), ("none", 0.165), ("mass_x0.8", 0.155), ("mass_x0.8", 0.165), ("delay_60ms", 0.155),
-        ("delay_60ms", 0.165),
+        ("none", 0.155), ("none", 0.165), ("mass_x0.8", 0.155), ("mass_x0.8", 0.165), ("latency_60ms", 0.155),
+        ("latency_60ms", 0.165), ("rand_max_accel", 0.155), ("rand_max_accel", 0.165),
     ]  # fmt: skip
     for r in rows:
         k, n = int(r["successes"]), int(r["episodes"])
@@ -56,25 +57,25 @@ def test_files_and_columns(suite):
         assert float(r["ci_low"]) == pytest.approx(lo, abs=1e-5) and float(r["ci_high"]) == pytest.approx(hi, abs=1e-5)
     js = json.loads((out / "robustness.json").read_text())
     assert js["table"] == json.loads(json.dumps(summary["table"]))
-    assert {w["name"] for w in js["worlds"]} == {"none", "mass_x0.8", "delay_60ms"}
-    mass = next(w for w in js["worlds"] if w["name"] == "mass_x0.8")
-    assert mass["env_kwargs"]["params"]["params"] == {"geometry.mass": pytest.approx(20.0)}
-    assert next(w for w in js["worlds"] if w["name"] == "delay_60ms")["action_delay_steps"] == 3  # 60 ms at 50 Hz
+    worlds = {w["name"]: w for w in js["worlds"]}
+    assert set(worlds) == {"none", "mass_x0.8", "latency_60ms", "rand_max_accel"}
+    assert worlds["mass_x0.8"]["env_kwargs"] == {"randomization": {"mass_scale": [0.8, 0.8]}}  # contract B
+    assert worlds["latency_60ms"]["env_kwargs"]["randomization"]["latency_steps"] == [3, 3]  # 60 ms at 50 Hz
 
 
 def test_nominal_results_are_the_physics(suite):
     """The constant 0.12 m/s climbs 155 mm and fails 165 mm from every gap; its reference height is the
-    constant-speed threshold (162.4-162.7 mm, crawler-gym reproduce) to the 3 mm tolerance; a 60 ms delay of a
+    constant-speed threshold (162.4-162.7 mm, crawler-gym reproduce) to the 3 mm tolerance; a 60 ms latency of a
     constant command changes neither."""
     out, _ = suite
     rows = {(r["perturbation"], float(r["step_height_m"])): r for r in _read(out / "robustness.csv")}
-    for world in ("none", "delay_60ms"):
+    for world in ("none", "latency_60ms"):
         assert int(rows[(world, 0.155)]["successes"]) == 4 and int(rows[(world, 0.165)]["successes"]) == 0
         ref = float(rows[(world, 0.155)]["reference_height_m"])
         assert 0.1595 <= ref <= 0.1627
         assert float(rows[(world, 0.155)]["reference_speed_m_s"]) == pytest.approx(0.12)
     refs = {r["perturbation"]: float(r["height_m"]) for r in _read(out / "reference.csv")}
-    assert refs["delay_60ms"] == refs["none"]
+    assert refs["latency_60ms"] == refs["none"]
 
 
 def test_reference_search_matches_a_direct_check():

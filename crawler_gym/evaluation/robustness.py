@@ -5,9 +5,10 @@ perturbed world with its own best constant-speed height as the reference.
         [--heights 0.165,0.17,0.175] [--gaps 0.10:0.35:0.01] [--seeds 0,1] [--perturbations all] \\
         [--speeds 0.1:0.6:0.05] [--out results/robustness]
 
-A perturbation is a world: env constructor kwargs (``obs_noise``, ``params=`` with another mass / contact k /
-max_accel, or, where the env has it, ``randomization=`` of contract B) and optionally an actuation delay of whole
-control steps applied on the evaluation side (``crawler_gym.policies.DelayedActionPolicy``). For every world:
+A perturbation is a world: env constructor kwargs (the env's domain randomization ``randomization=``, fixed values
+as degenerate ranges; the scalar ``obs_noise``; or ``params=``) and optionally an actuation delay of whole control
+steps applied on the evaluation side (``crawler_gym.policies.DelayedActionPolicy``; the default suite uses the
+env's own ``latency_steps``). For every world:
 
 - the policies meet every start gap of ``--gaps`` (a grid over the env's 0.10-0.35 m) at every ``--heights``
   value, once per ``--seeds`` entry (the seed drives the sensor noise and any randomization draws), at the
@@ -71,7 +72,11 @@ class Perturbation:
     def to_dict(self) -> dict[str, Any]:
         kw = {}
         for k, v in self.env_kwargs.items():
-            kw[k] = _params_diff(v) if isinstance(v, CrawlerParams) else v
+            if isinstance(v, CrawlerParams):
+                v = _params_diff(v)
+            elif hasattr(v, "__dataclass_fields__"):
+                v = {f: getattr(v, f) for f in v.__dataclass_fields__}
+            kw[k] = v
         return {"name": self.name, "description": self.description, "env_kwargs": kw,
                 "action_delay_steps": self.action_delay_steps}  # fmt: skip
 
@@ -104,24 +109,58 @@ def control_steps(seconds: float, env_id: str = DEFAULT_ENV_ID) -> int:
 
 
 def default_suite(env_id: str = DEFAULT_ENV_ID) -> list[Perturbation]:
-    """The issue-7 worlds that exist today: nominal, sensor noise 0.01 / 0.03 (std in each component's unit),
-    max_accel x0.7, mass x0.8, contact k x2, a 60 ms actuation delay, and all of them together (the worst of
-    each: noise 0.03)."""
+    """The worlds of issue 7, through the env's domain randomization (contract B, ``randomization=``):
+
+    - ``none``: the nominal world;
+    - fixed perturbations (the issue's table): sensor noise 0.01 / 0.03 (the scalar ``obs_noise``: that std in
+      each component's unit), max_accel x0.7, mass x0.8, contact k x2, a 60 ms actuation latency;
+    - each range of ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``) alone, drawn per episode: the sensor
+      noise, the latency (0-60 ms), max_accel x0.7-1.3, mass and inertia x0.8-1.2, contact k and b x0.5-2, the CG
+      offsets;
+    - ``all_together``: ``EVERYTHING_TOGETHER`` itself."""
+    from ..envs.randomization import EVERYTHING_TOGETHER as E
+
     delay = control_steps(0.060, env_id)
+
+    def fixed(name: str, description: str, **rand: Any) -> Perturbation:
+        return Perturbation(name, description, {"randomization": rand})
+
     return [
         Perturbation("none", "nominal world"),
         Perturbation("obs_noise_0.01", "sensor noise std 0.01 (each component's unit)", {"obs_noise": 0.01}),
         Perturbation("obs_noise_0.03", "sensor noise std 0.03 (each component's unit)", {"obs_noise": 0.03}),
-        Perturbation("max_accel_x0.7", "motor max_accel x0.7", {"params": scaled_params(max_accel=0.7)}),
-        Perturbation("mass_x0.8", "mass x0.8", {"params": scaled_params(mass=0.8)}),
-        Perturbation("contact_k_x2", "contact stiffness k x2", {"params": scaled_params(contact_k=2.0)}),
-        Perturbation("delay_60ms", f"actuation delay {delay} control steps (60 ms)", action_delay_steps=delay),
+        fixed("max_accel_x0.7", "motor max_accel x0.7", max_accel_scale=(0.7, 0.7)),
+        fixed("mass_x0.8", "mass x0.8 (inertia unchanged)", mass_scale=(0.8, 0.8)),
+        fixed("contact_k_x2", "contact stiffness k x2", contact_k_scale=(2.0, 2.0)),
+        fixed("latency_60ms", f"actuation latency {delay} control steps (60 ms)", latency_steps=(delay, delay)),
+        fixed("rand_sensor_noise", "EVERYTHING_TOGETHER's per-component sensor noise", obs_noise_std=E.obs_noise_std),
+        fixed(
+            "rand_latency",
+            f"latency {E.latency_steps[0]}-{E.latency_steps[1]} control steps",
+            latency_steps=E.latency_steps,
+        ),  # fmt: skip
+        fixed("rand_max_accel", "max_accel x{:g}-{:g}".format(*E.max_accel_scale), max_accel_scale=E.max_accel_scale),
+        fixed(
+            "rand_mass_inertia",
+            "mass and inertia x{:g}-{:g}".format(*E.mass_scale),
+            mass_scale=E.mass_scale,
+            inertia_scale=E.inertia_scale,
+        ),  # fmt: skip
+        fixed(
+            "rand_contact",
+            "contact k and b x{:g}-{:g}".format(*E.contact_k_scale),
+            contact_k_scale=E.contact_k_scale,
+            contact_b_scale=E.contact_b_scale,
+        ),  # fmt: skip
+        fixed(
+            "rand_cg",
+            "CG offset {:+g}..{:+g} m forward, {:+g}..{:+g} m up".format(*E.cg_forward_offset, *E.cg_up_offset),
+            cg_forward_offset=E.cg_forward_offset,
+            cg_up_offset=E.cg_up_offset,
+        ),  # fmt: skip
         Perturbation(
-            "all_together",
-            "all of the above at once (noise 0.03, max_accel x0.7, mass x0.8, k x2, 60 ms delay)",
-            {"obs_noise": 0.03, "params": scaled_params(mass=0.8, contact_k=2.0, max_accel=0.7)},
-            action_delay_steps=delay,
-        ),
+            "all_together", "CrawlerStepRandomized-v0's ranges (EVERYTHING_TOGETHER)", {"randomization": E}
+        ),  # fmt: skip
     ]
 
 
@@ -154,12 +193,14 @@ class _SpeedPerScenario:
 
 
 def _has_random_draws(world: Perturbation) -> bool:
-    """Whether episodes of ``world`` differ between seeds for a policy that ignores its observations."""
-    rnd = world.env_kwargs.get("randomization")
-    if rnd is None:
-        return False
-    fields = rnd if isinstance(rnd, Mapping) else getattr(rnd, "__dict__", {})
-    return any(k != "obs_noise_std" and k != "obs_bias_std" for k in fields)
+    """Whether episodes of ``world`` differ between seeds for a policy that ignores its observations: a physics
+    or latency range that is not a single value (sensor noise and bias do not matter to such a policy)."""
+    from ..envs.randomization import DomainRandomization
+
+    rnd = DomainRandomization.coerce(world.env_kwargs.get("randomization"))
+    names = ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale",
+             "max_speed_scale", "cg_forward_offset", "cg_up_offset", "latency_steps")  # fmt: skip
+    return any(getattr(rnd, n)[0] != getattr(rnd, n)[1] for n in names)
 
 
 def _delayed(policy: Any, steps: int) -> Any:
