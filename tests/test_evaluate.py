@@ -294,3 +294,16 @@ def test_load_policy_reads_algo_and_frame_stack_from_the_run_config(tmp_path):
     assert all(res["steps"] > 0)
     with pytest.raises(ValueError, match="algo must name"):
         load_policy(run, algo="NoSuchAlgo")
+
+
+def test_gap_grid_replaces_random_gaps(tmp_path, capsys):
+    summary = evaluate.main(["--heights", "0.16:0.165:0.005", "--gaps", "0.10:0.30:0.1", "--no-friction-sweep",
+                             "--no-profile", "--no-progress", "--num-envs", "6", "--out", str(tmp_path)])  # fmt: skip
+    eps = _read(tmp_path / "episodes.csv")
+    assert sorted(float(e["start_gap_m"]) for e in eps) == pytest.approx([0.1, 0.1, 0.2, 0.2, 0.3, 0.3])
+    assert summary["settings"]["episodes"] == 3 and summary["settings"]["start_gap"]["grid_m"] == pytest.approx(
+        [0.1, 0.2, 0.3]
+    )
+    with pytest.raises(SystemExit):
+        evaluate.main(["--gaps", "0.1:2:0.1", "--out", str(tmp_path / "x")])
+    assert "--gaps" in capsys.readouterr().err

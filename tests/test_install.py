@@ -17,6 +17,15 @@ ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ("crawler_gym", "pyproject.toml", "README.md", "LICENSE")
 
 
+def _setuptools_major() -> int:
+    from importlib import metadata
+
+    try:
+        return int(metadata.version("setuptools").split(".")[0])
+    except (metadata.PackageNotFoundError, ValueError):
+        return 0
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     """The wheel built from a copy of the sources (so the build leaves no build/ or egg-info in the checkout)."""
@@ -30,8 +39,11 @@ def wheel(tmp_path_factory) -> Path:
             shutil.copytree(p, src / name, ignore=ignore)
         elif p.is_file():
             shutil.copy2(p, src / name)
+    # Build with this interpreter's setuptools when it is new enough for pyproject's build-system (an SPDX license
+    # string needs >= 77); otherwise let pip build in isolation, fetching what build-system.requires says.
+    isolation = [] if _setuptools_major() < 77 else ["--no-build-isolation"]
     res = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet", "-w", str(tmp), "."],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", *isolation, "--quiet", "-w", str(tmp), "."],
         cwd=src, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr

@@ -76,9 +76,13 @@ def height_sweep(
     env_id: str = DEFAULT_ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
     progress: bool = False,
+    gaps: np.ndarray | None = None,
 ) -> tuple[list[dict], list[dict]]:
-    """Success vs step height: (table rows, episode rows)."""
-    gaps = start_gaps(episodes, seed, key=0, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    """Success vs step height: (table rows, episode rows). ``gaps``: a fixed start-gap grid [m] instead of
+    ``episodes`` uniform draws from the env's range."""
+    if gaps is None:
+        gaps = start_gaps(episodes, seed, key=0, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    episodes = len(gaps)
     scen = [Scenario(float(h), step_friction, ground_friction, float(g)) for h in heights for g in gaps]
     rows, ep_rows = [], []
     for pol in policies:
@@ -117,11 +121,15 @@ def friction_sweep(
     env_id: str = DEFAULT_ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
     progress: bool = False,
+    gaps: np.ndarray | None = None,
 ) -> list[dict]:
-    """Success vs the step's dynamic friction (mu_s = 1.2 mu_d) at one step height."""
+    """Success vs the step's dynamic friction (mu_s = 1.2 mu_d) at one step height (``gaps`` as in
+    ``height_sweep``)."""
     from ..envs.crawler_step import MU_S_PER_MU_D
 
-    gaps = start_gaps(episodes, seed, key=1, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    if gaps is None:
+        gaps = start_gaps(episodes, seed, key=1, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    episodes = len(gaps)
     scen = [
         Scenario(height, (MU_S_PER_MU_D * float(m), float(m)), ground_friction, float(g)) for m in mu_d for g in gaps
     ]

@@ -176,8 +176,17 @@ def build_parser() -> ArgumentParser:
         "(default: baseline)",
     )
     ap.add_argument("--heights", default=DEFAULT_HEIGHTS, metavar="LO:HI:STEP", help="step heights [m], HI included")
-    ap.add_argument("--episodes", type=positive_int("--episodes"), default=100,
-                    help="episodes (start gaps) per height and per friction value")  # fmt: skip
+    ap.add_argument(
+        "--episodes",
+        type=positive_int("--episodes"),
+        default=100,
+        help="episodes (start gaps drawn uniformly from the env's range) per height and friction value",
+    )
+    ap.add_argument(
+        "--gaps",
+        metavar="LO:HI:STEP",
+        help="a start-gap grid [m] instead of --episodes random gaps (e.g. 0.10:0.35:0.01, 26 gaps)",
+    )
     ap.add_argument("--step-friction", default="{:g},{:g}".format(*DEFAULT_STEP_FRICTION), metavar="MU_S,MU_D",
                     help="step friction [-] (Table 2: concrete)")  # fmt: skip
     ap.add_argument("--ground-friction", default="{:g},{:g}".format(*DEFAULT_GROUND_FRICTION), metavar="MU_S,MU_D",
@@ -240,16 +249,22 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 f"--profile-height must be within (0, {_valid_height_range()[1]:g}] m, got {args.profile_height}"
             )
         env_kwargs = parse_env_kwargs(args.env_id, args.env_kwargs)
+        gaps = None
+        if args.gaps is not None:
+            from crawler_gym.envs.crawler_step import START_GAP_LIMITS
+
+            gaps = parse_range(args.gaps, "--gaps", START_GAP_LIMITS, low_open=False)
+            args.episodes = len(gaps)
     except ValueError as exc:
         ap.error(str(exc))
     try:
         policies = load_policies(args.policies or ["baseline"])
     except (OSError, ValueError) as exc:
         ap.error(f"--policy: {exc}")
-    return run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs)
+    return run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs, gaps)
 
 
-def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs) -> dict[str, Any]:
+def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs, gaps=None) -> dict[str, Any]:
     import crawler_gym
 
     env = {"env_id": args.env_id, "env_kwargs": env_kwargs}
@@ -263,7 +278,7 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
         + (f" {json.dumps(env_kwargs)}" if env_kwargs else "")
     )
     rows, ep_rows = height_sweep(policies, heights, args.episodes, step_friction, ground_friction, args.seed,
-                                 args.num_envs, progress=progress, **env)  # fmt: skip
+                                 args.num_envs, progress=progress, gaps=gaps, **env)  # fmt: skip
     write_csv(out / "success_vs_height.csv", rows, HEIGHT_COLUMNS)
     write_csv(out / "episodes.csv", ep_rows, EPISODE_COLUMNS)
     from crawler_gym.evaluation.plots import plot_success
@@ -295,7 +310,9 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
             "num_envs": args.num_envs,
             "env_id": args.env_id,
             "env_kwargs": env_kwargs,
-            "start_gap": "uniform over the evaluated env's start_gap_range, same draws for every policy",
+            "start_gap": "uniform over the evaluated env's start_gap_range, same draws for every policy"
+            if gaps is None
+            else {"grid_m": gaps.tolist()},
         },
         "policies": {},
     }
@@ -314,10 +331,10 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
         print(f"  {pol.label}: {h50.describe()}")
 
     if mu_d is not None:
-        fe = args.friction_episodes or args.episodes
+        fe = len(gaps) if gaps is not None else args.friction_episodes or args.episodes
         print(f"\nsuccess vs step friction at {args.friction_height * 1e3:.0f} mm: {len(mu_d)} values x {fe} episodes")
         frows = friction_sweep(policies, mu_d, args.friction_height, fe, ground_friction, args.seed, args.num_envs,
-                               progress=progress, **env)  # fmt: skip
+                               progress=progress, gaps=gaps, **env)  # fmt: skip
         write_csv(out / "success_vs_friction.csv", frows, FRICTION_COLUMNS)
         plot_success(
             frows,
