@@ -14,7 +14,8 @@ env_kwargs:
   step_mu_d_range: [1.0, 1.4]
   ground_mu_d_range: [0.4, 0.6]
   start_gap_range: [0.10, 0.35]
-# 20 s episodes in training (a climb takes 3-8 s; shorter stalls waste fewer steps). Evaluation uses the registered 30 s.
+# 20 s episodes in training and its EvalCallback (a climb takes 3-8 s; shorter stalls waste fewer steps).
+# training.evaluate uses the registered 30 s.
 max_episode_steps: 1000
 n_envs: 64
 seed: 0

@@ -12,7 +12,8 @@ anything is built or written:
 - ``normalize`` against ``VecNormalize``; ``policy_kwargs`` against the policy class;
 - ``eval`` and ``checkpoint`` against their fixed key sets (``DEFAULTS``).
 
-A wrong key is a one-line ``ValueError`` naming it and the allowed ones. ``apply_overrides`` takes dotted keys
+A wrong key is a one-line ``ValueError`` naming it and the allowed ones. A config may start from another one
+(``base: ppo.yaml``, relative to the file) and write only what differs; ``apply_overrides`` takes dotted keys
 (``{"eval.n_envs": 8, "gamma": 0.99}``), the form a Ray Tune ``param_space`` produces; ``fingerprint`` hashes the
 parts of a resolved config that define a run (everything except the length and the console/device settings) so
 a resume can check that a run folder's checkpoints belong to the config it is asked to continue.
