@@ -1,0 +1,30 @@
+# RL Zoo hyperparameters for RecurrentPPO (the Zoo's algo name: ppo_lstm): the values of configs/recurrent_ppo.yaml.
+#   python -m rl_zoo3.train --algo ppo_lstm --env CrawlerStep-v0 --gym-packages crawler_gym -conf hyperparams/ppo_lstm.yml
+CrawlerStep-v0: &crawler-step-ppo-lstm
+  n_envs: 64
+  n_timesteps: !!float 4.5e6
+  policy: 'MlpLstmPolicy'
+  env_kwargs:
+    step_height_range: [0.12, 0.19]
+    step_mu_d_range: [1.0, 1.4]
+    ground_mu_d_range: [0.4, 0.6]
+    start_gap_range: [0.10, 0.35]
+  env_wrapper:
+    - gymnasium.wrappers.TimeLimit:
+        max_episode_steps: 1000
+  normalize: "{'norm_obs': True, 'norm_reward': True, 'clip_obs': 10.0}"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  n_steps: 256
+  batch_size: 4096
+  n_epochs: 5
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: lin_3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64], vf=[64]), activation_fn=nn.Tanh, lstm_hidden_size=64, enable_critic_lstm=True)"
+
+CrawlerStepRandomized-v0:
+  <<: *crawler-step-ppo-lstm

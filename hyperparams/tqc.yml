@@ -1,0 +1,27 @@
+# RL Zoo hyperparameters for TQC (sb3-contrib): the values of configs/tqc.yaml (checked by tests/test_zoo.py).
+#   python -m rl_zoo3.train --algo tqc --env CrawlerStep-v0 --gym-packages crawler_gym -conf hyperparams/tqc.yml
+CrawlerStep-v0: &crawler-step-tqc
+  n_envs: 32
+  n_timesteps: !!float 7e5
+  policy: 'MlpPolicy'
+  env_kwargs:
+    step_height_range: [0.12, 0.19]
+    step_mu_d_range: [1.0, 1.4]
+    ground_mu_d_range: [0.4, 0.6]
+    start_gap_range: [0.10, 0.35]
+  env_wrapper:
+    - gymnasium.wrappers.TimeLimit:
+        max_episode_steps: 1000
+  normalize: "{'norm_obs': True, 'norm_reward': False, 'clip_obs': 10.0}"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  buffer_size: 1000000
+  learning_starts: 10000
+  batch_size: 256
+  gamma: 0.995
+  train_freq: 1
+  gradient_steps: 2
+  top_quantiles_to_drop_per_net: 2
+  policy_kwargs: "dict(net_arch=[256, 256], n_quantiles=25, n_critics=2)"
+
+CrawlerStepRandomized-v0:
+  <<: *crawler-step-tqc
