@@ -1,0 +1,120 @@
+"""training.sweep: the trial plan (no Ray), and on an embedded local Ray two tiny trials, a sweep killed during its
+second trial, a restart that skips the finished trial and resumes the killed one, and a restart that skips both."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from crawler_gym.training import sweep, train
+
+ROOT = Path(__file__).resolve().parent.parent
+SMOKE = ROOT / "configs" / "ppo_smoke.yaml"
+
+
+def _sweep_file(tmp_path, stem="sweep_test", **extra) -> Path:
+    spec = {"configs": [str(SMOKE)], "seeds": [0, 1], "num_cpus": 1, "max_concurrent_trials": 1,
+            "overrides": {"total_timesteps": 2048, "eval.eval_freq": 1024, "eval.n_eval_episodes": 4,
+                          "checkpoint.save_freq": 512}, **extra}  # fmt: skip
+    path = tmp_path / f"{stem}.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def test_the_plan_is_seeds_x_configs_x_grid_with_names_from_the_config(tmp_path):
+    path = _sweep_file(tmp_path, grid={"gamma": [0.99, 0.995]})
+    sw = sweep.load_sweep(path, tmp_path / "out")
+    names = [t["name"] for t in sw["trials"]]
+    assert names == ["ppo_smoke_s0_gamma=0.99", "ppo_smoke_s0_gamma=0.995", "ppo_smoke_s1_gamma=0.99",
+                     "ppo_smoke_s1_gamma=0.995"]  # fmt: skip
+    assert sw["dir"] == str((tmp_path / "out" / "sweep_test").resolve())
+    assert [t["out"] for t in sw["trials"]] == [str(Path(sw["dir"]) / "runs" / n) for n in names]
+    assert sweep.load_sweep(path, tmp_path / "out")["fingerprint"] == sw["fingerprint"]  # deterministic
+    assert len({t["fingerprint"] for t in sw["trials"]}) == 4
+    cfg = train.load_config(SMOKE, sw["trials"][1]["overrides"])
+    assert cfg["gamma"] == 0.995 and cfg["seed"] == 0 and cfg["total_timesteps"] == 2048
+    committed = sweep.load_sweep(ROOT / "configs" / "sweep_smoke.yaml", tmp_path)
+    assert [(t["name"], t["algo"]) for t in committed["trials"]] == [("ppo_smoke_s0", "PPO"), ("sac_smoke_s0", "SAC")]
+    assert len(sweep.load_sweep(ROOT / "configs" / "sweep_algos.yaml", tmp_path)["trials"]) == 15
+
+
+def test_a_bad_sweep_is_one_line_before_ray_starts(tmp_path, capsys):
+    cases = [
+        (_sweep_file(tmp_path, "a", seedz=[0]), "seedz"),
+        (_sweep_file(tmp_path, "b", overrides={"env_kwargs.step_heigth_range": [0.1, 0.2]}), "step_heigth_range"),
+        (_sweep_file(tmp_path, "c", grid={"gamma": 0.99}), "grid.gamma"),
+        (_sweep_file(tmp_path, "d", seeds=[0, 0]), "seeds"),
+        (_sweep_file(tmp_path, "e", configs=["nope.yaml"]), "nope.yaml"),
+    ]
+    for path, key in cases:
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as exc:
+            sweep.main(["--config", str(path), "--out", str(tmp_path / "out")])
+        err = capsys.readouterr().err.strip()
+        assert exc.value.code == 2 and len(err.splitlines()) == 1 and key in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def _rows(sweep_dir: Path) -> list[dict]:
+    with open(sweep_dir / "results.csv") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_sweep_smoke_kill_and_restart(tmp_path):
+    pytest.importorskip("ray.tune", reason="Ray Tune is not installed (pip install 'crawler_gym[sweep]')")
+    t_ray = time.perf_counter()
+    path = _sweep_file(tmp_path)
+    out = tmp_path / "sweeps"
+    sw = sweep.load_sweep(path, out)
+    run_a, run_b = (Path(t["out"]) for t in sw["trials"])
+
+    # 1. The sweep in its own process, killed (with its embedded Ray) once trial 2 has a checkpoint.
+    cmd = [sys.executable, "-m", "training.sweep", "--config", str(path), "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        while not ((train.run_status(run_a) or {}).get("status") == "complete" and train.find_checkpoints(run_b)):
+            assert proc.poll() is None, proc.stderr.read().decode()[-3000:]
+            assert time.monotonic() < deadline, "trial 2 made no checkpoint within 90 s"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    t_killed = time.perf_counter()
+    assert train.run_status(run_b)["status"] == "running" and not (run_b / "model.zip").exists()
+    finished_a = {p: p.stat().st_mtime_ns for p in run_a.rglob("*") if p.is_file()}
+
+    # 2. The same command again: trial 1 is skipped (nothing of it rewritten), trial 2 resumes from its checkpoint.
+    rows = sweep.main(["--config", str(path), "--out", str(out), "--quiet"])
+    t_restarted = time.perf_counter()
+    assert [(r["trial"], r["session"], r["status"], r["num_timesteps"]) for r in rows] == [
+        ("ppo_smoke_s0", "skipped", "complete", 2048), ("ppo_smoke_s1", "trained", "complete", 2048)]  # fmt: skip
+    assert {p: p.stat().st_mtime_ns for p in run_a.rglob("*") if p.is_file()} == finished_a
+    summary_b = json.loads((run_b / "training_summary.json").read_text())
+    assert summary_b["resumed_from_steps"] is not None and summary_b["resumed_from_steps"] > 0
+    csv_rows = _rows(Path(sw["dir"]))
+    assert [r["trial"] for r in csv_rows] == ["ppo_smoke_s0", "ppo_smoke_s1"]
+    assert all(r["status"] == "complete" and r["eval_success_rate"] != "" for r in csv_rows)
+
+    # The resumed trial reported to Tune after its evaluation(s) (eval_freq 1024 of 2048 steps) and at its end.
+    results = [json.loads(line) for f in Path(sw["dir"]).glob("tune-*/ppo_smoke_s1/result.json")
+               for line in f.read_text().splitlines()]  # fmt: skip
+    assert {r["num_timesteps"] for r in results if not r["trial_done"]} >= {2048}
+    assert [r["num_timesteps"] for r in results if r["trial_done"]] == [2048]
+
+    # 3. Once more: Tune restores the finished experiment, nothing trains, the table is the same.
+    before = {p: p.stat().st_mtime_ns for p in Path(sw["dir"], "runs").rglob("*") if p.is_file()}
+    again = sweep.main(["--config", str(path), "--out", str(out), "--quiet"])
+    assert [r["session"] for r in again] == ["skipped", "skipped"]
+    assert [r["eval_mean_reward"] for r in again] == [r["eval_mean_reward"] for r in rows]
+    assert {p: p.stat().st_mtime_ns for p in Path(sw["dir"], "runs").rglob("*") if p.is_file()} == before
+    t_end = time.perf_counter()
+    print(f"sweep smoke: killed after {t_killed - t_ray:.1f} s, restart {t_restarted - t_killed:.1f} s, "
+          f"second restart {t_end - t_restarted:.1f} s, total {t_end - t_ray:.1f} s")
