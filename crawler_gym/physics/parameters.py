@@ -10,8 +10,11 @@ normal force, stick-spring / Coulomb tangential force, Tables 1-2, Eqs. 1-17).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields
+
+import numpy as np
 
 # ---------------------------------------------------------------------------------------------------------------
 # Validation helpers
@@ -87,6 +90,44 @@ class Friction:
             raise ValueError(f"{name}: {exc}") from None
 
 
+#: Allowed ranges (low, high[, options of ``check_range``]) of the ``ContactLaw`` fields: their one home, also used by
+#: ``BatchSimulator.set_crawler``.
+CONTACT_RANGES: dict[str, tuple] = {
+    "k": (0.0, 1e9, {"low_open": True}),
+    "b": (0.0, 1e9),
+    "n": (1.0, 3.0),
+    "p_ground": (0.0, 3.0),
+    "p_wall": (0.0, 3.0),
+    "corner_radius": (0.0, 0.05),
+    "length_unit": (1e-4, 1.0),
+}
+#: Allowed ranges of the ``CrawlerGeometry`` fields (``cg_forward``: [0, wheelbase], checked per geometry).
+GEOMETRY_RANGES: dict[str, tuple] = {
+    "length": (0.05, 10.0),
+    "width": (0.01, 10.0),
+    "height": (0.01, 5.0),
+    "mass": (0.0, 1e5, {"low_open": True}),
+    "rear_radius": (0.0, 2.0, {"low_open": True}),
+    "front_radius": (0.0, 2.0, {"low_open": True}),
+    "front_raise": (-1.0, 1.0),
+    "idler_radius": (0.0, 1.0),
+    "idler_forward": (0.0, 10.0),
+    "cg_up": (-1.0, 1.0),
+}
+#: Allowed range of ``CrawlerGeometry.inertia`` when given [kg m^2].
+INERTIA_RANGE: tuple = (0.0, 1e6, {"low_open": True})
+#: Allowed ranges of the ``MotorLimits`` fields.
+MOTOR_RANGES: dict[str, tuple] = {
+    "max_speed": (0.0, 20.0, {"low_open": True}),
+    "max_accel": (0.0, 1000.0, {"low_open": True}),
+}
+
+
+def check_spec(name: str, value: float, spec: tuple) -> float:
+    """``check_range`` with a range spec ``(low, high[, options])`` of the tables above."""
+    return check_range(name, value, spec[0], spec[1], **(spec[2] if len(spec) > 2 else {}))
+
+
 #: Table 2, "Concrete friction": the step the crawler climbs.
 CONCRETE = Friction(mu_s=1.44, mu_d=1.2)
 #: Table 2, "Initial contact surface friction": the plastic tile the crawler starts on (Sec. 3).
@@ -117,18 +158,7 @@ class ContactLaw:
     length_unit: float = 1.0
 
     def __post_init__(self) -> None:
-        _validate_all(
-            self,
-            {
-                "k": (0.0, 1e9, {"low_open": True}),
-                "b": (0.0, 1e9),
-                "n": (1.0, 3.0),
-                "p_ground": (0.0, 3.0),
-                "p_wall": (0.0, 3.0),
-                "corner_radius": (0.0, 0.05),
-                "length_unit": (1e-4, 1.0),
-            },
-        )
+        _validate_all(self, CONTACT_RANGES)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -161,38 +191,62 @@ class CrawlerGeometry:
     cg_forward: float = 0.236
     # Open: CG on the rear axle line, half the body height above the ground (no data in the paper).
     cg_up: float = 0.0
-    # Open: 48 belt reference points (32 mm pitch on the 1.54 m orbit): ~15 on the ground; fewer make the step
-    # edge sink between points, more cost time linearly.
-    n_points: int = 48
+    # Open: 48 track shoes (31.4 mm pitch on the 1.505 m belt), the paper's "crawler track elements", one reference
+    # point each (Sec. 2, Fig. 1); ~15 rest on the ground. The contact law acts per shoe, so the shoe count is a
+    # physical property of the belt (its stiffness per length), not a resolution: the 160 / 165 mm calibration holds
+    # for 48 shoes, and another count is another crawler (docs/physics.md, "Sensitivity").
+    n_shoes: int = 48
     # Open: pitch inertia of a uniform 660 x 195 mm box of 25 kg about its centre, m (L^2 + H^2) / 12.
     inertia: float | None = None
 
     def __post_init__(self) -> None:
-        _validate_all(
-            self,
-            {
-                "length": (0.05, 10.0),
-                "width": (0.01, 10.0),
-                "height": (0.01, 5.0),
-                "mass": (0.0, 1e5, {"low_open": True}),
-                "rear_radius": (0.0, 2.0, {"low_open": True}),
-                "front_radius": (0.0, 2.0, {"low_open": True}),
-                "front_raise": (-1.0, 1.0),
-                "idler_radius": (0.0, 1.0),
-                "idler_forward": (0.0, 10.0),
-                "cg_up": (-1.0, 1.0),
-            },
-        )
-        if isinstance(self.n_points, bool) or not isinstance(self.n_points, int) or not 4 <= self.n_points <= 4096:
-            raise ValueError(f"CrawlerGeometry.n_points must be an int in [4, 4096], got {self.n_points!r}")
+        _validate_all(self, GEOMETRY_RANGES)
+        ns = self.n_shoes
+        if isinstance(ns, bool) or not isinstance(ns, int) or not 4 <= ns <= 4096:
+            raise ValueError(f"CrawlerGeometry.n_shoes must be an int in [4, 4096], got {ns!r}")
         if self.wheelbase <= abs(self.rear_radius - self.front_radius):
             raise ValueError(
                 "CrawlerGeometry.length must exceed rear_radius + front_radius + |rear_radius - front_radius| "
                 f"(sprockets would overlap), got length={self.length:g}"
             )
         check_range("CrawlerGeometry.cg_forward", self.cg_forward, 0.0, self.wheelbase)
+        lo, hi = self.shoe_pitch_range
+        if not lo <= self.shoe_pitch <= hi:
+            n_lo, n_hi = math.ceil(self.belt_length / hi), math.floor(self.belt_length / lo)
+            raise ValueError(
+                f"CrawlerGeometry.n_shoes must give a track shoe pitch in [{lo * 1e3:g}, {hi * 1e3:g}] mm on this "
+                f"{self.belt_length:.3f} m belt, i.e. n_shoes in [{n_lo}, {n_hi}]; got {ns} "
+                f"({self.shoe_pitch * 1e3:.1f} mm)"
+            )
         if self.inertia is not None:
-            check_range("CrawlerGeometry.inertia", self.inertia, 0.0, 1e6, low_open=True)
+            check_spec("CrawlerGeometry.inertia", self.inertia, INERTIA_RANGE)
+
+    def wheel_circles(self) -> list[tuple[float, float, float]]:
+        """(x, z, radius) of the rear sprocket, the front sprocket and, if any, the front idler, relative to the rear
+        axle (``geometry.wheels`` places them in the body frame)."""
+        out = [(0.0, 0.0, self.rear_radius), (self.wheelbase, self.front_raise, self.front_radius)]
+        if self.idler_radius > 0.0:
+            out.append((self.idler_forward, self.idler_radius - self.rear_radius, self.idler_radius))
+        return out
+
+    @property
+    def belt_length(self) -> float:
+        """Length of the belt, the convex hull of the wheels [m]: Cauchy's perimeter formula, the integral of the
+        hull's support function ``max_i (c_i . u(phi) + r_i)`` over the direction (within 1e-6 of the exact
+        ``geometry.build_orbit(...).length``)."""
+        return _belt_length(tuple(self.wheel_circles()))
+
+    @property
+    def shoe_pitch(self) -> float:
+        """Track shoe pitch [m]: the belt length per shoe."""
+        return self.belt_length / self.n_shoes
+
+    @property
+    def shoe_pitch_range(self) -> tuple[float, float]:
+        """Allowed shoe pitch [m]. Below 10 mm a "shoe" is no rigid track element any more (a per-shoe law would just
+        make the belt stiffer as shoes are added); above the diameter of the smallest wheel a rigid shoe cannot wrap
+        that wheel."""
+        return 0.010, 2.0 * min(r for _, _, r in self.wheel_circles())
 
     @property
     def wheelbase(self) -> float:
@@ -205,6 +259,14 @@ class CrawlerGeometry:
         if self.inertia is not None:
             return float(self.inertia)
         return self.mass * (self.length**2 + self.height**2) / 12.0
+
+
+@functools.lru_cache(maxsize=64)
+def _belt_length(circles: tuple[tuple[float, float, float], ...]) -> float:
+    phi = np.linspace(0.0, 2.0 * math.pi, 8192, endpoint=False)
+    c = np.array(circles)
+    support = (c[:, :1] * np.cos(phi) + c[:, 1:2] * np.sin(phi) + c[:, 2:3]).max(axis=0)
+    return float(support.mean() * 2.0 * math.pi)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -222,10 +284,7 @@ class MotorLimits:
     max_accel: float = 1.5
 
     def __post_init__(self) -> None:
-        _validate_all(
-            self,
-            {"max_speed": (0.0, 20.0, {"low_open": True}), "max_accel": (0.0, 1000.0, {"low_open": True})},
-        )
+        _validate_all(self, MOTOR_RANGES)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -259,6 +318,34 @@ class CrawlerParams:
                 raise ValueError(f"CrawlerParams.{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
         _validate_all(self, {"gravity": (0.0, 100.0), "dt": (1e-6, 0.01)})
         check_range("CrawlerParams.baseline_speed", self.baseline_speed, 0.0, self.motor.max_speed, low_open=True)
+
+    @property
+    def stability_number(self) -> float:
+        """``dt`` times the one-contact natural frequency of this crawler (see ``stability_number``)."""
+        g, c = self.geometry, self.contact
+        return stability_number(g.mass, c.k, c.n, c.length_unit, self.gravity, self.dt)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# What the integrator handles
+# ---------------------------------------------------------------------------------------------------------------
+
+#: Measured (benchmarks/stability.py: k 1e4-1e9 x dt 0.1-10 ms, 0.12 and 0.6 m/s into 0.10-0.20 m steps): every
+#: run with ``stability_number`` <= 0.66 stayed physical (kinetic energy <= 0.43 of the kernel's ``energy_cap``, no
+#: flag); from 0.84 on runs gain impossible energy (flagged, or up to 0.99 of the cap). Beyond this limit (margin
+#: below 0.84) ``BatchSimulator`` warns (``StabilityWarning``), naming the bound.
+STABILITY_LIMIT = 0.5
+
+
+def stability_number(mass: float, k: float, n: float, length_unit: float, gravity: float, dt: float) -> float:
+    """``dt * omega_1``, ``omega_1 = sqrt(n g / d_1)``: the natural frequency of the whole weight on ONE contact
+    (depth ``d_1 = unit (m g / k)^(1/n)``, stiffness ``n m g / d_1``), the stiffest load case of a climb (the
+    crawler balancing on the step edge). The linearly implicit Euler integrator stays physical up to
+    ``STABILITY_LIMIT``; with Table 2's law and the paper's 1 ms it is 0.014."""
+    if gravity <= 0.0:
+        return 0.0  # nothing presses the contacts statically
+    d1 = length_unit * (mass * gravity / k) ** (1.0 / n)
+    return dt * math.sqrt(n * gravity / d1)
 
 
 #: Paper Sec. 1 / Eq. 17: the static geometric step limit of the prototype [m].
