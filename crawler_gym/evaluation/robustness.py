@@ -5,15 +5,17 @@ perturbed world with its own best constant-speed height as the reference.
         [--heights 0.165,0.17,0.175] [--gaps 0.10:0.35:0.01] [--seeds 0,1] [--perturbations all] \\
         [--speeds 0.1:0.6:0.05] [--out results/robustness]
 
-A perturbation is a world: env constructor kwargs (``obs_noise``, ``params=`` with another mass / contact k /
-max_accel, or, where the env has it, ``randomization=`` of contract B) and optionally an actuation delay of whole
-control steps applied on the evaluation side (``crawler_gym.policies.DelayedActionPolicy``). For every world:
+A perturbation is a world: env constructor kwargs (the env's domain randomization ``randomization=``, fixed values
+as degenerate ranges; the scalar ``obs_noise``; or ``params=``) and optionally an actuation delay of whole control
+steps applied on the evaluation side (``crawler_gym.policies.DelayedActionPolicy``; the default suite uses the
+env's own ``latency_steps``). For every world:
 
 - the policies meet every start gap of ``--gaps`` (a grid over the env's 0.10-0.35 m) at every ``--heights``
   value, once per ``--seeds`` entry (the seed drives the sensor noise and any randomization draws), at the
   paper's concrete step on tile; success with its Wilson 95 % interval;
 - the constant-speed reference: for each speed of ``--speeds`` the highest step height climbed in >= 50 % of the
-  same gap x seed grid (a batched bisection to ``--tolerance``, all speeds at once), and the best of them.
+  same gap x seed grid (a batched bisection to ``--tolerance`` in 100-250 mm, all speeds at once; one seed
+  where the world has no random draws, since a constant command ignores the sensors), and the best of them.
 
 Outputs in ``--out``: ``robustness.csv`` (``ROBUSTNESS_COLUMNS``, one row per world x policy x height),
 ``reference.csv`` (``REFERENCE_COLUMNS``, one row per world x speed), ``robustness.json`` (settings, worlds,
@@ -53,7 +55,7 @@ DEFAULT_HEIGHTS = (0.165, 0.170, 0.175)
 DEFAULT_GAPS = "0.10:0.35:0.01"
 DEFAULT_SPEEDS = "0.1:0.6:0.05"
 #: Bracket of the constant-speed reference search [m] and its resolution.
-REFERENCE_BRACKET = (0.08, 0.25)
+REFERENCE_BRACKET = (0.10, 0.25)
 REFERENCE_TOLERANCE = 0.0025
 
 
@@ -70,7 +72,11 @@ class Perturbation:
     def to_dict(self) -> dict[str, Any]:
         kw = {}
         for k, v in self.env_kwargs.items():
-            kw[k] = _params_diff(v) if isinstance(v, CrawlerParams) else v
+            if isinstance(v, CrawlerParams):
+                v = _params_diff(v)
+            elif hasattr(v, "__dataclass_fields__"):
+                v = {f: getattr(v, f) for f in v.__dataclass_fields__}
+            kw[k] = v
         return {"name": self.name, "description": self.description, "env_kwargs": kw,
                 "action_delay_steps": self.action_delay_steps}  # fmt: skip
 
@@ -103,24 +109,58 @@ def control_steps(seconds: float, env_id: str = DEFAULT_ENV_ID) -> int:
 
 
 def default_suite(env_id: str = DEFAULT_ENV_ID) -> list[Perturbation]:
-    """The issue-7 worlds that exist today: nominal, sensor noise 0.01 / 0.03 (std in each component's unit),
-    max_accel x0.7, mass x0.8, contact k x2, a 60 ms actuation delay, and all of them together (the worst of
-    each: noise 0.03)."""
+    """The worlds of issue 7, through the env's domain randomization (contract B, ``randomization=``):
+
+    - ``none``: the nominal world;
+    - fixed perturbations (the issue's table): sensor noise 0.01 / 0.03 (the scalar ``obs_noise``: that std in
+      each component's unit), max_accel x0.7, mass x0.8, contact k x2, a 60 ms actuation latency;
+    - each range of ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``) alone, drawn per episode: the sensor
+      noise, the latency (0-60 ms), max_accel x0.7-1.3, mass and inertia x0.8-1.2, contact k and b x0.5-2, the CG
+      offsets;
+    - ``all_together``: ``EVERYTHING_TOGETHER`` itself."""
+    from ..envs.randomization import EVERYTHING_TOGETHER as E
+
     delay = control_steps(0.060, env_id)
+
+    def fixed(name: str, description: str, **rand: Any) -> Perturbation:
+        return Perturbation(name, description, {"randomization": rand})
+
     return [
         Perturbation("none", "nominal world"),
         Perturbation("obs_noise_0.01", "sensor noise std 0.01 (each component's unit)", {"obs_noise": 0.01}),
         Perturbation("obs_noise_0.03", "sensor noise std 0.03 (each component's unit)", {"obs_noise": 0.03}),
-        Perturbation("max_accel_x0.7", "motor max_accel x0.7", {"params": scaled_params(max_accel=0.7)}),
-        Perturbation("mass_x0.8", "mass x0.8", {"params": scaled_params(mass=0.8)}),
-        Perturbation("contact_k_x2", "contact stiffness k x2", {"params": scaled_params(contact_k=2.0)}),
-        Perturbation("delay_60ms", f"actuation delay {delay} control steps (60 ms)", action_delay_steps=delay),
+        fixed("max_accel_x0.7", "motor max_accel x0.7", max_accel_scale=(0.7, 0.7)),
+        fixed("mass_x0.8", "mass x0.8 (inertia unchanged)", mass_scale=(0.8, 0.8)),
+        fixed("contact_k_x2", "contact stiffness k x2", contact_k_scale=(2.0, 2.0)),
+        fixed("latency_60ms", f"actuation latency {delay} control steps (60 ms)", latency_steps=(delay, delay)),
+        fixed("rand_sensor_noise", "EVERYTHING_TOGETHER's per-component sensor noise", obs_noise_std=E.obs_noise_std),
+        fixed(
+            "rand_latency",
+            f"latency {E.latency_steps[0]}-{E.latency_steps[1]} control steps",
+            latency_steps=E.latency_steps,
+        ),  # fmt: skip
+        fixed("rand_max_accel", "max_accel x{:g}-{:g}".format(*E.max_accel_scale), max_accel_scale=E.max_accel_scale),
+        fixed(
+            "rand_mass_inertia",
+            "mass and inertia x{:g}-{:g}".format(*E.mass_scale),
+            mass_scale=E.mass_scale,
+            inertia_scale=E.inertia_scale,
+        ),  # fmt: skip
+        fixed(
+            "rand_contact",
+            "contact k and b x{:g}-{:g}".format(*E.contact_k_scale),
+            contact_k_scale=E.contact_k_scale,
+            contact_b_scale=E.contact_b_scale,
+        ),  # fmt: skip
+        fixed(
+            "rand_cg",
+            "CG offset {:+g}..{:+g} m forward, {:+g}..{:+g} m up".format(*E.cg_forward_offset, *E.cg_up_offset),
+            cg_forward_offset=E.cg_forward_offset,
+            cg_up_offset=E.cg_up_offset,
+        ),  # fmt: skip
         Perturbation(
-            "all_together",
-            "all of the above at once (noise 0.03, max_accel x0.7, mass x0.8, k x2, 60 ms delay)",
-            {"obs_noise": 0.03, "params": scaled_params(mass=0.8, contact_k=2.0, max_accel=0.7)},
-            action_delay_steps=delay,
-        ),
+            "all_together", "CrawlerStepRandomized-v0's ranges (EVERYTHING_TOGETHER)", {"randomization": E}
+        ),  # fmt: skip
     ]
 
 
@@ -150,6 +190,17 @@ class _SpeedPerScenario:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return self._batch.copy(), state
+
+
+def _has_random_draws(world: Perturbation) -> bool:
+    """Whether episodes of ``world`` differ between seeds for a policy that ignores its observations: a physics
+    or latency range that is not a single value (sensor noise and bias do not matter to such a policy)."""
+    from ..envs.randomization import DomainRandomization
+
+    rnd = DomainRandomization.coerce(world.env_kwargs.get("randomization"))
+    names = ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale",
+             "max_speed_scale", "cg_forward_offset", "cg_up_offset", "latency_steps")  # fmt: skip
+    return any(getattr(rnd, n)[0] != getattr(rnd, n)[1] for n in names)
 
 
 def _delayed(policy: Any, steps: int) -> Any:
@@ -202,7 +253,12 @@ def constant_speed_reference(
     """For each constant speed [m/s]: the highest step height [m] climbed in at least half of the gap x seed
     grid, bisected to ``tolerance`` in ``bracket`` (None if even the bracket's low end fails; its high end if
     that is climbed). All speeds advance together, 3 heights each per round (the bracket shrinks 4-fold)."""
-    umax = env_config(env_id, world.env_kwargs).params.motor.max_speed
+    cfg = env_config(env_id, world.env_kwargs)
+    umax = cfg.params.motor.max_speed
+    if not _has_random_draws(world):
+        # A constant command ignores the observations, and without randomization nothing else differs between
+        # seeds: one seed gives the same episodes as all of them.
+        seeds = list(seeds)[:1]
     lo = np.full(len(speeds), bracket[0])
     hi = np.full(len(speeds), bracket[1])
     n_cell = len(gaps) * len(seeds)
@@ -270,7 +326,8 @@ def run_suite(
                 per_speed = constant_speed_reference(world, speeds, gaps, seeds, env_id, num_envs, step_friction,
                                                      ground_friction, tolerance=tolerance, bar=bar)  # fmt: skip
             for v, h in per_speed.items():
-                refs.append({"perturbation": world.name, "speed_m_s": v, "height_m": h, "episodes_per_height": n_cell})
+                n_ref = len(gaps) * (len(seeds) if _has_random_draws(world) else 1)
+                refs.append({"perturbation": world.name, "speed_m_s": v, "height_m": h, "episodes_per_height": n_ref})
             climbed = {v: h for v, h in per_speed.items() if h is not None}
             if climbed:
                 ref_v = max(climbed, key=lambda v: (climbed[v], -v))

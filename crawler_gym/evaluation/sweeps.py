@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..physics.parameters import CONCRETE, PAPER_STATIC_LIMIT, TILE
+from ..physics.parameters import CONCRETE, PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT, TILE
 from .runner import (
     DEFAULT_ENV_ID,
     TRACE_KEYS,
@@ -76,9 +76,13 @@ def height_sweep(
     env_id: str = DEFAULT_ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
     progress: bool = False,
+    gaps: np.ndarray | None = None,
 ) -> tuple[list[dict], list[dict]]:
-    """Success vs step height: (table rows, episode rows)."""
-    gaps = start_gaps(episodes, seed, key=0, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    """Success vs step height: (table rows, episode rows). ``gaps``: a fixed start-gap grid [m] instead of
+    ``episodes`` uniform draws from the env's range."""
+    if gaps is None:
+        gaps = start_gaps(episodes, seed, key=0, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    episodes = len(gaps)
     scen = [Scenario(float(h), step_friction, ground_friction, float(g)) for h in heights for g in gaps]
     rows, ep_rows = [], []
     for pol in policies:
@@ -117,11 +121,15 @@ def friction_sweep(
     env_id: str = DEFAULT_ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
     progress: bool = False,
+    gaps: np.ndarray | None = None,
 ) -> list[dict]:
-    """Success vs the step's dynamic friction (mu_s = 1.2 mu_d) at one step height."""
+    """Success vs the step's dynamic friction (mu_s = 1.2 mu_d) at one step height (``gaps`` as in
+    ``height_sweep``)."""
     from ..envs.crawler_step import MU_S_PER_MU_D
 
-    gaps = start_gaps(episodes, seed, key=1, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    if gaps is None:
+        gaps = start_gaps(episodes, seed, key=1, gap_range=env_config(env_id, env_kwargs).start_gap_range)
+    episodes = len(gaps)
     scen = [
         Scenario(height, (MU_S_PER_MU_D * float(m), float(m)), ground_friction, float(g)) for m in mu_d for g in gaps
     ]
@@ -152,14 +160,14 @@ def height_50(ep_rows: Sequence[dict], label: str):
 
 def profile_height(rows: Sequence[dict], label: str) -> float:
     """The speed-profile height: the highest height above the paper's static limit where ``label`` succeeds in at
-    least half the episodes, else the lowest height above it, else 165 mm."""
+    least half the episodes, else the lowest height above it, else the paper's failed height (165 mm)."""
     above = [r for r in rows if r["policy"] == label and r["step_height_m"] > PAPER_STATIC_LIMIT]
     good = [r["step_height_m"] for r in above if r["success_rate"] >= 0.5]
     if good:
         return max(good)
     if above:
         return min(r["step_height_m"] for r in above)
-    return 0.165
+    return PAPER_FAILED_HEIGHT
 
 
 def speed_profiles(
