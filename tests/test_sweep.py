@@ -92,6 +92,17 @@ def test_sweep_smoke_kill_and_restart(tmp_path):
     finished_a = {p: p.stat().st_mtime_ns for p in run_a.rglob("*") if p.is_file()}
 
     # 2. The same command again: trial 1 is skipped (nothing of it rewritten), trial 2 resumes from its checkpoint.
+    # (Both restarts share one embedded Ray started here; run_sweep uses a Ray that is already up and leaves it.)
+    import ray
+
+    ray.init(num_cpus=2, num_gpus=0, include_dashboard=False, log_to_driver=False)
+    try:
+        _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed)
+    finally:
+        ray.shutdown()
+
+
+def _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed):
     rows = sweep.main(["--config", str(path), "--out", str(out), "--quiet"])
     t_restarted = time.perf_counter()
     assert [(r["trial"], r["session"], r["status"], r["num_timesteps"]) for r in rows] == [
@@ -104,8 +115,13 @@ def test_sweep_smoke_kill_and_restart(tmp_path):
     assert all(r["status"] == "complete" and r["eval_success_rate"] != "" for r in csv_rows)
 
     # The resumed trial reported to Tune after its evaluation(s) (eval_freq 1024 of 2048 steps) and at its end.
-    results = [json.loads(line) for f in Path(sw["dir"]).glob("tune-*/ppo_smoke_s1/result.json")
-               for line in f.read_text().splitlines()]  # fmt: skip
+    results = []
+    for f in Path(sw["dir"]).glob("tune-*/ppo_smoke_s1/result.json"):
+        for line in f.read_text().splitlines():
+            try:
+                results.append(json.loads(line))
+            except json.JSONDecodeError:  # the line Tune was writing when the first sweep was killed
+                pass
     assert {r["num_timesteps"] for r in results if not r["trial_done"]} >= {2048}
     assert [r["num_timesteps"] for r in results if r["trial_done"]] == [2048]
 

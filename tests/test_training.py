@@ -411,3 +411,17 @@ def test_config_inheritance_and_fingerprint(tmp_path):
 
     assert fingerprint(base) == fingerprint(train.load_config(SMOKE, {"total_timesteps": 99, "verbose": 2}))
     assert fingerprint(base) != fingerprint(train.load_config(SMOKE, {"eval.n_envs": 4}))
+
+
+def test_the_randomized_variant_trains_with_its_registered_randomization(tmp_path):
+    import gymnasium as gym
+
+    if "CrawlerStepRandomized-v0" not in gym.registry:
+        pytest.skip("CrawlerStepRandomized-v0 is not registered in this checkout")
+    out = tmp_path / "run"
+    train.main(["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1024", "--no-progress-bar",
+                "--set", "env_id=CrawlerStepRandomized-v0"])  # fmt: skip
+    venv = train.make_env(train.load_config(out / "config.yaml"), 2, seed=0)
+    assert venv.venv.venv.config.randomization == gym.spec("CrawlerStepRandomized-v0").kwargs["randomization"]
+    venv.close()
+    assert train.run_status(out)["env_id"] == "CrawlerStepRandomized-v0"

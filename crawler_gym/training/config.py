@@ -146,6 +146,25 @@ def env_kwarg_names(env_id: str) -> set[str] | None:
     return None if var_kw else names - _NOT_ENV_KWARGS
 
 
+def tuples(value: Any) -> Any:
+    """YAML lists -> tuples, recursively (the envs take (low, high) pairs)."""
+    if isinstance(value, list):
+        return tuple(tuples(v) for v in value)
+    if isinstance(value, dict):
+        return {k: tuples(v) for k, v in value.items()}
+    return value
+
+
+def _probe_env(spec, env_kwargs: Mapping[str, Any], where: str, source: str) -> None:
+    """Build one crawler of ``spec`` with ``env_kwargs`` (over the registered kwargs): the env's own one-line
+    error for an unknown key or a bad value, as a config error naming the section."""
+    try:
+        env = env_constructor(spec.id)(num_envs=1, **{**(spec.kwargs or {}), **tuples(dict(env_kwargs))})
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{source}: {where}: {' '.join(str(exc).split())}") from None
+    env.close()
+
+
 def _check_keys(given: Mapping[str, Any], allowed: set[str] | None, where: str, source: str) -> None:
     if allowed is None:
         return
@@ -254,6 +273,11 @@ def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, 
     _check_keys(cfg["env_kwargs"], env_names, "env_kwargs", source)
     cfg["eval"]["env_kwargs"] = _mapping(cfg["eval"]["env_kwargs"], "eval.env_kwargs", source)
     _check_keys(cfg["eval"]["env_kwargs"], env_names, "eval.env_kwargs", source)
+    if env_names is None:
+        # The constructor takes **kwargs (CrawlerStepVectorEnv passes them to its validated config): its
+        # signature cannot name the allowed keys, the constructor itself can. One crawler costs < 1 ms.
+        _probe_env(spec, cfg["env_kwargs"], "env_kwargs", source)
+        _probe_env(spec, {**cfg["env_kwargs"], **cfg["eval"]["env_kwargs"]}, "eval.env_kwargs", source)
 
     from stable_baselines3.common.vec_env import VecNormalize
 

@@ -39,6 +39,7 @@ import re
 import shutil
 import sys
 import time
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -58,6 +59,7 @@ from .config import (
     load_config,
     resolve_config,
     rollout_size,
+    tuples,
 )
 
 __all__ = ["DEFAULTS", "train", "main", "load_config", "resolve_config", "find_checkpoints", "run_status",
@@ -130,15 +132,6 @@ def algo_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
 ppo_kwargs = algo_kwargs  # the name of the PPO-only trainer
 
 
-def _tuples(value: Any) -> Any:
-    """YAML lists -> tuples, recursively (the envs take (low, high) pairs)."""
-    if isinstance(value, list):
-        return tuple(_tuples(v) for v in value)
-    if isinstance(value, dict):
-        return {k: _tuples(v) for k, v in value.items()}
-    return value
-
-
 def _plain(value: Any) -> Any:
     """Tuples -> lists, recursively (``yaml.safe_dump`` writes no tuples)."""
     if isinstance(value, (list, tuple)):
@@ -158,7 +151,7 @@ def make_env(cfg: Mapping[str, Any], n_envs: int, seed: int | None, env_kwargs: 
     from crawler_gym.sb3 import CrawlerVecEnv
 
     spec = env_spec(cfg["env_id"])
-    kw = {**(spec.kwargs or {}), **_tuples(dict(cfg["env_kwargs"] if env_kwargs is None else env_kwargs))}
+    kw = {**(spec.kwargs or {}), **tuples(dict(cfg["env_kwargs"] if env_kwargs is None else env_kwargs))}
     steps = cfg["max_episode_steps"] or spec.max_episode_steps or MAX_EPISODE_STEPS
     native = env_constructor(spec.id)(num_envs=int(n_envs), max_episode_steps=int(steps), **kw)
     return VecMonitor(CrawlerVecEnv(env=native, seed=seed), info_keywords=("is_success",))
@@ -267,19 +260,21 @@ def _callbacks():
             finally:
                 self.eval_freq = freq
 
-    class SaveVecNormalizeCallback(BaseCallback):
-        """``callback_on_new_best`` of ``EvalCallback``: the VecNormalize statistics beside ``best_model.zip``
-        (SB3 saves only the model there)."""
+    class SaveBestCallback(BaseCallback):
+        """``callback_on_new_best`` of ``EvalCallback``: ``best_model.zip`` and its VecNormalize statistics, both
+        written atomically (statistics first; EvalCallback's own save writes the model in place and no statistics,
+        so it is not used)."""
 
         def __init__(self, save_path: str | Path) -> None:
             super().__init__()
             self.save_path = Path(save_path)
 
         def _on_step(self) -> bool:
+            self.save_path.mkdir(parents=True, exist_ok=True)
             vn = self.model.get_vec_normalize_env()
             if vn is not None:
-                self.save_path.mkdir(parents=True, exist_ok=True)
                 _atomic(vn.save, self.save_path / VECNORMALIZE_FILE)
+            _save_model(self.model, self.save_path / "best_model.zip")
             return True
 
     class ReportCallback(BaseCallback):
@@ -307,7 +302,7 @@ def _callbacks():
                 go = fn(dict(record)) is not False and go
             return go
 
-    return AtomicCheckpointCallback, FinalEvalCallback, SaveVecNormalizeCallback, ReportCallback
+    return AtomicCheckpointCallback, FinalEvalCallback, SaveBestCallback, ReportCallback
 
 
 # ------------------------------------------------------------------------------------------------- run folders
@@ -516,7 +511,7 @@ def train(
                 "total_timesteps": total, "num_timesteps": start_steps}  # fmt: skip
     _write_text(out / RUN_FILE, json.dumps(run_info, indent=1))
 
-    AtomicCheckpointCallback, FinalEvalCallback, SaveVecNormalizeCallback, ReportCallback = _callbacks()
+    AtomicCheckpointCallback, FinalEvalCallback, SaveBestCallback, ReportCallback = _callbacks()
     reports = [c for c in callbacks if not isinstance(c, BaseCallback)]
     sb3_callbacks = [c for c in callbacks if isinstance(c, BaseCallback)]
     eval_cb = FinalEvalCallback(
@@ -524,9 +519,9 @@ def train(
         n_eval_episodes=int(ev["n_eval_episodes"]),
         eval_freq=max(int(ev["eval_freq"]) // n_envs, 1),
         log_path=str(out / "eval"),
-        best_model_save_path=str(out / "best_model"),
+        best_model_save_path=None,  # SaveBestCallback writes best_model/ (atomically, with its statistics)
         deterministic=bool(ev["deterministic"]),
-        callback_on_new_best=SaveVecNormalizeCallback(out / "best_model"),
+        callback_on_new_best=SaveBestCallback(out / "best_model"),
         callback_after_eval=ReportCallback(reports, wall_offset) if reports else None,
         verbose=int(cfg["verbose"]),
     )
@@ -604,13 +599,20 @@ def _restore_eval_history(eval_cb, path: Path, upto: int) -> None:
     """Carry EvalCallback's log (and its best mean reward) over a resume, keeping evaluations up to ``upto``."""
     if not path.is_file():
         return
-    with np.load(path, allow_pickle=True) as data:
-        keep = np.asarray(data["timesteps"]) <= upto
-        eval_cb.evaluations_timesteps = [int(t) for t in np.asarray(data["timesteps"])[keep]]
-        eval_cb.evaluations_results = [list(r) for r in np.asarray(data["results"])[keep]]
-        eval_cb.evaluations_length = [list(r) for r in np.asarray(data["ep_lengths"])[keep]]
-        if "successes" in data:
-            eval_cb.evaluations_successes = [list(s) for s in np.asarray(data["successes"])[keep]]
+    try:
+        with np.load(path, allow_pickle=True) as data:
+            keep = np.asarray(data["timesteps"]) <= upto
+            timesteps = [int(t) for t in np.asarray(data["timesteps"])[keep]]
+            results = [list(r) for r in np.asarray(data["results"])[keep]]
+            lengths = [list(r) for r in np.asarray(data["ep_lengths"])[keep]]
+            successes = [list(s) for s in np.asarray(data["successes"])[keep]] if "successes" in data else []
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        # SB3 rewrites evaluations.npz in place: a kill during that write leaves it unreadable. The evaluations
+        # themselves are not needed to continue; the log restarts from here.
+        print(f"--resume: {path} unreadable ({exc}); the evaluation log restarts", file=sys.stderr)
+        return
+    eval_cb.evaluations_timesteps, eval_cb.evaluations_results = timesteps, results
+    eval_cb.evaluations_length, eval_cb.evaluations_successes = lengths, successes
     if eval_cb.evaluations_results:
         eval_cb.best_mean_reward = float(max(np.mean(r) for r in eval_cb.evaluations_results))
 
