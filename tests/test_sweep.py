@@ -1,6 +1,7 @@
 """training.sweep: the trial plan (no Ray), and on an embedded local Ray two tiny trials, a sweep killed during its
 second trial, a restart that skips the finished trial and resumes the killed one, and a restart that skips both."""
 
+import contextlib
 import csv
 import json
 import os
@@ -118,10 +119,8 @@ def _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed):
     results = []
     for f in Path(sw["dir"]).glob("tune-*/ppo_smoke_s1/result.json"):
         for line in f.read_text().splitlines():
-            try:
+            with contextlib.suppress(json.JSONDecodeError):  # the line Tune was writing when it was killed
                 results.append(json.loads(line))
-            except json.JSONDecodeError:  # the line Tune was writing when the first sweep was killed
-                pass
     assert {r["num_timesteps"] for r in results if not r["trial_done"]} >= {2048}
     assert [r["num_timesteps"] for r in results if r["trial_done"]] == [2048]
 
