@@ -46,6 +46,19 @@ def test_the_plan_is_seeds_x_configs_x_grid_with_names_from_the_config(tmp_path)
     assert len(sweep.load_sweep(ROOT / "configs" / "sweep_algos.yaml", tmp_path)["trials"]) == 15
 
 
+def test_algos_cross_the_configs(tmp_path):
+    path = _sweep_file(tmp_path, algos=["ppo", "RecurrentPPO"], seeds=[3])
+    trials = sweep.load_sweep(path, tmp_path / "out")["trials"]
+    assert [(t["name"], t["algo"]) for t in trials] == [("ppo_smoke_PPO_s3", "PPO"),
+                                                        ("ppo_smoke_RecurrentPPO_s3", "RecurrentPPO")]  # fmt: skip
+    lstm = train.load_config(SMOKE, trials[1]["overrides"])
+    assert lstm["policy"] == "MlpLstmPolicy" and lstm["n_steps"] == train.load_config(SMOKE)["n_steps"]
+    # SAC's hyperparameters under PPO: refused up front, naming the trial and the key.
+    bad = _sweep_file(tmp_path, "bad", configs=[str(ROOT / "configs" / "sac_smoke.yaml")], algos=["PPO"])
+    with pytest.raises(ValueError, match=r"sac_smoke_PPO seed 0.*buffer_size"):
+        sweep.load_sweep(bad, tmp_path / "out")
+
+
 def test_a_bad_sweep_is_one_line_before_ray_starts(tmp_path, capsys):
     cases = [
         (_sweep_file(tmp_path, "a", seedz=[0]), "seedz"),
@@ -53,6 +66,7 @@ def test_a_bad_sweep_is_one_line_before_ray_starts(tmp_path, capsys):
         (_sweep_file(tmp_path, "c", grid={"gamma": 0.99}), "grid.gamma"),
         (_sweep_file(tmp_path, "d", seeds=[0, 0]), "seeds"),
         (_sweep_file(tmp_path, "e", configs=["nope.yaml"]), "nope.yaml"),
+        (_sweep_file(tmp_path, "f", algos=["DQN"]), "DQN"),
     ]
     for path, key in cases:
         capsys.readouterr()

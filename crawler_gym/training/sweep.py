@@ -5,6 +5,7 @@
 A sweep file (``configs/sweep_*.yaml``):
 
     configs: [ppo.yaml, recurrent_ppo.yaml, sac.yaml]   # training configs (relative to this file); each names its algo
+    algos: null                                           # or e.g. [PPO, RecurrentPPO]: each config with each algo
     seeds: [0, 1, 2, 3, 4]
     overrides: {total_timesteps: 2000000}                # dotted keys applied to every trial
     grid: {gamma: [0.99, 0.995]}                          # optional: dotted key -> values, crossed with the rest
@@ -17,8 +18,9 @@ A sweep file (``configs/sweep_*.yaml``):
   ``auto`` or ``ray://head:10001``) runs the same sweep on a Ray cluster, whose nodes must then see the sweep folder
   at the same path (a shared file system).
 - Each trial is ``crawler_gym.training.train.train`` into its own run folder ``<sweep>/runs/<trial name>``, the name
-  made from the trial's config (``ppo_s3``, ``ppo_s3_gamma=0.99``), and reports to Tune after every evaluation
-  through ``train(callbacks=...)`` (``eval_success_rate``, ``eval_mean_reward``, ``num_timesteps``, ``wall_time_s``).
+  made from the trial's config (``ppo_s3``, ``ppo_RecurrentPPO_s3`` with ``algos``, ``ppo_s3_gamma=0.99``), and
+  reports to Tune after every evaluation through ``train(callbacks=...)`` (``eval_success_rate``,
+  ``eval_mean_reward``, ``num_timesteps``, ``wall_time_s``).
 - Restart: the same command continues a killed sweep. Tune's own experiment state is restored when the sweep file is
   unchanged (``Tuner.restore``, finished trials are not run again); in any case a trial whose run folder is complete
   for its config (``run.json``) reports its summary and returns without training, and an unfinished one resumes
@@ -44,12 +46,13 @@ from typing import Any
 
 import yaml
 
-from .config import fingerprint, load_config
+from .config import ALGOS, algo_class, canonical_algo, fingerprint, load_config, read_config
 from .train import RUN_FILE, SUMMARY_FILE, ConfigError, run_status, train
 
 #: Keys of a sweep file, with their defaults.
 SWEEP_DEFAULTS: dict[str, Any] = {
     "configs": [],
+    "algos": None,
     "seeds": [0],
     "overrides": {},
     "grid": {},
@@ -125,18 +128,38 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> dict[str, Any
     for key, values in sw["grid"].items():
         grid_points = [{**g, key: v} for g in grid_points for v in values]
     trials = []
+    algos = sw["algos"]
+    if algos is not None:
+        if not isinstance(algos, list) or not algos:
+            raise ValueError(f"{src}: algos must be null or a non-empty list of {sorted(ALGOS)}, got {algos!r}")
+        try:
+            algos = [canonical_algo(a) for a in algos]
+        except ValueError as exc:
+            raise ValueError(f"{src}: algos: {exc}") from None
+        if len(set(algos)) != len(algos):
+            raise ValueError(f"{src}: algos must not repeat, got {algos!r}")
     for cpath in config_paths:
-        for seed in seeds:
-            for point in grid_points:
-                overrides = {**sw["overrides"], **point, "seed": seed, "progress_bar": False}
-                try:
-                    cfg = load_config(cpath, overrides)
-                except ValueError as exc:
-                    raise ValueError(f"{src}: trial {cpath.stem} seed {seed} {point or ''}: {exc}") from None
-                tname = trial_name(cpath.stem, seed, point)
-                trials.append({"name": tname, "config": str(cpath), "seed": seed, "grid": point, "algo": cfg["algo"],
-                               "overrides": overrides, "fingerprint": fingerprint(cfg),
-                               "out": str(Path(sw["dir"]) / "runs" / tname)})  # fmt: skip
+        for algo in algos or [None]:
+            stem, algo_over = cpath.stem, {}
+            if algo is not None:
+                # The config's hyperparameters with another algorithm: its policy where that algorithm has it,
+                # else the algorithm's default MLP policy (MlpLstmPolicy for RecurrentPPO).
+                policy = read_config(cpath).get("policy")
+                algo_over = {"algo": algo}
+                if policy is not None and policy not in algo_class(algo).policy_aliases:
+                    algo_over["policy"] = None
+                stem = f"{cpath.stem}_{algo}"
+            for seed in seeds:
+                for point in grid_points:
+                    overrides = {**sw["overrides"], **algo_over, **point, "seed": seed, "progress_bar": False}
+                    try:
+                        cfg = load_config(cpath, overrides)
+                    except ValueError as exc:
+                        raise ValueError(f"{src}: trial {stem} seed {seed} {point or ''}: {exc}") from None
+                    tname = trial_name(stem, seed, point)
+                    trials.append({"name": tname, "config": str(cpath), "seed": seed, "grid": point,
+                                   "algo": cfg["algo"], "overrides": overrides, "fingerprint": fingerprint(cfg),
+                                   "out": str(Path(sw["dir"]) / "runs" / tname)})  # fmt: skip
     names = [t["name"] for t in trials]
     if len(set(names)) != len(names):
         raise ValueError(f"{src}: trial names collide ({names}); make the grid values distinct")
