@@ -1,6 +1,7 @@
 """training.sweep: the trial plan (no Ray), and on an embedded local Ray two tiny trials, a sweep killed during its
 second trial, a restart that skips the finished trial and resumes the killed one, and a restart that skips both."""
 
+import contextlib
 import csv
 import json
 import os
@@ -45,6 +46,19 @@ def test_the_plan_is_seeds_x_configs_x_grid_with_names_from_the_config(tmp_path)
     assert len(sweep.load_sweep(ROOT / "configs" / "sweep_algos.yaml", tmp_path)["trials"]) == 15
 
 
+def test_algos_cross_the_configs(tmp_path):
+    path = _sweep_file(tmp_path, algos=["ppo", "RecurrentPPO"], seeds=[3])
+    trials = sweep.load_sweep(path, tmp_path / "out")["trials"]
+    assert [(t["name"], t["algo"]) for t in trials] == [("ppo_smoke_PPO_s3", "PPO"),
+                                                        ("ppo_smoke_RecurrentPPO_s3", "RecurrentPPO")]  # fmt: skip
+    lstm = train.load_config(SMOKE, trials[1]["overrides"])
+    assert lstm["policy"] == "MlpLstmPolicy" and lstm["n_steps"] == train.load_config(SMOKE)["n_steps"]
+    # SAC's hyperparameters under PPO: refused up front, naming the trial and the key.
+    bad = _sweep_file(tmp_path, "bad", configs=[str(ROOT / "configs" / "sac_smoke.yaml")], algos=["PPO"])
+    with pytest.raises(ValueError, match=r"sac_smoke_PPO seed 0.*buffer_size"):
+        sweep.load_sweep(bad, tmp_path / "out")
+
+
 def test_a_bad_sweep_is_one_line_before_ray_starts(tmp_path, capsys):
     cases = [
         (_sweep_file(tmp_path, "a", seedz=[0]), "seedz"),
@@ -52,6 +66,7 @@ def test_a_bad_sweep_is_one_line_before_ray_starts(tmp_path, capsys):
         (_sweep_file(tmp_path, "c", grid={"gamma": 0.99}), "grid.gamma"),
         (_sweep_file(tmp_path, "d", seeds=[0, 0]), "seeds"),
         (_sweep_file(tmp_path, "e", configs=["nope.yaml"]), "nope.yaml"),
+        (_sweep_file(tmp_path, "f", algos=["DQN"]), "DQN"),
     ]
     for path, key in cases:
         capsys.readouterr()
@@ -92,6 +107,17 @@ def test_sweep_smoke_kill_and_restart(tmp_path):
     finished_a = {p: p.stat().st_mtime_ns for p in run_a.rglob("*") if p.is_file()}
 
     # 2. The same command again: trial 1 is skipped (nothing of it rewritten), trial 2 resumes from its checkpoint.
+    # (Both restarts share one embedded Ray started here; run_sweep uses a Ray that is already up and leaves it.)
+    import ray
+
+    ray.init(num_cpus=2, num_gpus=0, include_dashboard=False, log_to_driver=False)
+    try:
+        _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed)
+    finally:
+        ray.shutdown()
+
+
+def _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed):
     rows = sweep.main(["--config", str(path), "--out", str(out), "--quiet"])
     t_restarted = time.perf_counter()
     assert [(r["trial"], r["session"], r["status"], r["num_timesteps"]) for r in rows] == [
@@ -104,8 +130,11 @@ def test_sweep_smoke_kill_and_restart(tmp_path):
     assert all(r["status"] == "complete" and r["eval_success_rate"] != "" for r in csv_rows)
 
     # The resumed trial reported to Tune after its evaluation(s) (eval_freq 1024 of 2048 steps) and at its end.
-    results = [json.loads(line) for f in Path(sw["dir"]).glob("tune-*/ppo_smoke_s1/result.json")
-               for line in f.read_text().splitlines()]  # fmt: skip
+    results = []
+    for f in Path(sw["dir"]).glob("tune-*/ppo_smoke_s1/result.json"):
+        for line in f.read_text().splitlines():
+            with contextlib.suppress(json.JSONDecodeError):  # the line Tune was writing when it was killed
+                results.append(json.loads(line))
     assert {r["num_timesteps"] for r in results if not r["trial_done"]} >= {2048}
     assert [r["num_timesteps"] for r in results if r["trial_done"]] == [2048]
 
