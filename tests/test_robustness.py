@@ -119,3 +119,11 @@ def test_delayed_action_reaches_the_env_k_steps_late():
     assert float(act[0]) == 0.0
     with pytest.raises(ValueError, match="steps must be an int"):
         DelayedActionPolicy(pol, steps=-1)
+
+
+def test_printed_table_has_a_line_per_world(suite):
+    _, summary = suite
+    lines = robustness.format_table(summary["table"]).splitlines()
+    assert lines[0] == "| perturbation | baseline 155 mm | baseline 165 mm | constant-speed reference |"
+    assert [ln.split(" | ")[0] for ln in lines[2:]] == ["| none", "| mass_x0.8", "| latency_60ms", "| rand_max_accel"]
+    assert lines[2].startswith("| none | 100 % (51-100) | 0 % (0-49) | 16")  # 4 episodes: Wilson 51-100 %

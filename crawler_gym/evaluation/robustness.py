@@ -448,5 +448,27 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "wall_time_s": time.perf_counter() - t0,
     }  # fmt: skip
     (out / "robustness.json").write_text(json.dumps(summary, indent=2))
+    print(format_table(rows))
     print(f"written to {out}/ in {summary['wall_time_s']:.0f} s")
     return summary
+
+
+def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """A Markdown table: one line per world, a column per policy x height (rate and Wilson interval), the
+    world's constant-speed reference last."""
+    worlds = list(dict.fromkeys(r["perturbation"] for r in rows))
+    cols = list(dict.fromkeys((r["policy"], float(r["step_height_m"])) for r in rows))
+    by = {(r["perturbation"], r["policy"], float(r["step_height_m"])): r for r in rows}
+    head = ["perturbation", *(f"{p} {h * 1e3:g} mm" for p, h in cols), "constant-speed reference"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for w in worlds:
+        cells = []
+        for p, h in cols:
+            r = by.get((w, p, h))
+            cells.append("" if r is None else f"{100 * r['success_rate']:.0f} % ({100 * r['ci_low']:.0f}-"
+                         f"{100 * r['ci_high']:.0f})")  # fmt: skip
+        any_row = next(r for r in rows if r["perturbation"] == w)
+        rh, rv = any_row.get("reference_height_m"), any_row.get("reference_speed_m_s")
+        cells.append("-" if rh is None else f"{rh * 1e3:.1f} mm at {rv:g} m/s")
+        lines.append(f"| {w} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
