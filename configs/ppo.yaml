@@ -1,6 +1,7 @@
 # PPO on CrawlerStep-v0: the config of the shipped policy (crawler_gym/models/ppo_crawler_step).
 #   python -m training.train --config configs/ppo.yaml --out runs/ppo_main
 # Budget: <= 40 min wall time on 2 CPU cores (~24k env steps/s with the evaluations, so 45M steps take ~32 min).
+algo: PPO
 env_id: CrawlerStep-v0
 env_kwargs:
   # Uniform step heights, weighted towards the hard ones: the constant-speed limits are ~162 mm (0.12 m/s) and
@@ -13,7 +14,8 @@ env_kwargs:
   step_mu_d_range: [1.0, 1.4]
   ground_mu_d_range: [0.4, 0.6]
   start_gap_range: [0.10, 0.35]
-# 20 s episodes in training (a climb takes 3-8 s; shorter stalls waste fewer steps). Evaluation uses the registered 30 s.
+# 20 s episodes in training and its EvalCallback (a climb takes 3-8 s; shorter stalls waste fewer steps).
+# training.evaluate uses the registered 30 s.
 max_episode_steps: 1000
 n_envs: 64
 seed: 0

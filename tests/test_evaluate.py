@@ -1,6 +1,8 @@
 """training.evaluate: Wilson intervals, the --heights parser, the sweep files against a hand-run count."""
 
+import contextlib
 import csv
+import io
 import json
 import math
 
@@ -120,27 +122,30 @@ def _hand_run(policy, options):
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("evaluation")
-    summary = evaluate.main(
-        [
-            "--policy",
-            "baseline",
-            "--heights",
-            "0.155:0.17:0.005",
-            "--episodes",
-            "6",
-            "--out",
-            str(out),
-            "--num-envs",
-            "10",
-            "--friction-height",
-            "0.16",
-            "--friction-mu-d",
-            "0.4:1.2:0.4",
-            "--friction-episodes",
-            "3",
-        ]
-    )
-    return out, summary
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        summary = evaluate.main(
+            [
+                "--policy",
+                "baseline",
+                "--heights",
+                "0.155:0.17:0.005",
+                "--episodes",
+                "6",
+                "--out",
+                str(out),
+                "--num-envs",
+                "10",
+                "--friction-height",
+                "0.16",
+                "--friction-mu-d",
+                "0.4:1.2:0.4",
+                "--friction-episodes",
+                "3",
+                "--no-progress",
+            ]
+        )
+    return out, summary, text.getvalue()
 
 
 def _read(path):
@@ -149,7 +154,7 @@ def _read(path):
 
 
 def test_sweep_files_and_columns(sweep):
-    out, summary = sweep
+    out, summary, _ = sweep
     for name in (
         "success_vs_height.csv",
         "success_vs_height.png",
@@ -193,7 +198,7 @@ def test_sweep_files_and_columns(sweep):
 
 def test_sweep_agrees_with_a_hand_run_count(sweep):
     """Successes per height in the CSV = the episodes run one by one through gym.make with the same scenarios."""
-    out, _ = sweep
+    out, _, _ = sweep
     episodes = _read(out / "episodes.csv")
     table = {float(r["step_height_m"]): int(r["successes"]) for r in _read(out / "success_vs_height.csv")}
     pol = ConstantSpeedPolicy()
@@ -220,3 +225,85 @@ def test_start_gaps_are_shared_and_within_the_env_range():
     a, b = evaluate.start_gaps(50, seed=3), evaluate.start_gaps(50, seed=3)
     assert np.array_equal(a, b) and not np.array_equal(a, evaluate.start_gaps(50, seed=4))
     assert a.min() >= 0.10 and a.max() <= 0.35
+
+
+def test_printed_tables_sit_under_their_own_headers(sweep):
+    """The friction table follows the friction header (it used to be the height table again), and the 50 % height
+    line reports the logistic fit with its interval."""
+    _, summary, text = sweep
+    lines = text.splitlines()
+    i_f = next(i for i, ln in enumerate(lines) if ln.startswith("success vs step friction at 160 mm"))
+    assert lines[i_f + 1].split()[:2] == ["step", "mu_d"]
+    assert [float(ln.split()[0]) for ln in lines[i_f + 2 : i_f + 5]] == pytest.approx([0.4, 0.8, 1.2])
+    i_h = next(i for i, ln in enumerate(lines) if ln.startswith("success vs step height (6 episodes"))
+    assert lines[i_h + 1].split()[:2] == ["step", "[mm]"]
+    assert [float(ln.split()[0]) for ln in lines[i_h + 2 : i_h + 6]] == pytest.approx([155, 160, 165, 170])
+    h50 = summary["policies"]["baseline"]["height_50"]
+    assert h50["bracketed"] and h50["separated"]  # the constant speed climbs 160 and fails 165 from every gap
+    assert h50["ci_low_m"] == pytest.approx(0.160, abs=2e-5) and h50["ci_high_m"] == pytest.approx(0.165, abs=2e-5)
+    assert "baseline: 162.5 mm (95 % CI 160.0-165.0 mm)" in text
+
+
+# ----------------------------------------------------------------------------------------- loading policies
+class _Echo:
+    """A stand-in model whose action is the observation it was given (to see what SB3Policy feeds it)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.asarray(obs).copy(), state
+
+
+def test_frame_stack_matches_sb3_vecframestack():
+    """SB3Policy's history = VecFrameStack's over the same env (oldest first, zeros before the first obs)."""
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    from crawler_gym.policies import SB3Policy
+    from crawler_gym.sb3 import make_sb3_vec_env
+
+    stacked = VecFrameStack(make_sb3_vec_env(2, seed=4), n_stack=3)
+    raw = make_sb3_vec_env(2, seed=4)
+    pol = SB3Policy(_Echo(), None, frame_stack=3)
+    a = np.full((2, 1), 0.5, dtype=np.float32)
+    want, got = stacked.reset(), pol.predict(raw.reset(), episode_start=np.ones(2, bool))[0]
+    for _ in range(4):
+        assert np.array_equal(want, got)
+        want, got = stacked.step(a)[0], pol.predict(raw.step(a)[0], episode_start=np.zeros(2, bool))[0]
+    assert np.array_equal(want, got) and want.shape == (2, 27)
+    # A row that starts a new episode restarts its history.
+    out = pol.predict(np.ones((2, 9), np.float32), episode_start=np.array([True, False]))[0]
+    assert np.all(out[0, :18] == 0) and np.any(out[1, :18] != 0)
+
+
+def test_load_policy_reads_algo_and_frame_stack_from_the_run_config(tmp_path):
+    import yaml
+    from sb3_contrib import RecurrentPPO
+
+    from crawler_gym.policies import load_policy
+    from crawler_gym.sb3 import make_sb3_vec_env
+
+    run = tmp_path / "run"
+    run.mkdir()
+    RecurrentPPO("MlpLstmPolicy", make_sb3_vec_env(1), n_steps=8, batch_size=8,
+                 policy_kwargs={"lstm_hidden_size": 8}).save(run / "model.zip")  # fmt: skip
+    (run / "config.yaml").write_text(yaml.safe_dump({"algo": "RecurrentPPO"}))
+    pol = load_policy(run)
+    assert type(pol.model).__name__ == "RecurrentPPO" and pol.frame_stack is None
+    # The runner carries the LSTM state across steps: a short evaluation runs and ends every episode.
+    res = evaluate.run_episodes(pol, [evaluate.Scenario(0.10, (1.44, 1.2), (0.6, 0.5), g) for g in (0.1, 0.2)],
+                                num_envs=2)  # fmt: skip
+    assert set(res["outcome"]) <= {"success", "tipped", "backed_off", "diverged", "time_limit"}
+    assert all(res["steps"] > 0)
+    with pytest.raises(ValueError, match="algo must name"):
+        load_policy(run, algo="NoSuchAlgo")
+
+
+def test_gap_grid_replaces_random_gaps(tmp_path, capsys):
+    summary = evaluate.main(["--heights", "0.16:0.165:0.005", "--gaps", "0.10:0.30:0.1", "--no-friction-sweep",
+                             "--no-profile", "--no-progress", "--num-envs", "6", "--out", str(tmp_path)])  # fmt: skip
+    eps = _read(tmp_path / "episodes.csv")
+    assert sorted(float(e["start_gap_m"]) for e in eps) == pytest.approx([0.1, 0.1, 0.2, 0.2, 0.3, 0.3])
+    assert summary["settings"]["episodes"] == 3 and summary["settings"]["start_gap"]["grid_m"] == pytest.approx(
+        [0.1, 0.2, 0.3]
+    )
+    with pytest.raises(SystemExit):
+        evaluate.main(["--gaps", "0.1:2:0.1", "--out", str(tmp_path / "x")])
+    assert "--gaps" in capsys.readouterr().err

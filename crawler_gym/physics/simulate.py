@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import kernel
 from .parameters import DEFAULT_PARAMS, CrawlerParams, Friction, check_range
-from .simulator import BatchSimulator, raise_diverged
+from .simulator import BatchSimulator, climb_criterion, raise_diverged
 
 #: Gap between the crawler's front and the step face at the start [m] (the paper does not give it).
 DEFAULT_START_GAP = 0.20
@@ -54,6 +55,14 @@ class Trajectory:
                 w.writerow([f"{v:.6g}" for v in row])
 
 
+def _check_height(name: str, h: float) -> float:
+    """A step height of ``simulate`` / ``climbs``: in (0, 1] m (0 m is flat ground, there is nothing to climb)."""
+    try:
+        return check_range(name, h, 0.0, 1.0, low_open=True)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (a 0 m step is flat ground: there is nothing to climb)") from None
+
+
 def _with_dt(params: CrawlerParams | None, dt: float) -> CrawlerParams:
     p = params or DEFAULT_PARAMS
     return p if dt == p.dt else replace(p, dt=dt)
@@ -92,7 +101,8 @@ def simulate(
     """Run the crawler at constant belt speed from rest on the ground into a step.
 
     Args:
-        step_height: step height [m], in [0, 1].
+        step_height: step height [m], in (0, 1]. A 0 m step is no step (flat ground, nothing to climb) and is
+            refused: run ``BatchSimulator.place(step_height=0)`` for flat-ground runs.
         speed: belt speed command [m/s], in (0, max_speed]; None: ``params.baseline_speed``.
         duration: simulated time [s]; None: ``default_duration(speed)``.
         dt: physics step [s] (the paper's 1 ms by default).
@@ -106,7 +116,7 @@ def simulate(
     p = _with_dt(params, dt)
     speed = p.baseline_speed if speed is None else speed
     check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)  # before it divides the duration
-    check_range("step_height", step_height, 0.0, 1.0)
+    _check_height("step_height", step_height)
     duration = default_duration(speed, p, start_gap) if duration is None else duration
     check_range("duration", duration, 0.0, 1e5, low_open=True)
     check_range("record_dt", record_dt, p.dt, 10.0)
@@ -114,41 +124,60 @@ def simulate(
 
     sim = _start_run(np.array([step_height]), speed, p, start_gap, step_friction, ground_friction)
     n = int(math.ceil(duration / (every * p.dt)))
-    rec = np.empty((n + 1, 9))
-    k_end = n
+    # The compiled loop records every ``every`` substeps; the climb criterion is evaluated on the recorded poses
+    # chunk by chunk (1 s of records), the same criterion ``BatchSimulator.climbed`` applies to the live state.
+    raw = np.empty((n + 1, 7))  # x, z, pitch, vx, vz, omega, belt speed
+    raw[0, :6] = sim.state[0]
+    raw[0, 6] = sim.belt[0, 1]
+    t = np.concatenate([[0.0], np.cumsum(np.full(n, every * p.dt))])  # as advance() accumulates sim.time
+    outline = sim.climb_outline()
+    sx, sh = sim.scen[0, 0], sim.scen[0, 1]
+    chunk = max(1, int(round(1.0 / (every * p.dt))))
     climb_time = None
-
-    def record(i: int) -> None:
-        rec[i, 0] = sim.time[0]
-        rec[i, 1:3] = sim.state[0, :2]
-        rec[i, 3:5] = sim.front_sprocket[0]
-        rec[i, 5:7] = sim.rear_sprocket[0]
-        rec[i, 7] = sim.state[0, 2]
-        rec[i, 8] = sim.belt[0, 1]
-
-    record(0)
-    for i in range(1, n + 1):
-        sim.advance(every)
-        record(i)
-        if climb_time is None and sim.climbed()[0]:
-            climb_time = float(sim.time[0])
-        if stop_on_climb and climb_time is not None and sim.time[0] >= climb_time + 1.0:
-            k_end = i
+    k_end = n
+    done = 0  # records written after the initial one
+    while done < n:
+        m = min(chunk, n - done)
+        got = kernel.advance_record(m, every, *sim.kernel_arrays(), raw[1 + done :], TIPPED_PITCH)
+        if sim.status[0] != 0:
+            raise_diverged(sim.status)
+        rows = raw[1 + done : 1 + done + got]
+        ids = np.arange(1 + done, 1 + done + got)
+        if climb_time is None:
+            ok = climb_criterion(outline, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 4], rows[:, 5], sx, sh)
+            if ok.any():
+                climb_time = float(t[ids[np.argmax(ok)]])
+        end = None
+        if stop_on_climb and climb_time is not None:
+            late = t[ids] >= climb_time + 1.0
+            if late.any():
+                end = int(ids[np.argmax(late)])
+        if got < m or (got and abs(rows[-1, 2]) > TIPPED_PITCH):  # tipped at the last record written
+            end = int(ids[-1]) if end is None else min(end, int(ids[-1]))
+        done += got
+        if end is not None:
+            k_end = end
             break
-        if abs(sim.state[0, 2]) > TIPPED_PITCH:
-            k_end = i
-            break
-    rec = rec[: k_end + 1]
+    raw = raw[: k_end + 1]
+    x, z, th = raw[:, 0:1], raw[:, 1:2], raw[:, 2]
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+
+    def world(axle: np.ndarray) -> np.ndarray:
+        pts = (axle[None] + sim.body_offset[:, None])[0]  # (1, 2): the axle of this crawler, body frame
+        return np.concatenate([x + c * pts[:, 0] - s * pts[:, 1], z + s * pts[:, 0] + c * pts[:, 1]], axis=1)
+
+    last = raw[-1:]
+    final_ok = bool(climb_criterion(outline, last[:, 0], last[:, 1], last[:, 2], last[:, 4], last[:, 5], sx, sh)[0])
     return Trajectory(
-        t=rec[:, 0],
-        cog=rec[:, 1:3],
-        front_sprocket=rec[:, 3:5],
-        rear_sprocket=rec[:, 5:7],
-        pitch=rec[:, 7],
-        belt_speed=rec[:, 8],
-        climbed=bool(sim.climbed()[0]) or climb_time is not None and stop_on_climb,
+        t=t[: k_end + 1].copy(),
+        cog=raw[:, 0:2].copy(),
+        front_sprocket=world(sim.orbit.front_axle),
+        rear_sprocket=world(sim.orbit.rear_axle),
+        pitch=th.copy(),
+        belt_speed=raw[:, 6].copy(),
+        climbed=final_ok or climb_time is not None and stop_on_climb,
         step_height=float(step_height),
-        step_x=float(sim.scen[0, 0]),
+        step_x=float(sx),
         speed=float(speed),
         climb_time=climb_time,
         params=p,
@@ -161,6 +190,8 @@ def climbs(step_heights: np.ndarray, speed: float | None = None, params: Crawler
     p = _with_dt(params, dt)
     speed = p.baseline_speed if speed is None else speed
     hs = np.atleast_1d(np.asarray(step_heights, dtype=float))
+    for h in hs:
+        _check_height("step_heights", h)
     gap = kw.get("start_gap", DEFAULT_START_GAP)
     check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)
     sim = _start_run(hs, speed, p, gap, kw.get("step_friction"), kw.get("ground_friction"))
@@ -186,14 +217,17 @@ def climb_threshold(
 ) -> float:
     """Bisected constant-speed climb threshold [m]: the lowest step height that is not climbed, to ``tol``.
 
-    Each round evaluates 8 heights in one batch, so the bracket shrinks 9-fold per round."""
-    check_range("lo", lo, 0.0, 1.0)
+    ``lo`` must be climbed and ``hi`` not (the bracket), both in (0, 1] m: a 0 m step is no step, so there is no
+    threshold at 0; a bracket that does not hold raises ``ValueError`` ("not bracketed") instead of returning an
+    end of it. Each round evaluates 8 heights in one batch, so the bracket shrinks 9-fold per round."""
+    check_range("lo", lo, 0.0, 1.0, low_open=True)
     check_range("hi", hi, lo, 1.0, low_open=True)
+    check_range("tol", tol, 1e-6, 0.1)
     ok = climbs(np.array([lo, hi]), speed, params, dt, **kw)
     if not ok[0]:
-        return lo
+        raise ValueError(f"climb_threshold: not bracketed: lo = {lo:g} m is not climbed (the threshold is lower)")
     if ok[1]:
-        return hi
+        raise ValueError(f"climb_threshold: not bracketed: hi = {hi:g} m is climbed (the threshold is higher)")
     while hi - lo > tol:
         hs = np.linspace(lo, hi, 10)[1:-1]
         ok = climbs(hs, speed, params, dt, **kw)

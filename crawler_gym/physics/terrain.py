@@ -71,12 +71,16 @@ DEPTH_WINDOW = 0.10
 #: 0.5 -> 162.86 mm, 0.3 and 0.1 -> 162.65 mm (the sharp nearest-face normal's value): 0.3 is the widest that keeps
 #: the calibration; at the 5 mm step edge the normal turns over |a - b| < 1.8 mm.
 CORNER_BAND = 0.3
+#: The turn angle of a right-angle corner as ``_corner_rows`` computes it (``atan2(1, 0)``).
+RIGHT_ANGLE = math.atan2(1.0, 0.0)
 #: Largest allowed coordinate of a vertex [m] (inside the flat extensions).
 MAX_COORD = 1.0e3
 
 # Columns of a packed segment row.
-(S_AX, S_AZ, S_BX, S_BZ, S_TX, S_TZ, S_NX, S_NZ, S_LEN, S_MUS, S_MUD, S_P, S_CA, S_CB) = range(14)
-SEG_COLS = 14
+# S_XIP: 1 where a point contact's tangential displacement is projected when its normal turns, 0 where it is kept
+# (``Terrain.smooth_corners``).
+(S_AX, S_AZ, S_BX, S_BZ, S_TX, S_TZ, S_NX, S_NZ, S_LEN, S_MUS, S_MUD, S_P, S_CA, S_CB, S_XIP) = range(15)
+SEG_COLS = 15
 # Columns of a packed corner row: arc centre and radius, vertex, normals before / after, turn angle, smooth-min
 # width of the point query, segment ids before / after.
 (K_CX, K_CZ, K_R, K_VX, K_VZ, K_NAX, K_NAZ, K_NBX, K_NBZ, K_PHI, K_SMK, K_SA, K_SB) = range(13)
@@ -121,12 +125,19 @@ class Terrain:
         surfaces: K ``Surface`` rows, one per segment (``surface_of`` builds them from friction pairs).
         corner_radius: rounding radius of convex corners [m], in [0, 0.05].
         name: a label for plots and logs.
+        smooth_corners: the point query's smooth minimum at convex corners and the projection of a point contact's
+            tangential displacement when its normal turns (issue 10 item 4: no normal jump across a solid's
+            diagonal, no depth jump at a corner, no displacement kept across a 90 deg turn). False: the rules
+            ``CrawlerStep-v0`` was calibrated and recorded with (nearest face; a point inside a corner's rounding
+            square has no contact, the edge contact carries the corner; the displacement kept) -- bitwise that
+            env's v0 physics. Both give the 162.65 mm constant-speed threshold (tests/test_terrain_kernel.py).
     """
 
     vertices: np.ndarray
     surfaces: tuple[Surface, ...]
     corner_radius: float = DEFAULT_CORNER_RADIUS
     name: str = ""
+    smooth_corners: bool = True
     _corners: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -169,10 +180,12 @@ class Terrain:
             if not isinstance(s, Surface):
                 raise ValueError(f"Terrain.surfaces[{i}] must be a Surface, got {s!r}")
         check_range("Terrain.corner_radius", self.corner_radius, 0.0, 0.05)
+        if not isinstance(self.smooth_corners, (bool, np.bool_)):
+            raise ValueError(f"Terrain.smooth_corners must be True or False, got {self.smooth_corners!r}")
         v.setflags(write=False)
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "surfaces", tuple(self.surfaces))
-        object.__setattr__(self, "_corners", _corner_rows(_extended(v), self.corner_radius))
+        object.__setattr__(self, "_corners", _corner_rows(_extended(v), self.corner_radius, bool(self.smooth_corners)))
 
     # ------------------------------------------------------------------------------------------ geometry
     @property
@@ -212,8 +225,8 @@ def _extended(v: np.ndarray) -> np.ndarray:
     return np.concatenate([[[v[0, 0] - EXTENSION, v[0, 1]]], v, [[v[-1, 0] + EXTENSION, v[-1, 1]]]])
 
 
-def _corner_rows(ve: np.ndarray, radius: float) -> np.ndarray:
-    """Rounding arcs of the convex corners of the extended profile ``ve``."""
+def _corner_rows(ve: np.ndarray, radius: float, smooth: bool = True) -> np.ndarray:
+    """Rounding arcs of the convex corners of the extended profile ``ve`` (``K_SMK`` -1: the v0 rules)."""
     rows = []
     d = np.diff(ve, axis=0)
     lengths = np.hypot(d[:, 0], d[:, 1])
@@ -230,7 +243,7 @@ def _corner_rows(ve: np.ndarray, radius: float) -> np.ndarray:
         bis = na + nb
         bis /= np.hypot(*bis)
         centre = ve[i] - bis * (rho / math.cos(0.5 * phi))
-        k = CORNER_BAND * 4.0 * rho * (1.0 - math.cos(0.5 * phi))
+        k = CORNER_BAND * 4.0 * rho * (1.0 - math.cos(0.5 * phi)) if smooth else -1.0
         rows.append([*centre, rho, *ve[i], *na, *nb, phi, k, i - 1, i])
     return np.array(rows, dtype=float).reshape(-1, COR_COLS)
 
@@ -243,7 +256,8 @@ def _segment_rows(terrain: Terrain) -> np.ndarray:
         (ax, az), (bx, bz) = ve[s], ve[s + 1]
         ln = math.hypot(bx - ax, bz - az)
         tx, tz = (bx - ax) / ln, (bz - az) / ln
-        rows[s] = [ax, az, bx, bz, tx, tz, -tz, tx, ln, surf[s].mu_s, surf[s].mu_d, surf[s].p, -1.0, -1.0]
+        xip = 1.0 if terrain.smooth_corners else 0.0
+        rows[s] = [ax, az, bx, bz, tx, tz, -tz, tx, ln, surf[s].mu_s, surf[s].mu_d, surf[s].p, -1.0, -1.0, xip]
     for c, row in enumerate(terrain.corners):
         rows[int(row[K_SA]), S_CB] = c
         rows[int(row[K_SB]), S_CA] = c
@@ -270,8 +284,9 @@ class _Profile:
             self.s.append(Surface.of(friction, _is_wall(ax, az, x, z), self.law))
         return self
 
-    def build(self, name: str, corner_radius: float) -> Terrain:
-        return Terrain(np.array(self.v), tuple(self.s), corner_radius=corner_radius, name=name)
+    def build(self, name: str, corner_radius: float, smooth_corners: bool = True) -> Terrain:
+        return Terrain(np.array(self.v), tuple(self.s), corner_radius=corner_radius, name=name,
+                       smooth_corners=smooth_corners)  # fmt: skip
 
 
 def _start(x: float, law: ContactLaw | None) -> _Profile:
@@ -280,19 +295,20 @@ def _start(x: float, law: ContactLaw | None) -> _Profile:
 
 
 def flat(friction: Friction | tuple[float, float] = TILE, *, corner_radius: float = DEFAULT_CORNER_RADIUS,
-         law: ContactLaw | None = None) -> Terrain:  # fmt: skip
+         law: ContactLaw | None = None, smooth_corners: bool = True) -> Terrain:  # fmt: skip
     """Flat ground z = 0 everywhere."""
-    return _Profile(-1.0, 0.0, law).to(1.0, 0.0, friction).build("flat", corner_radius)
+    return _Profile(-1.0, 0.0, law).to(1.0, 0.0, friction).build("flat", corner_radius, smooth_corners)
 
 
 def step_up(x: float, height: float, *, ground: Friction | tuple[float, float] = TILE,
             step: Friction | tuple[float, float] = CONCRETE, corner_radius: float = DEFAULT_CORNER_RADIUS,
-            law: ContactLaw | None = None) -> Terrain:  # fmt: skip
+            law: ContactLaw | None = None, smooth_corners: bool = True) -> Terrain:  # fmt: skip
     """Ground z = 0, then a step of ``height`` [m] (in (0, 1]) whose vertical face is at ``x`` [m]: the paper's
     scenario (tile ground, concrete step)."""
     x = check_range("step_up x", x, -MAX_COORD + 2, MAX_COORD - 2)
     h = check_range("step_up height (rise)", height, 0.0, 1.0, low_open=True)
-    return _start(x, law).to(x, 0.0, ground).to(x, h, step).to(x + 1.0, h, step).build("step_up", corner_radius)
+    p = _start(x, law).to(x, 0.0, ground).to(x, h, step).to(x + 1.0, h, step)
+    return p.build("step_up", corner_radius, smooth_corners)
 
 
 def step_down(x: float, depth: float, *, upper: Friction | tuple[float, float] = TILE,
@@ -467,7 +483,7 @@ def pack_terrains(terrains: Sequence[Terrain], min_segments: int = 0, min_corner
 
 
 def pack_steps(step_x: np.ndarray, step_height: np.ndarray, ground: np.ndarray, step: np.ndarray, law: ContactLaw,
-               corner_radius: float) -> TerrainBatch:  # fmt: skip
+               corner_radius: float, smooth_corners: bool = True) -> TerrainBatch:  # fmt: skip
     """``pack_terrains`` of ``step_up(x, h, ground=..., step=...)`` per entry (``flat(ground)`` where h = 0), built
     vectorised for the resets of the step task (bitwise the same arrays; ~100x faster than the builders).
 
@@ -479,6 +495,7 @@ def pack_steps(step_x: np.ndarray, step_height: np.ndarray, ground: np.ndarray, 
     fl = ~up
     segs = np.zeros((k, 5, SEG_COLS))
     segs[..., S_CA] = segs[..., S_CB] = -1.0
+    segs[..., S_XIP] = 1.0 if smooth_corners else 0.0
     # Vertices of the extended profile: step (x - 1 - EXT, 0), (x - 1, 0), (x, 0), (x, h), (x + 1, h), (x + 1 + EXT,
     # h); flat (-1 - EXT, 0), (-1, 0), (1, 0), (1 + EXT, 0) (exactly as the builders write them).
     xa, xe = sx - 1.0, sx + 1.0
@@ -512,7 +529,7 @@ def pack_steps(step_x: np.ndarray, step_height: np.ndarray, ground: np.ndarray, 
     corners[:, 0, K_VX], corners[:, 0, K_VZ] = sx, sh
     corners[:, 0, [K_NAX, K_NAZ, K_NBX, K_NBZ]] = (-1.0, 0.0, -0.0, 1.0)
     corners[:, 0, K_PHI] = phi
-    corners[:, 0, K_SMK] = CORNER_BAND * 4.0 * rho * (1.0 - math.cos(0.5 * phi))
+    corners[:, 0, K_SMK] = CORNER_BAND * 4.0 * rho * (1.0 - math.cos(0.5 * phi)) if smooth_corners else -1.0
     corners[:, 0, K_SA], corners[:, 0, K_SB] = 2.0, 3.0
     corners[fl] = 0.0
     segs[up, 2, S_CB] = 0.0
@@ -627,9 +644,14 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
             continue
         o = bs + 1 if end == 1 else bs - 1
         k = cors[cid, K_SMK]
-        if k <= 0.0:
-            continue
         b_o = (segs[o, S_AX] - px) * segs[o, S_NX] + (segs[o, S_AZ] - pz) * segs[o, S_NZ]
+        if k < 0.0:  # the v0 rules: the corner's rounding square belongs to its edge contact alone
+            r = cors[cid, K_R]
+            if depth < r and b_o < r:
+                return 0.0, 0.0, 1.0, -1, 0.0, 0.0, 0.0
+            continue
+        if k == 0.0:
+            continue
         h = (k - abs(b_o - depth)) / k
         if h > hb:
             hb, ob = h, o
@@ -653,10 +675,15 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
 def corner_surface(cors, segs, cid: int, nx: float, nz: float):
     """mu_s, mu_d, p of corner ``cid`` for a contact with terrain normal (nx, nz): its two segments' surfaces, the
     second weighted by ``sin^2(pi/2 * angle / phi)`` (see the module docstring)."""
-    nax, naz = cors[cid, K_NAX], cors[cid, K_NAZ]
-    ang = math.atan2(nx * naz - nz * nax, nax * nx + naz * nz)  # clockwise angle from n_a
-    sb = math.sin(0.5 * math.pi * ang / cors[cid, K_PHI])
-    wb = sb * sb
+    phi = cors[cid, K_PHI]
+    if phi == RIGHT_ANGLE:  # there sin^2(angle) = (n . n_b)^2: computed so, bitwise the calibrated step edge's n_z^2
+        wb = nx * cors[cid, K_NBX] + nz * cors[cid, K_NBZ]
+        wb = wb * wb
+    else:
+        nax, naz = cors[cid, K_NAX], cors[cid, K_NAZ]
+        ang = math.atan2(nx * naz - nz * nax, nax * nx + naz * nz)  # clockwise angle from n_a
+        sb = math.sin(0.5 * math.pi * ang / phi)
+        wb = sb * sb
     sa, sbb = int(cors[cid, K_SA]), int(cors[cid, K_SB])
     mus = (1.0 - wb) * segs[sa, S_MUS] + wb * segs[sbb, S_MUS]
     mud = (1.0 - wb) * segs[sa, S_MUD] + wb * segs[sbb, S_MUD]
@@ -710,12 +737,15 @@ def query_reference(segs: np.ndarray, cors: np.ndarray, px, pz) -> tuple[np.ndar
     hb = np.zeros(len(px))
     ob = np.full(len(px), -1)
     kk = np.zeros(len(px))
+    exempt = np.zeros(len(px), dtype=bool)
     for col, step in ((S_CA, -1), (S_CB, 1)):
         cid = segs[bs, col].astype(int)
         ok = cid >= 0
         o = np.clip(bs + step, 0, len(segs) - 1)
         k = np.where(ok, cors[np.clip(cid, 0, max(len(cors) - 1, 0))][:, K_SMK] if len(cors) else 0.0, 0.0)
         b_o = (segs[o, S_AX] - px) * segs[o, S_NX] + (segs[o, S_AZ] - pz) * segs[o, S_NZ]
+        r = np.where(ok, cors[np.clip(cid, 0, max(len(cors) - 1, 0))][:, K_R] if len(cors) else 0.0, 0.0)
+        exempt |= ok & (k < 0) & (depth < r) & (b_o < r)
         with np.errstate(divide="ignore", invalid="ignore"):
             h = np.where(ok & (k > 0), (k - np.abs(b_o - depth)) / k, 0.0)
         take = h > hb
@@ -731,7 +761,7 @@ def query_reference(segs: np.ndarray, cors: np.ndarray, px, pz) -> tuple[np.ndar
     mus = np.where(has, (1 - w) * mus + w * segs[o, S_MUS], mus)
     mud = np.where(has, (1 - w) * mud + w * segs[o, S_MUD], mud)
     pe = np.where(has, (1 - w) * pe + w * segs[o, S_P], pe)
-    contact = inside & (depth > 0)
+    contact = inside & (depth > 0) & ~exempt
     res = (
         np.where(contact, depth, 0.0),
         np.where(contact, bnx, 0.0),
