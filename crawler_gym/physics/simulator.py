@@ -152,7 +152,8 @@ class BatchSimulator:
         self.terrains: list[Terrain | None] = [None] * b  # None: the step terrain of ``scen`` and ``fric``
         # (scen, fric) each step terrain was packed from: written directly (e.g. a restored env state), they are
         # packed again before the next substep.
-        self._step_key = np.full((b, 8), np.nan)
+        self._key_scen = np.zeros((b, 2))
+        self._key_fric = np.zeros((b, 3, 2))
         c = self.params.contact
         self.tb: TerrainBatch = terrain_mod.pack_steps(self.scen[:, 0], self.scen[:, 1], self.fric[:, 0],
                                                        self.fric[:, 1], c, c.corner_radius,
@@ -308,16 +309,13 @@ class BatchSimulator:
             self._put(sel, terrain_mod.pack_steps(self.scen[sel, 0], self.scen[sel, 1], self.fric[sel, 0],
                                                   self.fric[sel, 1], c, c.corner_radius,
                                                   self.smooth_step_corners))  # fmt: skip
-            self._step_key[sel] = self._step_keys()[sel]
         if other:
             self._put(np.asarray(other, dtype=int), terrain_mod.pack_terrains([self.terrains[i] for i in other]))
-            self._step_key[other] = np.nan
-
-    def _step_keys(self) -> np.ndarray:
-        return np.concatenate([self.scen, self.fric.reshape(self.batch_size, 6)], axis=1)
 
     def _put(self, sel: np.ndarray, new: TerrainBatch) -> None:
         """Write packed terrains ``new`` into rows ``sel`` of the padded arrays, growing them if needed."""
+        self._key_scen[sel] = self.scen[sel]
+        self._key_fric[sel] = self.fric[sel]
         tb = self.tb
         for name in ("segs", "corners", "cells"):
             old, add = getattr(tb, name), getattr(new, name)
@@ -424,9 +422,13 @@ class BatchSimulator:
         if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
             raise ValueError(f"n_substeps must be an int >= 1, got {n_substeps!r}")
         fn = kernel.advance_parallel if self.batch_size >= PARALLEL_MIN_BATCH else kernel.advance_serial
-        stale = np.flatnonzero(np.any(self._step_keys() != self._step_key, axis=1))
-        if len(stale):  # scen / fric written directly: pack those step terrains again
-            self._write_terrains([int(i) for i in stale if self.terrains[int(i)] is None])
+        if self.scen.tobytes() != self._key_scen.tobytes() or self.fric.tobytes() != self._key_fric.tobytes():
+            # scen / fric written directly (e.g. a restored env state): pack those step terrains again
+            rows = (self.scen != self._key_scen).any(axis=1) | (self.fric != self._key_fric).any(axis=(1, 2))
+            stale = [int(i) for i in np.flatnonzero(rows)]
+            self._key_scen[stale] = self.scen[stale]
+            self._key_fric[stale] = self.fric[stale]
+            self._write_terrains([i for i in stale if self.terrains[i] is None])
         fn(int(n_substeps), *self.kernel_arrays())
         self.time += n_substeps * self.dt
         if check and np.any(self.status):

@@ -23,6 +23,9 @@ Two queries meet the belt
   ``phi``) is a fraction of the width whose zero level would pass through the rounding arc's bisector point; the
   arc itself meets the belt as the corner's edge contact (below), so the points need only the continuity. Concave
   corners need nothing: there the nearest feature is the vertex, whose normal turns continuously by itself.
+  ``Terrain.smooth_corners=False`` keeps instead the rules ``CrawlerStep-v0`` was calibrated and recorded with
+  (plain nearest face; no point contact inside a corner's rounding square; tangential displacement kept), which
+  the step task's terrain uses until a versioned env change (both give the 162.65 mm threshold).
 * **Corners** against the exact belt surface (the kernel's edge contacts): every convex corner is a circle of its
   radius; its depth into the belt is ``radius - distance(centre, belt surface)``. Its surface is the blend of its two
   segments' surfaces with weight ``sin^2(pi/2 * angle / phi)`` for the second, ``angle`` the contact normal's
