@@ -22,8 +22,9 @@ needs_zoo = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None,
                                reason="rl_zoo3 is not installed (pip install 'crawler_gym[zoo]')")  # fmt: skip
 
 ROOT = Path(__file__).resolve().parent.parent
-#: Zoo algo name -> our config (the Zoo calls RecurrentPPO ppo_lstm).
-PAIRS = {"ppo": "ppo", "ppo_lstm": "recurrent_ppo", "sac": "sac", "tqc": "tqc"}
+#: hyperparams file -> (the Zoo's --algo, our config); the Zoo calls RecurrentPPO ppo_lstm.
+PAIRS = {"ppo": ("ppo", "ppo"), "ppo_history": ("ppo", "ppo_history"), "ppo_lstm": ("ppo_lstm", "recurrent_ppo"),
+         "sac": ("sac", "sac"), "tqc": ("tqc", "tqc")}  # fmt: skip
 ENV_IDS = ("CrawlerStep-v0", "CrawlerStepRandomized-v0")
 #: Zoo keys that are not constructor arguments of the algorithm.
 ZOO_ONLY = {"n_envs", "n_timesteps", "policy", "env_kwargs", "env_wrapper", "normalize", "monitor_kwargs",
@@ -36,10 +37,11 @@ def _entry(zoo_algo: str, env_id: str) -> dict:
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-@pytest.mark.parametrize("zoo_algo", sorted(PAIRS))
-def test_zoo_entries_match_our_configs(zoo_algo, env_id):
-    entry = _entry(zoo_algo, env_id)
-    ours = train.load_config(ROOT / "configs" / f"{PAIRS[zoo_algo]}.yaml")
+@pytest.mark.parametrize("name", sorted(PAIRS))
+def test_zoo_entries_match_our_configs(name, env_id):
+    zoo_algo, config = PAIRS[name]
+    entry = _entry(name, env_id)
+    ours = train.load_config(ROOT / "configs" / f"{config}.yaml")
     assert train.algo_class(ours["algo"]).__name__ == train.algo_class(zoo_algo).__name__
     assert entry["n_envs"] == ours["n_envs"]
     assert int(entry["n_timesteps"]) == ours["total_timesteps"]
@@ -54,12 +56,12 @@ def test_zoo_entries_match_our_configs(zoo_algo, env_id):
     zoo_hyper = {k: v for k, v in entry.items() if k not in ZOO_ONLY}
     assert set(zoo_hyper) <= hyper
     assert zoo_hyper == {k: v for k, v in ours.items() if k in hyper}
-    assert ours.get("frame_stack") is None and "frame_stack" not in entry
+    assert entry.get("frame_stack") == ours["frame_stack"]
 
 
-def _zoo(algo: str, env_id: str, steps: int, log: Path) -> str:
+def _zoo(algo: str, env_id: str, steps: int, log: Path, conf: str | None = None) -> str:
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", env_id, "--gym-packages", "crawler_gym",
-           "-conf", str(ROOT / "hyperparams" / f"{algo}.yml"), "-n", str(steps), "--log-folder", str(log),
+           "-conf", str(ROOT / "hyperparams" / f"{conf or algo}.yml"), "-n", str(steps), "--log-folder", str(log),
            "--seed", "0", "--eval-freq", "-1", "--num-threads", "1", "--verbose", "1"]  # fmt: skip
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -96,3 +98,12 @@ def test_the_zoo_reads_our_off_policy_entries(algo, tmp_path):
     assert "Using 32 environments" in out and "'norm_reward': False" in out
     model = train.algo_class(algo).load(tmp_path / algo / "CrawlerStep-v0_1" / "CrawlerStep-v0.zip")
     assert model.n_envs == 32 and model.gamma == 0.995 and model.batch_size == 256 and model.gradient_steps == 2
+
+
+@needs_zoo
+def test_the_zoo_stacks_frames_with_our_history_entry(tmp_path):
+    out = _zoo("ppo", "CrawlerStep-v0", 4096, tmp_path, conf="ppo_history")
+    assert "Stacking 4 frames" in out and "Using 64 environments" in out
+    model = train.algo_class("PPO").load(tmp_path / "ppo" / "CrawlerStep-v0_1" / "CrawlerStep-v0.zip")
+    single = gym.spec("CrawlerStep-v0").make().observation_space.shape[0]
+    assert model.observation_space.shape == (4 * single,)
