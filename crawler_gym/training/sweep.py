@@ -234,7 +234,11 @@ def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int |
     started = not ray.is_initialized()
     if started:
         if address:
-            ray.init(address=address, runtime_env={"env_vars": env_vars}, log_to_driver=verbose > 0)
+            try:
+                ray.init(address=address, runtime_env={"env_vars": env_vars}, log_to_driver=verbose > 0)
+            except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
+                first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                raise ConfigError(f"--address {address}: cannot connect to a Ray cluster ({first})") from None
         else:
             # Embedded local Ray: this machine's cores, no dashboard, nothing left running after the sweep, and no
             # usage report sent from it unless the user asked for one.
