@@ -142,8 +142,10 @@ def _all(args: argparse.Namespace) -> None:
         policies.append(str(shipped_model()))
     else:
         print(f"no shipped model at {shipped_model()}: evaluating the baseline only", file=sys.stderr)
+    # Two refinement rounds: a fall inside one 5 mm cell gets 3 + 3 more heights (the 50 % height then comes from
+    # the fit, not from the grid).
     ev = ["--out", str(Path(args.out) / "evaluation"), "--episodes", str(args.episodes), "--num-envs",
-          str(args.num_envs)]  # fmt: skip
+          str(args.num_envs), "--refine", "2"]  # fmt: skip
     if args.no_progress:
         ev.append("--no-progress")
     for pol in policies:

@@ -307,3 +307,18 @@ def test_gap_grid_replaces_random_gaps(tmp_path, capsys):
     with pytest.raises(SystemExit):
         evaluate.main(["--gaps", "0.1:2:0.1", "--out", str(tmp_path / "x")])
     assert "--gaps" in capsys.readouterr().err
+
+
+def test_refine_adds_heights_inside_a_one_cell_fall(tmp_path, capsys):
+    """The constant speed falls from 100 % to 0 % inside 160-165 mm: one refinement round adds 161.25, 162.5 and
+    163.75 mm (same gaps), and the interval shrinks to one of the new cells around the 162.4-162.7 mm threshold."""
+    summary = evaluate.main(["--heights", "0.155:0.17:0.005", "--episodes", "4", "--refine", "1",
+                             "--no-friction-sweep", "--no-profile", "--no-progress", "--num-envs", "12",
+                             "--out", str(tmp_path)])  # fmt: skip
+    table = summary["policies"]["baseline"]["table"]
+    assert [t["step_height_m"] for t in table] == pytest.approx([0.155, 0.16, 0.16125, 0.1625, 0.16375, 0.165, 0.17])
+    h = summary["policies"]["baseline"]["height_50"]
+    assert h["bracketed"] and h["ci_high_m"] - h["ci_low_m"] <= 0.00125 + 2e-5
+    assert h["ci_low_m"] - 2e-5 <= 0.1625 <= h["ci_high_m"] + 2e-5
+    assert len(_read(tmp_path / "episodes.csv")) == 7 * 4
+    assert "refining the 50 % height at 161.25, 162.50, 163.75 mm" in capsys.readouterr().out

@@ -9,6 +9,9 @@ robustness suite and multi-seed aggregates.
 
 (``python -m training.evaluate`` in a clone, ``python -m crawler_gym.training.evaluate`` anywhere: the same.)
 
+``--refine N``: up to N rounds of three more heights inside a policy's 50 % interval where its success falls
+within one grid cell (the fit cannot place the fall inside a cell; ``crawler-gym all`` uses 2).
+
 Every policy meets the same scenarios (common random numbers): for each step height, ``--episodes`` start gaps
 drawn uniformly from the evaluated env's ``start_gap_range`` with ``--seed``, at fixed step and ground frictions
 (default the paper's concrete step (1.44, 1.2) on tile (0.6, 0.5)). Episodes run on the env's native vector env
@@ -212,6 +215,13 @@ def build_parser() -> ArgumentParser:
         help="step height of the speed-profile plot [m] (default: the highest height above 163 mm "
         "where the learned policy succeeds in at least half the episodes)",
     )
+    ap.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        metavar="ROUNDS",
+        help="rounds of 3 extra heights inside the 50 %% interval where the fall lies within one grid cell",
+    )
     ap.add_argument("--no-friction-sweep", action="store_true", help="skip the friction sweep")
     ap.add_argument("--no-profile", action="store_true", help="skip the speed-profile episodes")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars (tqdm) on stderr")
@@ -244,6 +254,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             lo, hi = _valid_height_range()
             if not lo < args.friction_height <= hi:
                 raise ValueError(f"--friction-height must be within ({lo:g}, {hi:g}] m, got {args.friction_height}")
+        if not 0 <= args.refine <= 10:
+            raise ValueError(f"--refine must be an int in [0, 10], got {args.refine}")
         if args.profile_height is not None and not 0 < args.profile_height <= _valid_height_range()[1]:
             raise ValueError(
                 f"--profile-height must be within (0, {_valid_height_range()[1]:g}] m, got {args.profile_height}"
@@ -264,6 +276,32 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     return run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs, gaps)
 
 
+def refine_height_50(args, policies, rows, ep_rows, step_friction, ground_friction, progress, gaps, env):
+    """``--refine`` rounds: where a policy's 50 % fall lies inside one grid cell (``Height50.resolved`` False),
+    evaluate three more heights evenly inside its interval, with the same start gaps, and fit again."""
+    from crawler_gym.evaluation.sweeps import height_50
+
+    for _ in range(args.refine):
+        added = False
+        for pol in policies:
+            fit = height_50(ep_rows, pol.label)
+            if fit.resolved or not fit.bracketed:
+                continue
+            have = {round(r["step_height_m"], 9) for r in rows if r["policy"] == pol.label}
+            new = [h for h in np.round(np.linspace(fit.ci_low_m, fit.ci_high_m, 5)[1:-1], 6) if round(h, 9) not in have]
+            if not new:
+                continue
+            print(f"  {pol.label}: refining the 50 % height at {', '.join(f'{h * 1e3:.2f}' for h in new)} mm")
+            r2, e2 = height_sweep([pol], np.array(new), args.episodes, step_friction, ground_friction, args.seed,
+                                  args.num_envs, progress=progress, gaps=gaps, log=lambda _: None, **env)  # fmt: skip
+            rows, ep_rows, added = rows + r2, ep_rows + e2, True
+        if not added:
+            break
+    order = {p.label: i for i, p in enumerate(policies)}
+    rows = sorted(rows, key=lambda r: (order[r["policy"]], r["step_height_m"]))
+    return rows, ep_rows
+
+
 def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs, gaps=None) -> dict[str, Any]:
     import crawler_gym
 
@@ -279,6 +317,8 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
     )
     rows, ep_rows = height_sweep(policies, heights, args.episodes, step_friction, ground_friction, args.seed,
                                  args.num_envs, progress=progress, gaps=gaps, **env)  # fmt: skip
+    rows, ep_rows = refine_height_50(args, policies, rows, ep_rows, step_friction, ground_friction, progress, gaps,
+                                     env)  # fmt: skip
     write_csv(out / "success_vs_height.csv", rows, HEIGHT_COLUMNS)
     write_csv(out / "episodes.csv", ep_rows, EPISODE_COLUMNS)
     from crawler_gym.evaluation.plots import plot_success
@@ -296,7 +336,7 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
     )
     labels = [p.label for p in policies]
     print(f"\nsuccess vs step height ({args.episodes} episodes per height):")
-    print(format_table(rows, labels, "step_height_m", "step [mm]", scale=1e3))
+    print(format_table(rows, labels, "step_height_m", "step [mm]", scale=1e3, fmt="9.2f"))
 
     summary: dict[str, Any] = {
         "crawler_gym_version": crawler_gym.__version__,
