@@ -81,6 +81,26 @@ def test_get_state_set_state_plans_from_a_state():
     assert env.sim.state[0, 0] != state["task"]["sim.state"][0, 0]
 
 
+def test_set_state_mid_climb_restores_the_corner_contact_state():
+    """On the step edge with the continuous corner rules, the contact normals and edge slots are state too."""
+    env = CrawlerStepEnv(smooth_step_corners=True)
+    env.reset(seed=1, options={"step_height": 0.16, "start_gap": 0.1})
+    full = np.ones((1,), dtype=np.float32)
+    for _ in range(60):  # 1.2 s at full speed: the belt is on the edge
+        env.step(full)
+    assert (env.sim.edge_corner >= 0).any() and np.abs(env.sim.contact_normal).sum() > 0
+    state = env.get_state()
+    first = run(env, ACTIONS[:80], reset_on_end=False)
+    fresh = CrawlerStepEnv(smooth_step_corners=True)
+    fresh.set_state(state)
+    assert run(fresh, ACTIONS[:80], reset_on_end=False) == first
+    v0 = CrawlerStepEnv()  # the v0 rules give another trajectory from the same start
+    v0.reset(seed=1, options={"step_height": 0.16, "start_gap": 0.1})
+    for _ in range(60):
+        v0.step(full)
+    assert v0.sim.state.tobytes() != state["task"]["sim.state"].tobytes()
+
+
 def test_set_state_rejects_foreign_or_malformed_states():
     env = CrawlerStepEnv()
     env.reset(seed=0)

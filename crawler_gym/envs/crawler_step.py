@@ -114,6 +114,7 @@ name raises ``ValueError`` naming it and the allowed ones.
 | `obs_noise`             | float         | 0.0             | std of the Gaussian sensor noise (component units)       |
 | `params`                | CrawlerParams | DEFAULT_PARAMS  | all physics parameters (or their nested dict)            |
 | `randomization`         | DomainRandomization, dict or None | off | per-episode domain randomization (below)        |
+| `smooth_step_corners`   | bool          | False           | step-edge contact rules: v0's, or continuous (below)     |
 | `render_mode`           | str or None   | None            | "rgb_array" (640x400x3 uint8 frames) or "human" (pygame) |
 | `width`, `height`       | int           | 640, 400        | frame size [px]                                          |
 
@@ -157,7 +158,11 @@ field by field: ``gym.make(EnvSpec.from_json(env.spec.to_json()))`` rebuilds the
   recording): keyword-only arguments (the defaults live in ``CrawlerStepConfig``), ``randomization`` and
   ``CrawlerStepRandomized-v0``, ``get_state`` / ``set_state``, copies that continue mid-episode, ``params`` as a
   nested dict, the vector env's ``autoreset_mode``. The reset options gained the randomization names; the
-  generator draws nothing more while the randomization is off.
+  generator draws nothing more while the randomization is off. The physics moved to general terrain (the step
+  is a ``Terrain``) with the step's v0 contact rules kept; ``smooth_step_corners=True`` selects the continuous
+  corner rules that general terrains use (continuous normals and depths at the rounded edge, tangential
+  displacement projected when a contact's surface turns): the constant-speed threshold is 162.65 mm with both,
+  climb trajectories differ by a few mm. A future -v1 may make them the default.
 """
 
 from __future__ import annotations
@@ -299,6 +304,9 @@ class CrawlerStepConfig:
     obs_noise: float = 0.0
     params: CrawlerParams = field(default=DEFAULT_PARAMS)
     randomization: DomainRandomization = field(default_factory=DomainRandomization)
+    # Off: v0's calibrated step-edge contact rules (bitwise the recorded trajectories and what the shipped policies
+    # trained on); on: issue 10.4's continuous corner rules (``Terrain.smooth_corners``), same 162.65 mm threshold.
+    smooth_step_corners: bool = False
 
     def __post_init__(self) -> None:
         fs = self.frame_skip
@@ -322,6 +330,9 @@ class CrawlerStepConfig:
         # A dict is the nested form that EnvSpec.to_json / from_json round-trips.
         object.__setattr__(self, "params", coerce_dataclass(self.params, CrawlerParams, "params"))
         object.__setattr__(self, "randomization", DomainRandomization.coerce(self.randomization))
+        if not isinstance(self.smooth_step_corners, (bool, np.bool_)):
+            raise ValueError(f"smooth_step_corners must be True or False, got {self.smooth_step_corners!r}")
+        object.__setattr__(self, "smooth_step_corners", bool(self.smooth_step_corners))
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str = "CrawlerStepConfig") -> CrawlerStepConfig:
@@ -476,7 +487,8 @@ class CrawlerStepTask:
     #: The ``BatchSimulator`` arrays that make up a crawler's dynamic state: CG state, belt (phase, speed,
     #: command), contact displacements and states (free / stick / slip), step, friction, last contact forces,
     #: status, time, and the per-crawler constants (``set_crawler`` values, rest height) with the CG they encode.
-    SIM_STATE = ("state", "belt", "xi", "contact", "scen", "fric", "out", "status", "time", "cst", "_cg")
+    SIM_STATE = ("state", "belt", "xi", "contact", "contact_normal", "edge_corner", "scen", "fric", "out", "status",
+                 "time", "cst", "_cg")
     #: The task's own per-crawler bookkeeping: CG at the last step (reward), CG x at the start (backing away),
     #: scenario, last action and command, randomization draws, latency, per-crawler max speed and body offset,
     #: actions waiting in the latency queue.
@@ -486,7 +498,7 @@ class CrawlerStepTask:
     def __init__(self, num: int, config: CrawlerStepConfig) -> None:
         self.config = config
         self.num = int(num)
-        self.sim = BatchSimulator(self.num, config.params)
+        self.sim = BatchSimulator(self.num, config.params, smooth_step_corners=config.smooth_step_corners)
         p = config.params
         self.max_speed = p.motor.max_speed
         self.wheels = np.ascontiguousarray(np.array(wheels(p.geometry), dtype=np.float64))

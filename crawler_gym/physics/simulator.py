@@ -428,7 +428,11 @@ class BatchSimulator:
             stale = [int(i) for i in np.flatnonzero(rows)]
             self._key_scen[stale] = self.scen[stale]
             self._key_fric[stale] = self.fric[stale]
+            # The edge-slot contact state was written together with scen / fric (a restored state), so it belongs
+            # to the re-packed terrain: keep it (``_put`` frees the slots of a new terrain).
+            corners, edge_contact = self.edge_corner[stale].copy(), self.contact[stale, self.n_shoes :].copy()
             self._write_terrains([i for i in stale if self.terrains[i] is None])
+            self.edge_corner[stale], self.contact[stale, self.n_shoes :] = corners, edge_contact
         fn(int(n_substeps), *self.kernel_arrays())
         self.time += n_substeps * self.dt
         if check and np.any(self.status):
