@@ -176,11 +176,17 @@ def test_bad_reset_options_raise(options, match):
         ({"obs_noise": -1.0}, "obs_noise must be in"),
         ({"render_mode": "ansi"}, "render_mode must be None or one of"),
         ({"params": "paper"}, "params must be a CrawlerParams"),
+        ({"frame_skipp": 10}, r"CrawlerStepEnv got an unknown argument 'frame_skipp'; allowed: frame_skip, "),
     ],
 )
 def test_bad_constructor_arguments_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         CrawlerStepEnv(**kwargs)
+
+
+def test_an_unknown_argument_is_also_the_type_error_python_raises():
+    with pytest.raises(TypeError, match=r"got an unknown argument 'obs_nosie'"):  # callers catching TypeError
+        CrawlerStepEnv(obs_nosie=0.1)
 
 
 # ------------------------------------------------------------------------------------------------------ actions

@@ -1,13 +1,14 @@
 """The compiled substep loop: belt contacts against the terrain, forces, rigid-body update.
 
-All arrays are batch-first (``B`` crawlers, ``N`` reference points each). One call advances every crawler by
+All arrays are batch-first (``B`` crawlers, ``N`` track shoes each: the paper's crawler track elements, one
+reference point per shoe, Sec. 2 and Fig. 1). One call advances every crawler by
 ``n_sub`` substeps of ``dt``; one crawler is a batch of one, so the single env and the vector env share this code.
 
 Per substep and crawler (paper Fig. 4 flowchart):
 
 1. belt speed follows the command, rate-limited (``max_accel``) and bounded (``max_speed``);
-2. reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position ``r0 + A r_i`` (Eq. 1),
-   velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
+2. the shoes' reference points ``i`` sit at arc length ``phase + i L / N`` on the orbit; world position
+   ``r0 + A r_i`` (Eq. 1), velocity ``v0 + omega x (A r_i) + u A t_i`` (Eq. 2, the rigid-body term taken about the CG);
 3. contacts against each crawler's own terrain (``terrain.py``: a profile of straight segments, padded across the
    batch, the segments near the crawler found with one cell-table lookup): every reference point by the terrain's
    point query (depth, normal and surface of the nearest face; smooth at convex corners, so the normal never jumps
@@ -467,6 +468,95 @@ def advance_serial(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, co
     for b in range(state.shape[0]):
         _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                      feats, cst, out, status, acc)  # fmt: skip
+
+
+@nb.njit(cache=True)
+def advance_record(n_rec, every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                   feats, cst, out, status, rec, max_pitch):  # fmt: skip
+    """Crawler 0: ``n_rec`` times advance ``every`` substeps and record (x, z, pitch, vx, vz, omega, belt speed)
+    into ``rec[i]``; stops after a record with |pitch| > ``max_pitch`` or when the crawler diverges (its record
+    is then not written). Returns the number of records written. (``simulate``'s loop, without Python per
+    record.)"""
+    acc = np.zeros(N_ACC)
+    for i in range(n_rec):
+        _advance_one(0, every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                     feats, cst, out, status, acc)  # fmt: skip
+        if status[0] != 0:
+            return i
+        for q in range(6):
+            rec[i, q] = state[0, q]
+        rec[i, 6] = belt[0, 1]
+        if abs(state[0, 2]) > max_pitch:
+            return i + 1
+    return n_rec
+
+
+@nb.njit(cache=True)
+def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table, feats, cst, depth):
+    """(B, N + E) contact depths [m] of the current state (the shoes at their current belt phase by the terrain's
+    point query, then the convex corners in the edge slots the next substep would give them), with the kernel's
+    geometry; <= 0 is no contact. For diagnostics (``mechanical_energy``)."""
+    m_tab = table.shape[0] - 1
+    n_edge = eslot.shape[1]
+    n_pts = depth.shape[1] - n_edge
+    for b in range(state.shape[0]):
+        cb = cst[b]
+        length = cb[C_LEN]
+        rmax = cb[C_RMAX]
+        ox = cb[C_OX]
+        oz = cb[C_OZ]
+        scale = m_tab / length
+        spacing = length / n_pts
+        x, z, th = state[b, 0], state[b, 1], state[b, 2]
+        c, s = math.cos(th), math.sin(th)
+        sg = segs[b]
+        cr = cors[b]
+        lo, hi = segment_window(cells[b], ncell[b], x0[b], nseg[b], sg, x - rmax - DEPTH_WINDOW,
+                                x + rmax + DEPTH_WINDOW)  # fmt: skip
+        ztop = window_top(sg, lo, hi)
+        for i in range(n_pts):
+            si = belt[b, 0] + i * spacing
+            if si >= length:
+                si -= length
+            ui = si * scale
+            j = int(ui)
+            if j >= m_tab:
+                j = m_tab - 1
+            f = ui - j
+            lx = table[j, 0] * (1.0 - f) + table[j + 1, 0] * f + ox
+            lz = table[j, 1] * (1.0 - f) + table[j + 1, 1] * f + oz
+            depth[b, i] = point_query(x + c * lx - s * lz, z + s * lx + c * lz, sg, cr, lo, hi, ztop)[0]
+        for q in range(n_edge):
+            depth[b, n_pts + q] = 0.0
+        used = 0
+        for sidx in range(lo, hi):
+            cid = int(sg[sidx, S_CB])
+            if cid < 0:
+                continue
+            rho = cr[cid, K_R]
+            ccx = cr[cid, K_CX] - x
+            ccz = cr[cid, K_CZ] - z
+            if ccx * ccx + ccz * ccz >= (rmax + rho) ** 2:
+                continue
+            qx = c * ccx + s * ccz - ox
+            qz = -s * ccx + c * ccz - oz
+            d = rho - _belt_closest(qx, qz, feats)[0]
+            if d <= 0.0:
+                continue
+            j = -1  # the slot the kernel would give this corner: its own, else the first free one
+            for q in range(n_edge):
+                if eslot[b, q] == cid:
+                    j = q
+                    break
+            if j < 0:
+                for q in range(n_edge):
+                    if eslot[b, q] < 0 and not (used >> q) & 1:
+                        j = q
+                        break
+            if j < 0:
+                continue
+            used |= 1 << j
+            depth[b, n_pts + j] = d
 
 
 @nb.njit(cache=True)

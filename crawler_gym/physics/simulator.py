@@ -110,7 +110,7 @@ class BatchSimulator:
         incline = check_range("incline", incline, -math.pi / 2, math.pi / 2, low_open=True, high_open=True)
         self.batch_size = int(batch_size)
         self.orbit: Orbit = build_orbit(self.params.geometry)
-        self.n_points = self.params.geometry.n_points
+        self.n_shoes = self.params.geometry.n_shoes
         self._radius = float(np.hypot(*self.orbit.table[:, :2].T).max())
         row = kernel.pack_constants(self.params, self.orbit.length, self._radius, incline)
         # Per-crawler constants (B, N_CONST): every row the nominal crawler until ``set_crawler`` overrides it.
@@ -119,19 +119,20 @@ class BatchSimulator:
         g = self.params.geometry
         self._cg_nominal = np.array([g.cg_forward, g.cg_up])
         self._cg = np.tile(self._cg_nominal, (self.batch_size, 1))  # per-crawler CG in the belt geometry's frame
-        # Reference points at belt phase 0 in the nominal body frame (the static rest solve of ``place``).
-        self._pts0 = np.ascontiguousarray(self.orbit.sample(self.orbit.length / self.n_points
-                                                            * np.arange(self.n_points))[0])  # fmt: skip
+        # Track shoes at belt phase 0 in the nominal body frame (the static rest solve of ``place``).
+        self._pts0 = np.ascontiguousarray(self.orbit.sample(self.orbit.length / self.n_shoes
+                                                            * np.arange(self.n_shoes))[0])  # fmt: skip
         self._check_stability(np.arange(self.batch_size))
         self.table = np.ascontiguousarray(self.orbit.table)
         self.feats = np.ascontiguousarray(self.orbit.features)
         if isinstance(edge_slots, bool) or not isinstance(edge_slots, (int, np.integer)) or not 1 <= edge_slots <= 62:
             raise ValueError(f"edge_slots must be an int in [1, 62], got {edge_slots!r}")
-        b, n, e = self.batch_size, self.n_points, int(edge_slots)
+        b, n, e = self.batch_size, self.n_shoes, int(edge_slots)
         self.edge_slots = e
         self.state = np.zeros((b, 6))  # x, z, pitch, vx, vz, omega (CG, world frame)
         self.belt = np.zeros((b, 3))  # phase [m], speed [m/s], command [m/s]
-        # Contact slots: the N reference points, then ``edge_slots`` convex terrain corners against the belt surface.
+        # Contact slots: the N track shoes (one reference point each), then ``edge_slots`` convex terrain corners
+        # against the belt surface.
         self.xi = np.zeros((b, n + e))  # tangential displacement of each contact [m]
         self.contact = np.zeros((b, n + e), dtype=np.int8)
         self.contact_normal = np.zeros((b, n + e, 2))  # terrain normal of each point contact at its last substep
@@ -150,10 +151,19 @@ class BatchSimulator:
     def dt(self) -> float:
         return self.params.dt
 
+    @property
+    def n_points(self) -> int:
+        """Alias of ``n_shoes`` (the former name, still read by ``envs/rendering.py``)."""
+        return self.n_shoes
+
     def _ids(self, idx) -> np.ndarray:
         if idx is None:
             return np.arange(self.batch_size)
-        ids = np.arange(self.batch_size)[idx] if isinstance(idx, slice) else np.asarray(idx, dtype=int).reshape(-1)
+        arr = np.asarray(idx)
+        if isinstance(idx, slice) or arr.dtype == bool:  # a slice or a boolean mask over the batch
+            ids = np.arange(self.batch_size)[idx]
+        else:
+            ids = arr.astype(int).reshape(-1)
         if np.any((ids < 0) | (ids >= self.batch_size)):
             raise ValueError(f"idx must index crawlers 0..{self.batch_size - 1}, got {ids.tolist()}")
         return ids
@@ -201,8 +211,9 @@ class BatchSimulator:
     def stability_numbers(self) -> np.ndarray:
         """(B,) ``parameters.stability_number`` of each crawler (its mass and k, the shared dt)."""
         c, p = self.params.contact, self.params
-        return np.array([stability_number(m, k, c.n, c.length_unit, p.gravity, p.dt)
-                         for m, k in self.cst[:, [kernel.C_MASS, kernel.C_K]]])  # fmt: skip
+        pairs, inverse = np.unique(self.cst[:, [kernel.C_MASS, kernel.C_K]], axis=0, return_inverse=True)
+        vals = np.array([stability_number(m, k, c.n, c.length_unit, p.gravity, p.dt) for m, k in pairs])
+        return vals[inverse.reshape(-1)]
 
     def _check_stability(self, ids: np.ndarray) -> None:
         s = self.stability_numbers()[ids]
@@ -420,12 +431,12 @@ class BatchSimulator:
         return self._to_world(self.orbit.front_axle[None] + self.body_offset[:, None])[:, 0]
 
     def point_offsets(self) -> np.ndarray:
-        """(B, N) arc lengths of the reference points along the orbit."""
-        spacing = self.orbit.length / self.n_points
-        return (self.belt[:, :1] + spacing * np.arange(self.n_points)[None]) % self.orbit.length
+        """(B, N) arc lengths of the track shoes along the orbit."""
+        spacing = self.orbit.length / self.n_shoes
+        return (self.belt[:, :1] + spacing * np.arange(self.n_shoes)[None]) % self.orbit.length
 
     def points_world(self) -> np.ndarray:
-        """(B, N, 2) world positions of the belt reference points."""
+        """(B, N, 2) world positions of the track shoes (their reference points)."""
         pos, _ = self.orbit.sample(self.point_offsets())
         pos = pos + self.body_offset[:, None]
         c, s = np.cos(self.state[:, 2])[:, None], np.sin(self.state[:, 2])[:, None]
@@ -440,7 +451,7 @@ class BatchSimulator:
 
     @property
     def normal_forces(self) -> np.ndarray:
-        """(B, N + 1) normal contact forces of the last substep [N] (reference points, then the step edge)."""
+        """(B, N + 1) normal contact forces of the last substep [N] (track shoes, then the step edge)."""
         return self.out[:, :, kernel.O_FN].copy()
 
     @property
@@ -448,7 +459,7 @@ class BatchSimulator:
         return self.out[:, :, kernel.O_FT].copy()
 
     def contact_forces_world(self) -> np.ndarray:
-        """(B, N + 1, 2) world contact force vectors of the last substep [N] (reference points, then the edge)."""
+        """(B, N + 1, 2) world contact force vectors of the last substep [N] (track shoes, then the edge)."""
         o = self.out
         fn, ft, nx, nz = o[..., kernel.O_FN], o[..., kernel.O_FT], o[..., kernel.O_NX], o[..., kernel.O_NZ]
         return np.stack([fn * nx + ft * nz, fn * nz - ft * nx], axis=-1)
@@ -457,29 +468,63 @@ class BatchSimulator:
         """(B, 2) summed contact force of the last substep [N]."""
         return self.contact_forces_world().sum(axis=1)
 
+    def contact_depths(self) -> np.ndarray:
+        """(B, N + E) contact depths of the current state [m] (track shoes, then the edge slots; <= 0: none)."""
+        depth = np.zeros((self.batch_size, self.n_shoes + self.edge_slots))
+        tb = self.tb
+        kernel.contact_depths(self.state, self.belt, self.edge_corner, tb.segs, tb.nseg, tb.corners, tb.cells,
+                              tb.ncell, tb.x0, self.table, self.feats, self.cst, depth)  # fmt: skip
+        return depth
+
     def mechanical_energy(self) -> np.ndarray:
-        """(B,) kinetic + gravitational + elastic (normal and tangential contact springs) energy [J]."""
+        """(B,) kinetic + gravitational + elastic energy [J] of the current state, all taken after the last substep:
+        the normal springs at the current contact depths, the tangential springs of the contacts that stay closed
+        (their ``xi`` carries on; a contact that opens or is new has none). Belt stopped, it never rises except by
+        a bounded, dt-shrinking amount on a substep in which a contact opens (tests/test_physics_energy.py)."""
         cst = self.cst
         m, inertia = cst[:, kernel.C_MASS], cst[:, kernel.C_INERTIA]
         v = self.state[:, 3:6]
         kin = 0.5 * m * (v[:, 0] ** 2 + v[:, 1] ** 2) + 0.5 * inertia * v[:, 2] ** 2
         grav = -m * (cst[:, kernel.C_GX] * self.state[:, 0] + cst[:, kernel.C_GZ] * self.state[:, 1])
-        k, n = cst[:, kernel.C_K, None], self.params.contact.n
-        active = self.out[..., kernel.O_DEPTH] > 0
-        el = k / (n + 1) * (
-            np.abs(self.out[..., kernel.O_DEPTH]) ** (n + 1) + np.abs(self.out[..., kernel.O_XI]) ** (n + 1)
-        )
-        return kin + grav + np.where(active, el, 0.0).sum(axis=1)
+        k, n, unit = cst[:, kernel.C_K, None], self.params.contact.n, self.params.contact.length_unit
+        depth = self.contact_depths()
+        active = depth > 0.0
+        held = active & (self.contact != FREE)
+        # Energy of the law k (d / unit)^n integrated over d: k unit / (n + 1) (d / unit)^(n + 1).
+        normal = np.where(active, k * unit / (n + 1) * (np.abs(depth) / unit) ** (n + 1), 0.0)
+        tang = np.where(held, k * unit / (n + 1) * (np.abs(self.xi) / unit) ** (n + 1), 0.0)
+        return kin + grav + (normal + tang).sum(axis=1)
+
+    def climb_outline(self) -> np.ndarray:
+        """(B, K, 2) body-frame belt outline that the climb criterion tests (128 segments of the orbit)."""
+        body = self.orbit.table[:: max(1, (self.orbit.table.shape[0] - 1) // 128), :2]
+        return body[None] + self.body_offset[:, None]
 
     def climbed(self, tol: float = 0.03) -> np.ndarray:
         """(B,) bool: the ``Trajectory.climbed`` criterion (see ``simulate``)."""
-        outline = self.outline_world(128)
-        sx, sh = self.scen[:, 0], self.scen[:, 1]
-        beyond = outline[..., 0].min(axis=1) > sx
-        on_top = outline[..., 1].min(axis=1) > sh - tol
-        level = np.abs(self.state[:, 2]) < math.radians(6.0)
-        settled = (np.abs(self.state[:, 5]) < 0.3) & (np.abs(self.state[:, 4]) < 0.05)
-        return beyond & on_top & level & settled & (sh > 0)
+        st = self.state
+        return climb_criterion(self.climb_outline(), st[:, 0], st[:, 1], st[:, 2], st[:, 4], st[:, 5],
+                               self.scen[:, 0], self.scen[:, 1], tol)  # fmt: skip
+
+
+def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: float = 0.03) -> np.ndarray:
+    """(R,) bool: every point of the body-frame ``outline`` ((R, K, 2) or (1, K, 2)) at the poses (x, z, pitch) is
+    beyond the step face and above ``step_height - tol``, level (|pitch| < 6 deg) and settled (|omega| < 0.3 rad/s,
+    |vz| < 0.05 m/s), on a real step (height > 0). Shared by ``BatchSimulator.climbed`` and ``simulate``."""
+    level = np.abs(pitch) < math.radians(6.0)
+    settled = (np.abs(omega) < 0.3) & (np.abs(vz) < 0.05)
+    ok = level & settled & (step_height > 0)
+    if ok.any():  # a necessary condition first: one outline point beyond the face (cheap, rules out the approach)
+        one = outline[..., 0, :]
+        ok &= x + np.cos(pitch) * one[..., 0] - np.sin(pitch) * one[..., 1] > step_x
+    if not ok.any():  # the full outline test is the costly part: only where the rest can hold
+        return ok
+    c, s = np.cos(pitch)[:, None], np.sin(pitch)[:, None]
+    wx = x[:, None] + c * outline[..., 0] - s * outline[..., 1]
+    wz = z[:, None] + s * outline[..., 0] + c * outline[..., 1]
+    beyond = wx.min(axis=1) > step_x
+    on_top = wz.min(axis=1) > step_height - tol
+    return beyond & on_top & ok
 
 
 def raise_diverged(status: np.ndarray, what: str = "batch entries") -> None:
@@ -514,7 +559,9 @@ def settled_pose(params: CrawlerParams | None = None) -> tuple[float, float]:
     key = replace(p, ground_friction=DEFAULT_PARAMS.ground_friction, step_friction=DEFAULT_PARAMS.step_friction)
     if key in _SETTLED:
         return _SETTLED[key]
-    sim = BatchSimulator(1, key)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)  # the simulator asking for this pose has warned already
+        sim = BatchSimulator(1, key)
     z_touch = -float(sim.orbit.table[:, 1].min())
     sim.state[:] = 0.0
     sim.state[0, 1] = z_touch
