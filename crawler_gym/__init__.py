@@ -41,6 +41,18 @@ def _register_envs() -> None:
                 max_episode_steps=_MAX_EPISODE_STEPS,
                 kwargs=kwargs,
             )
+    # The terrain envs: one entry point, the task picked by ``kind`` (crawler_gym.envs.crawler_terrain).
+    from .envs.crawler_terrain import MAX_EPISODE_STEPS as terrain_steps
+
+    for env_id, kind in (("CrawlerStairs-v0", "stairs"), ("CrawlerTerrain-v0", "course")):
+        if env_id not in registry:
+            register(
+                id=env_id,
+                entry_point="crawler_gym.envs.crawler_terrain:CrawlerTerrainEnv",
+                vector_entry_point="crawler_gym.envs.crawler_terrain:CrawlerTerrainVectorEnv",
+                max_episode_steps=terrain_steps[kind],
+                kwargs={"kind": kind},
+            )
 
 
 _register_envs()

@@ -1,0 +1,420 @@
+"""The batch-first task behind ``CrawlerStairs-v0`` and ``CrawlerTerrain-v0`` (see ``crawler_terrain.py``).
+
+``TerrainTask(num, config)`` owns one ``BatchSimulator(num)`` whose crawlers each drive on their own
+``crawler_gym.physics.terrain.Terrain`` (``BatchSimulator.set_terrain``): a flight of stairs (``kind="stairs"``)
+or a seeded procedural course (``kind="course"``). Scenario draws, observation (proprioception plus a forward
+height scan), reward terms and episode ends are written once for the batch; the single env is its batch of one and
+the vector env its batch of ``num_envs``. The curriculum (``curriculum.py``) sets each crawler's level before its
+reset; the level picks the episode's difficulty.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import gymnasium as gym
+import numba as nb
+import numpy as np
+from gymnasium import spaces
+
+from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams
+from ..physics import terrain as terrain_mod
+from ..physics.parameters import check_range
+from ..physics.simulator import climb_criterion
+from ..physics.terrain import CELL_WIDTH, S_AX, S_AZ, S_BX, S_BZ
+from .crawler_step import UnknownArgumentError, _range, coerce_dataclass
+
+KINDS = ("stairs", "course")
+#: Reward terms, in the order of ``TerrainTask.step``'s ``terms`` columns (those of ``CrawlerStep-v0``).
+REWARD_TERMS = ("forward", "height", "ctrl", "success", "failure")
+REWARD_WEIGHTS = ("forward_reward_weight", "height_reward_weight", "ctrl_cost_weight", "success_reward",
+                  "failure_penalty")  # fmt: skip
+FAIL_FLAGS = ("tipped", "backed_off", "diverged")
+#: Per-episode values (reset ``info`` and every step's ``info``), by kind. ``level``: the curriculum level.
+SCENARIO_KEYS = {
+    "stairs": ("n_steps", "rise", "run", "start_gap", "level"),
+    "course": ("course_seed", "difficulty", "goal_x", "level"),
+}
+#: Proprioceptive components (the step env's indices 0-5, then the CG height above the terrain under it).
+PROPRIO_NAMES = ("pitch", "pitch_rate", "v_forward", "v_up", "command", "belt_speed", "cg_height")
+PROPRIO_LOW = np.array([-math.pi, -10.0, -2.0, -2.0, -1.0, -1.0, 0.0])
+PROPRIO_HIGH = np.array([math.pi, 10.0, 2.0, 2.0, 1.0, 1.0, 1.0])
+PROPRIO_NOISY = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0])
+#: Height-scan readings are clipped to +/- this [m] (a 1.5 m scan over 30 deg slopes spans < 0.9 m).
+SCAN_LIMIT = 1.5
+#: Open: an edge slot per convex corner the belt can touch at once; a 0.25 m stair run puts 3 under the 0.66 m
+#: belt, a course's ditch and step corners up to 4: 6 leaves margin (an overflow ends the episode as diverged).
+EDGE_SLOTS = 6
+#: Where the crawler's CG starts [m] and where the stairs' or course's first feature is measured from.
+START_X = 0.0
+STAIRS_N_LIMITS = (1, 20)
+RESET_OPTIONS = {"stairs": ("n_steps", "rise", "run", "start_gap", "level"),
+                 "course": ("course_seed", "difficulty", "level")}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TerrainTaskConfig:
+    """The validated constructor arguments of the terrain envs (one home of their defaults; see the Arguments table
+    of ``crawler_terrain.py``). ``kind`` selects the task; the other kind's fields are ignored."""
+
+    kind: str = "stairs"
+    frame_skip: int = 20
+    # Stairs (issue 8: rise 0.10-0.20 m, building codes ~0.18-0.20 m max; run from ~0.25 m).
+    n_steps_range: tuple[int, int] = (3, 5)
+    rise_range: tuple[float, float] = (0.10, 0.20)
+    run_range: tuple[float, float] = (0.25, 0.45)
+    start_gap_range: tuple[float, float] = (0.10, 0.35)
+    # Course.
+    difficulty: float | None = None  # None: drawn uniformly in difficulty_range (or set by the curriculum level)
+    difficulty_range: tuple[float, float] = (0.0, 1.0)
+    course_length: float = 5.0
+    course_start: float = 1.0
+    # Curriculum (curriculum.py): levels 0 .. n_levels - 1 map linearly onto rise_range / difficulty_range.
+    curriculum: bool = False
+    n_levels: int = 10
+    max_init_level: int = 0
+    # Observation.
+    scan_points: int = 16
+    scan_start: float = 0.1
+    scan_length: float = 1.4
+    scan_noise: float = 0.0
+    obs_noise: float = 0.0
+    # Rewards and episode ends (the step env's rules: 80 deg tip-over, 0.3 m back-off).
+    forward_reward_weight: float = 10.0
+    height_reward_weight: float = 10.0
+    ctrl_cost_weight: float = 0.01
+    success_reward: float = 10.0
+    failure_penalty: float = 10.0
+    max_pitch_deg: float = 80.0
+    max_backoff: float = 0.3
+    params: CrawlerParams = field(default=DEFAULT_PARAMS)
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        for name, lo, hi in (("frame_skip", 1, 10_000), ("n_levels", 2, 1000), ("scan_points", 1, 256)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+                raise ValueError(f"{name} must be an int in [{lo}, {hi}], got {v!r}")
+            object.__setattr__(self, name, int(v))
+        mil = self.max_init_level
+        if isinstance(mil, bool) or not isinstance(mil, (int, np.integer)) or not 0 <= mil < self.n_levels:
+            raise ValueError(f"max_init_level must be an int in [0, n_levels - 1 = {self.n_levels - 1}], got {mil!r}")
+        object.__setattr__(self, "max_init_level", int(mil))
+        try:
+            n_lo, n_hi = (v for v in self.n_steps_range)
+        except (TypeError, ValueError):
+            raise ValueError(f"n_steps_range must be an (int, int) pair, got {self.n_steps_range!r}") from None
+        for v in (n_lo, n_hi):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise ValueError(f"n_steps_range must be an (int, int) pair, got {self.n_steps_range!r}")
+        if not STAIRS_N_LIMITS[0] <= n_lo <= n_hi <= STAIRS_N_LIMITS[1]:
+            raise ValueError(f"n_steps_range must satisfy {STAIRS_N_LIMITS[0]} <= low <= high <= "
+                             f"{STAIRS_N_LIMITS[1]}, got {self.n_steps_range!r}")  # fmt: skip
+        object.__setattr__(self, "n_steps_range", (int(n_lo), int(n_hi)))
+        for name, limits in (("rise_range", (0.001, 0.5)), ("run_range", (0.05, 5.0)), ("start_gap_range", (0.0, 1.0)),
+                             ("difficulty_range", (0.0, 1.0))):  # fmt: skip
+            object.__setattr__(self, name, _range(name, getattr(self, name), limits))
+        if self.difficulty is not None:
+            object.__setattr__(self, "difficulty", check_range("difficulty", self.difficulty, 0.0, 1.0))
+        object.__setattr__(self, "course_length", check_range("course_length", self.course_length, 1.0, 100.0))
+        object.__setattr__(self, "course_start", check_range("course_start", self.course_start, 0.5, 10.0))
+        object.__setattr__(self, "scan_start", check_range("scan_start", self.scan_start, -1.0, 2.0))
+        object.__setattr__(self, "scan_length", check_range("scan_length", self.scan_length, 0.0, 3.0))
+        for name in ("scan_noise", "obs_noise"):
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 10.0))
+        if not isinstance(self.curriculum, (bool, np.bool_)):
+            raise ValueError(f"curriculum must be a bool, got {self.curriculum!r}")
+        for name in REWARD_WEIGHTS:
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 1e6))
+        object.__setattr__(self, "max_pitch_deg", check_range("max_pitch_deg", self.max_pitch_deg, 1.0, 180.0))
+        object.__setattr__(self, "max_backoff", check_range("max_backoff", self.max_backoff, 0.0, 10.0))
+        if self.params is None:
+            object.__setattr__(self, "params", DEFAULT_PARAMS)
+        object.__setattr__(self, "params", coerce_dataclass(self.params, CrawlerParams, "params"))
+
+    @classmethod
+    def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str = "TerrainTaskConfig") -> TerrainTaskConfig:
+        allowed = [f.name for f in fields(cls)]
+        for key in kwargs:
+            if key not in allowed:
+                raise UnknownArgumentError(f"{owner} got an unknown argument {key!r}; allowed: {', '.join(allowed)}")
+        return cls(**kwargs)
+
+    @property
+    def control_dt(self) -> float:
+        return self.frame_skip * self.params.dt
+
+    @property
+    def render_fps(self) -> int | float:
+        fps = 1.0 / self.control_dt
+        return int(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps
+
+    @property
+    def obs_size(self) -> int:
+        return len(PROPRIO_NAMES) + self.scan_points
+
+    def level_value(self, level: int | np.ndarray) -> np.ndarray:
+        """The curriculum level's fraction in [0, 1] (level / (n_levels - 1))."""
+        return np.asarray(level, dtype=float) / (self.n_levels - 1)
+
+
+def make_spaces(config: TerrainTaskConfig) -> tuple[spaces.Box, spaces.Box]:
+    """The single env's (observation_space, action_space)."""
+    k = config.scan_points
+    low = np.concatenate([PROPRIO_LOW, np.full(k, -SCAN_LIMIT)]).astype(np.float32)
+    high = np.concatenate([PROPRIO_HIGH, np.full(k, SCAN_LIMIT)]).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32), spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+
+def parse_options(options: Mapping[str, Any] | None, config: TerrainTaskConfig) -> dict[str, Any]:
+    """Validated reset options of ``config.kind`` (one-line ``ValueError`` naming an unknown key or a bad value)."""
+    if options is None:
+        return {}
+    allowed = RESET_OPTIONS[config.kind]
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options must be a dict with keys from {allowed}, got {options!r}")
+    out: dict[str, Any] = {}
+    for key, value in options.items():
+        if key not in allowed:
+            raise ValueError(f"unknown reset option {key!r} for kind {config.kind!r}; allowed: {', '.join(allowed)}")
+        if key in ("n_steps", "level", "course_seed"):
+            hi = {"n_steps": STAIRS_N_LIMITS[1], "level": config.n_levels - 1, "course_seed": 2**31 - 1}[key]
+            lo = 1 if key == "n_steps" else 0
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+                raise ValueError(f"options['{key}'] must be an int in [{lo}, {hi}], got {value!r}")
+            out[key] = int(value)
+        else:
+            limits = {"rise": (0.001, 0.5), "run": (0.05, 5.0), "start_gap": (0.0, 1.0), "difficulty": (0.0, 1.0)}[key]
+            out[key] = check_range(f"options['{key}']", value, *limits)
+    return out
+
+
+# ------------------------------------------------------------------------------------------ compiled helpers
+@nb.njit(cache=True)
+def terrain_heights(segs, nseg, cells, ncell, x0, xs, out):
+    """``out[b, k]``: height of crawler ``b``'s packed terrain at ``xs[b, k]`` (at a vertical face: the height just
+    beyond it), through the cell index (``terrain.segment_window``), as ``Terrain.height`` computes it."""
+    for b in range(xs.shape[0]):
+        sg = segs[b]
+        for k in range(xs.shape[1]):
+            x = xs[b, k]
+            c = int(math.floor((x - x0[b]) / CELL_WIDTH))
+            if c < 0:
+                lo = 0
+            elif c >= ncell[b]:
+                lo = cells[b, ncell[b] - 1]
+            else:
+                lo = cells[b, c]
+            while lo > 0 and sg[lo, S_AX] > x:
+                lo -= 1
+            while lo < nseg[b] - 1 and sg[lo, S_BX] < x:
+                lo += 1
+            z = sg[lo, S_BZ]
+            s = lo
+            while s < nseg[b]:  # the last segment that starts at or before x (vertical faces: the far side)
+                if sg[s, S_AX] > x:
+                    break
+                ax, bx = sg[s, S_AX], sg[s, S_BX]
+                if bx > ax:
+                    f = min(max((x - ax) / (bx - ax), 0.0), 1.0)
+                    z = sg[s, S_AZ] + f * (sg[s, S_BZ] - sg[s, S_AZ])
+                else:
+                    z = sg[s, S_BZ]
+                s += 1
+            out[b, k] = z
+
+
+@nb.njit(cache=True)
+def _observe(state, belt, cmd, inv_umax, ground, scan, obs):
+    """Raw (B, 7 + K) observations: proprioception, CG height above ``ground`` (B,), then ``scan`` (B, K) terrain
+    heights minus the CG height."""
+    k = scan.shape[1]
+    for b in range(state.shape[0]):
+        z, th, vx, vz = state[b, 1], state[b, 2], state[b, 3], state[b, 4]
+        c, s = math.cos(th), math.sin(th)
+        obs[b, 0] = th
+        obs[b, 1] = state[b, 5]
+        obs[b, 2] = c * vx + s * vz
+        obs[b, 3] = -s * vx + c * vz
+        obs[b, 4] = cmd[b] * inv_umax
+        obs[b, 5] = belt[b, 1] * inv_umax
+        obs[b, 6] = z - ground[b]
+        for j in range(k):
+            obs[b, 7 + j] = scan[b, j] - z
+
+
+class TerrainTask:
+    """``num`` crawlers on their own terrains, batch-first; see the module docstring."""
+
+    def __init__(self, num: int, config: TerrainTaskConfig) -> None:
+        self.num = int(num)
+        self.config = c = config
+        self.sim = BatchSimulator(self.num, c.params, edge_slots=EDGE_SLOTS)
+        self.max_speed = c.params.motor.max_speed
+        self.keys = SCENARIO_KEYS[c.kind]
+        self.scenario = np.zeros((self.num, len(self.keys)))
+        self.levels = np.zeros(self.num, dtype=np.int64)
+        self.terrains: list[terrain_mod.Terrain | None] = [None] * self.num
+        # Stairs: (x of the last face, top height) for the success test; course: goal x.
+        self.goal = np.zeros((self.num, 2))
+        self.x_start = np.zeros(self.num)
+        self.prev = np.zeros((self.num, 2))
+        self._act = np.zeros(self.num)
+        self._cmd = np.zeros(self.num)
+        self._weights = np.array([getattr(c, n) for n in REWARD_WEIGHTS])
+        self._max_pitch = math.radians(c.max_pitch_deg)
+        self.scan_offsets = c.scan_start + np.linspace(0.0, c.scan_length, c.scan_points)
+        self._xs = np.zeros((self.num, c.scan_points + 1))
+        self._h = np.zeros((self.num, c.scan_points + 1))
+        self._raw = np.zeros((self.num, c.obs_size))
+        low, high = make_spaces(c)[0].low, make_spaces(c)[0].high
+        self._low, self._high = low.astype(np.float64), high.astype(np.float64)
+        self._noise = np.concatenate([PROPRIO_NOISY * c.obs_noise, np.full(c.scan_points, c.scan_noise)])
+        self.noisy = bool(self._noise.any())
+        # Front-most belt point ahead of the CG at rest on flat ground [m] (the stairs' start gap is measured from it).
+        probe = BatchSimulator(1, c.params)
+        probe.place(step_x=100.0, step_height=0.0)
+        self.front = float(probe.outline_world(256)[0, :, 0].max() - probe.state[0, 0])
+        self._outline = self.sim.climb_outline()
+
+    # ------------------------------------------------------------------------------------------ scenario
+    def draw(self, rng: np.random.Generator, opts: Mapping[str, Any], level: int) -> np.ndarray:
+        """One episode's scenario row (``self.keys`` order) from ``rng``; the draws happen always, in the same
+        order, so options and the curriculum do not shift later draws. With the curriculum on, the level fixes the
+        rise (stairs) or the difficulty (course); options override both."""
+        c = self.config
+        level = int(opts.get("level", level))
+        frac = float(c.level_value(level))
+        if c.kind == "stairs":
+            n = int(rng.integers(c.n_steps_range[0], c.n_steps_range[1] + 1))
+            rise = rng.uniform(*c.rise_range)
+            run = rng.uniform(*c.run_range)
+            gap = rng.uniform(*c.start_gap_range)
+            if c.curriculum:
+                rise = c.rise_range[0] + frac * (c.rise_range[1] - c.rise_range[0])
+            n = opts.get("n_steps", n)
+            rise, run, gap = opts.get("rise", rise), opts.get("run", run), opts.get("start_gap", gap)
+            return np.array([n, rise, run, gap, level], dtype=float)
+        seed = int(rng.integers(0, 2**31 - 1))
+        d = rng.uniform(*c.difficulty_range)
+        if c.curriculum:
+            d = c.difficulty_range[0] + frac * (c.difficulty_range[1] - c.difficulty_range[0])
+        elif c.difficulty is not None:
+            d = c.difficulty
+        seed, d = opts.get("course_seed", seed), opts.get("difficulty", d)
+        return np.array([seed, d, c.course_start + c.course_length, level], dtype=float)
+
+    def build_terrain(self, row: np.ndarray) -> terrain_mod.Terrain:
+        c = self.config
+        if c.kind == "stairs":
+            n, rise, run, gap = int(row[0]), float(row[1]), float(row[2]), float(row[3])
+            return terrain_mod.stairs(START_X + self.front + gap, n, rise, run)
+        return terrain_mod.procedural_course(int(row[0]), float(row[1]), c.course_length, start=c.course_start)
+
+    def reset(self, ids: np.ndarray, rows: np.ndarray) -> None:
+        """Start crawlers ``ids`` at rest on their new terrains (``rows``: ``draw`` results)."""
+        ids = np.asarray(ids, dtype=int)
+        terrains = [self.build_terrain(r) for r in rows]
+        self.sim.set_terrain(terrains, ids)
+        self.sim.place(None, None, idx=ids, x0=START_X, keep_terrain=True)
+        self.scenario[ids] = rows
+        self.levels[ids] = rows[:, -1].astype(np.int64)
+        for i, t in zip(ids, terrains, strict=True):
+            self.terrains[int(i)] = t
+        if self.config.kind == "stairs":
+            n, rise, run, gap = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+            self.goal[ids, 0] = START_X + self.front + gap + (n - 1) * run
+            self.goal[ids, 1] = n * rise
+        else:
+            self.goal[ids, 0] = rows[:, 2]
+        self.x_start[ids] = self.sim.state[ids, 0]
+        self.prev[ids] = self.sim.state[ids, :2]
+        self._act[ids] = 0.0
+        self._cmd[ids] = 0.0
+
+    # -------------------------------------------------------------------------------------- observation
+    def observe(self, rngs: Sequence[np.random.Generator] | None = None, ids: np.ndarray | None = None) -> np.ndarray:
+        sim = self.sim
+        tb = sim.tb
+        self._xs[:, 0] = sim.state[:, 0]
+        self._xs[:, 1:] = sim.state[:, :1] + self.scan_offsets
+        terrain_heights(tb.segs, tb.nseg, tb.cells, tb.ncell, tb.x0, self._xs, self._h)
+        _observe(sim.state, sim.belt, self._cmd, 1.0 / self.max_speed, self._h[:, 0], self._h[:, 1:], self._raw)
+        raw = self._raw if ids is None else self._raw[ids]
+        if self.noisy:
+            if rngs is None or len(rngs) != raw.shape[0]:
+                raise ValueError("observe: sensor noise needs one generator per returned observation")
+            for j, rng in enumerate(rngs):
+                raw[j] += rng.normal(0.0, 1.0, size=raw.shape[1]) * self._noise
+        return np.clip(raw, self._low, self._high).astype(np.float32)
+
+    # ----------------------------------------------------------------------------------------------- step
+    def step(self, act: np.ndarray, active: np.ndarray | None = None):
+        """Apply the clipped normalised commands ``act`` (B,) and advance ``frame_skip`` substeps. Returns reward,
+        terminated, success, terms (B, 5) as ``REWARD_TERMS``, flags (B, 3) as ``FAIL_FLAGS``."""
+        sim, c = self.sim, self.config
+        self._act[:] = act
+        self._cmd[:] = self._act * self.max_speed
+        sim.belt[:, 2] = self._act * sim.crawler_values("max_speed")
+        sim.advance(c.frame_skip, check=False)  # a diverged crawler fails its episode instead of raising
+        st = sim.state
+        x, z, th = st[:, 0], st[:, 1], st[:, 2]
+        w = self._weights
+        terms = np.zeros((self.num, len(REWARD_TERMS)))
+        terms[:, 0] = w[0] * (x - self.prev[:, 0])
+        terms[:, 1] = w[1] * (z - self.prev[:, 1])
+        terms[:, 2] = -w[2] * self._act**2
+        self.prev[:, 0], self.prev[:, 1] = x, z
+        diverged = sim.status != 0
+        tipped = (np.abs(th) > self._max_pitch) & ~diverged
+        backed = (x < self.x_start - c.max_backoff) & ~diverged
+        flags = np.stack([tipped, backed, diverged], axis=1)
+        if c.kind == "stairs":
+            success = np.zeros(self.num, dtype=bool)
+            near = (x > self.goal[:, 0]) & ~diverged  # the CG past the last face: only then the costly test
+            if near.any():
+                sel = np.flatnonzero(near)
+                success[sel] = climb_criterion(self._outline[sel], x[sel], z[sel], th[sel], st[sel, 4], st[sel, 5],
+                                               self.goal[sel, 0], self.goal[sel, 1])  # fmt: skip
+        else:
+            success = (x >= self.goal[:, 0]) & ~diverged
+        failed = flags.any(axis=1) & ~success
+        terms[:, 3] = np.where(success, c.success_reward, 0.0)
+        terms[:, 4] = np.where(failed, -c.failure_penalty, 0.0)
+        if active is not None:
+            idle = ~active
+            terms[idle] = 0.0
+            flags[idle] = False
+            success = success & active
+            failed = failed & active
+        if diverged.any():
+            bad = np.flatnonzero(diverged if active is None else diverged & active).tolist()
+            if bad:
+                gym.logger.warn(f"TerrainTask: diverged (non-finite, impossible energy or out of edge slots) in "
+                                f"batch entries {bad}; ending their episodes")  # fmt: skip
+        return terms.sum(axis=1), success | failed, success, terms, flags
+
+    def episode_values(self) -> dict[str, np.ndarray]:
+        out = {key: self.scenario[:, k] for k, key in enumerate(self.keys)}
+        for key in ("n_steps", "course_seed", "level"):
+            if key in out:
+                out[key] = out[key].astype(np.int64)
+        return out
+
+    def scenario_info(self, i: int) -> dict[str, Any]:
+        return {k: (int(v[i]) if v.dtype.kind == "i" else float(v[i])) for k, v in self.episode_values().items()}
+
+    def step_info(self, i: int, success, terms, flags) -> dict[str, Any]:
+        sim = self.sim
+        info: dict[str, Any] = {"x_position": float(sim.state[i, 0]), "z_position": float(sim.state[i, 1]),
+                                "pitch": float(sim.state[i, 2]), "belt_speed": float(sim.belt[i, 1]),
+                                "time": float(sim.time[i])}  # fmt: skip
+        info.update({f"reward_{t}": float(terms[i, k]) for k, t in enumerate(REWARD_TERMS)})
+        info["is_success"] = bool(success[i])
+        info.update({f: bool(flags[i, k]) for k, f in enumerate(FAIL_FLAGS)})
+        info.update(self.scenario_info(i))
+        return info
