@@ -31,6 +31,7 @@ _M_PER_N = 0.001
 _SKY = (236, 242, 248)
 _TILE = (196, 186, 166)
 _CONCRETE = (150, 150, 150)
+_SLICK = (150, 175, 200)  # a low-friction patch
 _EDGE = (90, 90, 90)
 _BODY = (60, 64, 72)
 _BELT = (25, 25, 25)
@@ -81,6 +82,44 @@ class CrawlerRenderer:
         self.legend_rect: tuple[int, int, int, int] | None = None
         self._x_left: float | None = None
         self._scen: tuple[float, float] | None = None
+        self._z_base = 0.0  # world height drawn at the floor line [m] (general terrain: the height under the CG)
+
+    # ---------------------------------------------------------------------------------------------- terrain
+    def _draw_step(self, x_left: float, view: float, sx: float, sh: float) -> None:
+        """The step task's terrain: the floor, then the step as a block from the face to beyond the view."""
+        draw, surf = self.pg.draw, self.surface
+        floor = np.array([[x_left - 1, 0.0], [x_left + view + 1, 0.0], [x_left + view + 1, -5], [x_left - 1, -5]])
+        draw.polygon(surf, _TILE, self._px(floor, x_left))
+        if sh > 0:
+            step = np.array([[sx, -5.0], [sx, sh], [x_left + view + 1, sh], [x_left + view + 1, -5.0]])
+            draw.polygon(surf, _CONCRETE, self._px(step, x_left))
+            top = np.array([[sx, 0.0], [sx, sh], [x_left + view + 1, sh]])
+            draw.lines(surf, _EDGE, False, self._px(top, x_left), 2)
+        draw.line(surf, _EDGE, *self._px(np.array([[x_left - 1, 0.0], [min(sx, x_left + view + 1), 0.0]]), x_left), 2)
+
+    def _draw_terrain(self, terrain: Any, x_left: float, view: float) -> None:
+        """A general ``Terrain`` profile within the view: each segment a filled column down to below the frame,
+        coloured by its surface (concrete-like for mu_d >= 1, tile-like otherwise, darker for slippery
+        patches), and the profile line on top."""
+        draw, surf = self.pg.draw, self.surface
+        v = terrain.vertices
+        lo_x, hi_x = x_left - 0.5, x_left + view + 0.5
+        ext = np.vstack([[min(lo_x, v[0, 0] - 1.0), v[0, 1]], v, [max(hi_x, v[-1, 0] + 1.0), v[-1, 1]]])
+        surfaces = (terrain.surfaces[0], *terrain.surfaces, terrain.surfaces[-1])
+        bottom = self._z_base - 5.0
+        for k in range(len(ext) - 1):
+            (ax, az), (bx, bz) = ext[k], ext[k + 1]
+            if bx < lo_x or ax > hi_x or bx <= ax:
+                continue
+            mu = surfaces[k].mu_d
+            colour = _CONCRETE if mu >= 1.0 else (_TILE if mu >= 0.45 else _SLICK)
+            poly = np.array([[ax, bottom], [ax, az], [bx, bz], [bx, bottom]])
+            draw.polygon(surf, colour, self._px(poly, x_left))
+        keep = (ext[:, 0] >= lo_x - 2.0) & (ext[:, 0] <= hi_x + 2.0)
+        idx = np.flatnonzero(keep)
+        if len(idx) >= 1:
+            a, z = max(idx[0] - 1, 0), min(idx[-1] + 2, len(ext))
+            draw.lines(surf, _EDGE, False, self._px(ext[a:z], x_left), 2)
 
     # ---------------------------------------------------------------------------------------------- camera
     def _camera(self, cg_x: float, step_x: float) -> float:
@@ -97,7 +136,7 @@ class CrawlerRenderer:
     def _px(self, pts: np.ndarray, x_left: float) -> list[tuple[float, float]]:
         ground_px = self.height - 0.2 * self.height
         px = (pts[..., 0] - x_left) * self.scale
-        py = ground_px - pts[..., 1] * self.scale
+        py = ground_px - (pts[..., 1] - self._z_base) * self.scale
         return list(zip(px.tolist(), py.tolist(), strict=True))
 
     # ------------------------------------------------------------------------------------------------ draw
@@ -108,19 +147,17 @@ class CrawlerRenderer:
         draw = pg.draw
         sx, sh = float(sim.scen[b, 0]), float(sim.scen[b, 1])
         cg = sim.state[b, :2]
-        x_left = self._camera(float(cg[0]), sx)
         view = self.width / self.scale
+        terrain = sim.terrains[b]
         surf.fill(_SKY)
-
-        # Terrain: the floor, then the step as a block from the face to beyond the view.
-        floor = np.array([[x_left - 1, 0.0], [x_left + view + 1, 0.0], [x_left + view + 1, -5], [x_left - 1, -5]])
-        draw.polygon(surf, _TILE, self._px(floor, x_left))
-        if sh > 0:
-            step = np.array([[sx, -5.0], [sx, sh], [x_left + view + 1, sh], [x_left + view + 1, -5.0]])
-            draw.polygon(surf, _CONCRETE, self._px(step, x_left))
-            top = np.array([[sx, 0.0], [sx, sh], [x_left + view + 1, sh]])
-            draw.lines(surf, _EDGE, False, self._px(top, x_left), 2)
-        draw.line(surf, _EDGE, *self._px(np.array([[x_left - 1, 0.0], [min(sx, x_left + view + 1), 0.0]]), x_left), 2)
+        if terrain is None:  # the step task: camera fixed on the step while the crawler is in view
+            self._z_base = 0.0
+            x_left = self._camera(float(cg[0]), sx)
+            self._draw_step(x_left, view, sx, sh)
+        else:  # general terrain: the camera follows the crawler (and the terrain height under it)
+            x_left = float(cg[0]) - 0.4 * view
+            self._z_base = float(terrain.height(float(cg[0])))
+            self._draw_terrain(terrain, x_left, view)
 
         # Body: the belt outline filled, sprockets, belt line.
         outline = sim.outline_world(128)[b]
@@ -134,7 +171,6 @@ class CrawlerRenderer:
         draw.lines(surf, _BELT, True, poly, 3)
 
         # Reference points (contact state colours) and contact force arrows.
-        n = sim.n_points
         pts = self._px(sim.points_world()[b], x_left)
         state = sim.contact[b]
         for i, p in enumerate(pts):
@@ -142,7 +178,7 @@ class CrawlerRenderer:
             draw.circle(surf, colour, p, 3.0 if state[i] else 1.8)
         forces = sim.contact_forces_world()[b]
         out = sim.out[b]
-        for i in range(n + 1):
+        for i in range(out.shape[0]):  # the shoes, then every edge slot
             if out[i, kernel.O_FN] <= 0.0:
                 continue
             base = np.array([out[i, kernel.O_X], out[i, kernel.O_Z]])
@@ -224,7 +260,8 @@ class CrawlerRenderer:
             return
         line = (
             f"t {sim.time[b]:5.2f} s   belt {sim.belt[b, 1]:+.2f} m/s (cmd {sim.belt[b, 2]:+.2f})   "
-            f"pitch {math.degrees(sim.state[b, 2]):+5.1f} deg   step {1000 * sim.scen[b, 1]:.0f} mm"
+            f"pitch {math.degrees(sim.state[b, 2]):+5.1f} deg   "
+            + (f"step {1000 * sim.scen[b, 1]:.0f} mm" if sim.terrains[b] is None else f"x {sim.state[b, 0]:.2f} m")
         )
         if info and info.get("is_success"):
             line += "   CLIMBED"
