@@ -24,14 +24,16 @@ def test_level_rules():
     next_level(2, True, 10, a)
     next_level(2, False, 10, b)
     assert a.random() == b.random()
-    out = update_levels(np.array([0, 4, 9]), np.array([True, False, False]), 10, [np.random.default_rng(i) for i in range(3)])
+    rngs = [np.random.default_rng(i) for i in range(3)]
+    out = update_levels(np.array([0, 4, 9]), np.array([True, False, False]), 10, rngs)
     np.testing.assert_array_equal(out, [1, 3, 8])
 
 
 def test_levels_rise_after_successes_and_fall_after_failures_on_autoreset():
     """Easy flights driven at 0.3 m/s succeed (level up on each autoreset); sub-env 1 backs away (level down)."""
     env = CrawlerTerrainVectorEnv(2, kind="stairs", curriculum=True, max_init_level=3, n_steps_range=(1, 1),
-                                  rise_range=(0.05, 0.10), run_range=(0.3, 0.3), start_gap_range=(0.1, 0.1))  # fmt: skip
+                                  rise_range=(0.05, 0.10), run_range=(0.3, 0.3),
+                                  start_gap_range=(0.1, 0.1))  # fmt: skip
     _, info = env.reset(seed=0)
     start = env.levels.copy()
     np.testing.assert_allclose(info["rise"], 0.05 + 0.05 * start / 9, atol=1e-12)  # the level fixes the rise
@@ -100,6 +102,7 @@ def test_curriculum_callback_logs_the_mean_level_to_the_logger(tmp_path):
     assert len(cb.history) == 2  # one record per rollout
     levels = native.unwrapped.levels
     assert cb.history[-1][1] == pytest.approx(levels.mean())
-    rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
+    with open(tmp_path / "progress.csv") as fh:
+        rows = list(csv.DictReader(fh))
     assert float(rows[-1]["curriculum/mean_level"]) == pytest.approx(cb.history[-1][1])
     assert float(rows[-1]["curriculum/mean_difficulty"]) == pytest.approx(cb.history[-1][1] / 9)

@@ -3,6 +3,7 @@ autoreset modes, the height scan against the terrain's NumPy heights, success / 
 and a smoke training run of each through ``crawler_gym.training.train``."""
 
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -263,7 +264,8 @@ def test_smoke_training_through_crawler_gym_training(tmp_path, name):
     """A few thousand PPO steps on each env with its config (budgets shrunk), curriculum on."""
     from crawler_gym.training import train
 
-    cfg = yaml.safe_load(open(f"configs/ppo_{name}.yaml"))
+    with open(Path(__file__).resolve().parent.parent / "configs" / f"ppo_{name}.yaml") as fh:
+        cfg = yaml.safe_load(fh)
     cfg.update(n_envs=8, total_timesteps=2048, n_steps=128, batch_size=256, n_epochs=2, max_episode_steps=200,
                progress_bar=False, verbose=0)  # fmt: skip
     cfg["policy_kwargs"] = {"net_arch": [32, 32], "activation_fn": "tanh"}
