@@ -274,3 +274,33 @@ def test_smoke_training_through_crawler_gym_training(tmp_path, name):
     summary = train.train(cfg, tmp_path / "run")
     assert summary["num_timesteps"] == 2048
     assert (tmp_path / "run" / "model.zip").is_file()
+
+
+def test_terrain_sweep_writes_csv_and_png_and_separates_easy_from_hard(tmp_path):
+    """The constant-speed baseline climbs 0.10 m flights and fails 0.19 m ones (above its 163 mm one-step limit)."""
+    import csv
+
+    from crawler_gym.evaluation import terrain_sweeps as ts
+
+    pols = ts.parse_policies(["constant:0.12"])
+    rows = ts.sweep("stairs", pols, tmp_path, values=[0.10, 0.19], episodes=3, seed=0)
+    assert [r["successes"] for r in rows] == [3, 0]
+    assert rows[1]["tipped"] + rows[1]["backed_off"] + rows[1]["time_limit"] == 3
+    lo, hi = rows[0]["ci_low"], rows[0]["ci_high"]
+    assert hi == 1.0 and 0.3 < lo < 0.5  # Wilson interval of 3/3
+    with open(tmp_path / "success_vs_rise.csv") as fh:
+        got = list(csv.DictReader(fh))
+    assert list(got[0]) == ["rise_m" if c == "value" else c for c in ts.SWEEP_COLUMNS] and len(got) == 2
+    assert (tmp_path / "success_vs_rise.png").stat().st_size > 1000
+
+
+def test_terrain_sweep_cli_bad_input_exits_2(tmp_path, capsys):
+    from crawler_gym.evaluation import terrain_sweeps as ts
+
+    for argv in (["--env", "stairs", "--episodes", "0"], ["--env", "stairs", "--values", "0.9"],
+                 ["--env", "course", "--policy", "constant:fast"], ["--env", "rubble"]):  # fmt: skip
+        with pytest.raises(SystemExit) as exc:
+            ts.main([*argv, "--out", str(tmp_path)])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "error" in err
