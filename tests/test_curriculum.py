@@ -99,6 +99,7 @@ def test_curriculum_callback_logs_the_mean_level_to_the_logger(tmp_path):
     model.set_logger(configure(str(tmp_path), ["csv"]))
     cb = CurriculumLogCallback()
     model.learn(512, callback=cb)
+    model.logger.close()  # the CSV writer's file (else a ResourceWarning lands in a later test)
     assert len(cb.history) == 2  # one record per rollout
     levels = native.unwrapped.levels
     assert cb.history[-1][1] == pytest.approx(levels.mean())
