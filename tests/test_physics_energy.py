@@ -78,5 +78,5 @@ def test_contact_depths_are_the_kernels_next_substep_depths():
         touching = depth > 1e-12  # (the kernel is built with fast-math reciprocals: agreement to rounding)
         np.testing.assert_allclose(pre[touching], depth[touching], rtol=0, atol=1e-12)
         np.testing.assert_array_equal(pre[depth < -1e-12], 0.0)
-        seen_edge |= bool(touching[:, sim.n_shoes:].any())  # the edge slots follow the shoes
+        seen_edge |= bool(touching[:, sim.n_shoes :].any())  # the edge slots (the step edge takes the first)
     assert seen_edge  # the step edge contact was exercised

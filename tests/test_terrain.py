@@ -252,3 +252,43 @@ def test_depth_is_continuous_over_the_corner_region():
 def test_bad_terrain_raises_value_error_naming_the_field(factory, match):
     with pytest.raises(ValueError, match=match):
         factory()
+
+
+def test_vectorised_step_packing_equals_the_builders_bitwise():
+    from crawler_gym.physics.parameters import ContactLaw
+
+    rng = np.random.default_rng(1)
+    k = 300
+    sx = rng.uniform(-50, 50, k)
+    sh = np.where(rng.random(k) < 0.2, 0.0, rng.uniform(0, 1, k))
+    sh[:3] = [1.0, 0.004, 1e-9]  # full height, a step lower than twice the radius, a hair
+    g = np.stack([rng.uniform(0.5, 1, k), rng.uniform(0, 0.5, k)], 1)
+    st = np.stack([rng.uniform(0.5, 1, k), rng.uniform(0, 0.5, k)], 1)
+    law = ContactLaw()
+    for smooth in (True, False):
+        fast = T.pack_steps(sx, sh, g, st, law, law.corner_radius, smooth)
+        ters = [
+            T.step_up(x, h, ground=tuple(a), step=tuple(b), law=law, smooth_corners=smooth)
+            if h > 0
+            else T.flat(tuple(a), law=law, smooth_corners=smooth)
+            for x, h, a, b in zip(sx, sh, g, st, strict=True)
+        ]
+        ref = T.pack_terrains(ters)
+        for name in ("segs", "nseg", "corners", "ncor", "cells", "ncell", "x0", "zrange"):
+            np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+
+
+def test_v0_rules_leave_the_rounding_square_to_the_edge_contact():
+    """``smooth_corners=False`` (CrawlerStep-v0's calibrated rules): nearest face, no contact inside the square of
+    the corner's rounding (the edge contact carries it), and the 90 deg normal jump at the diagonal."""
+    ter = T.step_up(1.0, 0.16, smooth_corners=False)
+    assert _one(ter, 1.003, 0.157)[0] == 0.0  # 3 mm from both faces: inside the 5 mm square
+    assert _one(ter, 1.006, 0.157)[:3] == pytest.approx((0.003, 0.0, 1.0))  # beyond it: the top
+    assert _one(ter, 1.027 - 1e-6, 0.133)[1:3] == pytest.approx((-1.0, 0.0))  # face ...
+    assert _one(ter, 1.027 + 1e-6, 0.133)[1:3] == pytest.approx((0.0, 1.0))  # ... top across the diagonal
+    rng = np.random.default_rng(2)
+    px, pz = rng.uniform(0.99, 1.05, 20000), rng.uniform(0.1, 0.17, 20000)
+    ref = ter.query(px, pz)
+    got = _q(ter, px, pz)
+    for j in range(7):
+        np.testing.assert_allclose(got[:, j], ref[j], rtol=0, atol=1e-12)

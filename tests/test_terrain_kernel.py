@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from crawler_gym.physics import DEFAULT_PARAMS, TILE, BatchSimulator, climb_threshold, kernel, settled_pose
+from crawler_gym.physics import DEFAULT_PARAMS, TILE, BatchSimulator, climb_threshold, kernel, settled_pose, simulator
 from crawler_gym.physics import terrain as T
 from crawler_gym.physics.simulator import EdgeSlotsExceededError
 
@@ -72,7 +72,7 @@ def test_drop_off_a_step_with_belt_stopped_never_gains_energy():
     for _ in range(3000):
         sim.advance(1)
         energy.append(sim.mechanical_energy()[0])
-        edge_load = max(edge_load, sim.normal_forces[0, sim.n_points :].max())
+        edge_load = max(edge_load, sim.normal_forces[0, sim.n_shoes :].max())
     d = np.diff(energy)
     assert d.max() <= 1e-6
     assert sim.state[0, 1] < -0.02 and sim.state[0, 2] < -0.2  # nose down the drop
@@ -109,7 +109,7 @@ def test_every_touching_convex_corner_has_an_edge_contact_and_none_sinks():
             if row[T.K_R] - dist > 0.0:
                 expect[cid] = row[T.K_R] - dist
         slots = enumerate(sim.edge_corner[0])
-        held = {int(k): sim.out[0, sim.n_points + j, kernel.O_DEPTH] for j, k in slots if k >= 0}
+        held = {int(k): sim.out[0, sim.n_shoes + j, kernel.O_DEPTH] for j, k in slots if k >= 0}
         assert held.keys() == expect.keys()
         for cid, dep in expect.items():
             assert held[cid] == pytest.approx(dep, abs=1e-12)
@@ -149,11 +149,11 @@ def test_mixed_terrain_batch_equals_single_runs_and_serial_equals_parallel():
     assert np.ptp(batch.state[: len(ters), 1]) > 0.05  # the terrains really differ
 
 
-def _resting(normal_before: tuple[float, float], xi0: float = 1e-3) -> tuple[BatchSimulator, int]:
-    sim = BatchSimulator(1)
+def _resting(normal_before: tuple[float, float], xi0: float = 1e-3, smooth: bool = True) -> tuple[BatchSimulator, int]:
+    sim = BatchSimulator(1, smooth_step_corners=smooth)
     sim.place(step_x=5.0, step_height=0.0)
     sim.advance(3000)  # settled: every ground contact sticks
-    i = int(np.argmax(sim.normal_forces[0, : sim.n_points]))
+    i = int(np.argmax(sim.normal_forces[0, : sim.n_shoes]))
     sim.xi[0, i] = xi0
     sim.contact_normal[0, i] = normal_before
     return sim, i
@@ -172,29 +172,45 @@ def test_tangential_displacement_is_projected_when_the_surface_turns(normal_befo
     assert sim.contact[0, i] == kernel.STICK
     # xi_new = factor * xi0 + v_t dt, the body at rest: |v_t dt| < 1e-8
     assert sim.out[0, i, kernel.O_XI] == pytest.approx(factor * 1e-3, abs=1e-8)
+    # CrawlerStep-v0's rules (smooth_corners off) keep it whatever the turn
+    sim, i = _resting(normal_before, smooth=False)
+    sim.advance(1)
+    assert sim.out[0, i, kernel.O_XI] == pytest.approx(1e-3, abs=1e-8)
 
 
 def test_point_crossing_the_step_diagonal_keeps_a_continuous_normal_in_the_kernel():
     """A crawler pressed into a step edge (the 160 mm climb): over the whole climb no point contact's normal turns
-    by more than 30 deg between consecutive substeps (the nearest-face rule turned it by 90 deg at the diagonal)."""
-    sim = BatchSimulator(1)
+    by more than 30 deg between consecutive substeps; with the v0 rules (nearest face) some turn by 90 deg at the
+    diagonal."""
+    worst = {}
+    for smooth in (True, False):
+        worst[smooth] = _worst_normal_turn_in_a_climb(smooth)
+    assert worst[True] < 30.0
+    assert worst[False] > 80.0  # the audit's finding, which the smooth rules remove
+
+
+def _worst_normal_turn_in_a_climb(smooth: bool) -> float:
+    sim = BatchSimulator(1, smooth_step_corners=smooth)
     sim.place(step_x=0.6, step_height=0.16)
     sim.set_command(DEFAULT_PARAMS.baseline_speed)
-    prev = sim.out[0, : sim.n_points, kernel.O_NX : kernel.O_NZ + 1].copy()
+    prev = sim.out[0, : sim.n_shoes, kernel.O_NX : kernel.O_NZ + 1].copy()
     worst = 0.0
     for _ in range(12000):
         sim.advance(1)
-        now = sim.out[0, : sim.n_points, kernel.O_NX : kernel.O_NZ + 1]
-        on = (sim.out[0, : sim.n_points, kernel.O_DEPTH] > 0) & (np.abs(prev).sum(axis=1) > 0)
+        now = sim.out[0, : sim.n_shoes, kernel.O_NX : kernel.O_NZ + 1]
+        on = (sim.out[0, : sim.n_shoes, kernel.O_DEPTH] > 0) & (np.abs(prev).sum(axis=1) > 0)
         if on.any():
             cosang = np.clip((prev[on] * now[on]).sum(axis=1), -1.0, 1.0)
             worst = max(worst, float(np.degrees(np.arccos(cosang)).max()))
         prev = now.copy()
-    assert worst < 30.0
+    return worst
 
 
-def test_step_task_threshold_is_unchanged_on_the_terrain_kernel():
-    """The bisected constant-speed threshold of the step task (1 ms) before the terrain kernel: 162.654 mm."""
+@pytest.mark.parametrize("smooth", [False, True])
+def test_step_task_threshold_is_unchanged_on_the_terrain_kernel(smooth, monkeypatch):
+    """The bisected constant-speed threshold of the step task (1 ms) before the terrain kernel: 162.654 mm; the
+    same with issue 10.4's smooth corner rules on the step (CORNER_BAND at its measured widest that keeps it)."""
+    monkeypatch.setattr(simulator, "SMOOTH_STEP_CORNERS", smooth)
     assert climb_threshold() == pytest.approx(0.162654, abs=1e-4)
 
 

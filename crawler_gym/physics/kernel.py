@@ -40,7 +40,18 @@ import numba as nb
 import numpy as np
 from numba.core.errors import NumbaPerformanceWarning
 
-from .terrain import DEPTH_WINDOW, K_CX, K_CZ, K_R, S_CB, corner_surface, point_query, segment_window, window_top
+from .terrain import (
+    DEPTH_WINDOW,
+    K_CX,
+    K_CZ,
+    K_R,
+    S_CB,
+    S_XIP,
+    corner_surface,
+    point_query,
+    segment_window,
+    window_top,
+)
 
 # Columns of the per-crawler constants ``cst`` (B, N_CONST) (see ``pack_constants``). C_OX, C_OZ: the body offset,
 # the shift of the belt geometry relative to the nominal CG frame (0 for the nominal crawler).
@@ -321,7 +332,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             pvx = vx - w * rz + u * (c * ltx - s * ltz)
             pvz = vz + w * rx + u * (s * ltx + c * ltz)
             xi = xis[b, i]
-            if contact[b, i] != FREE:
+            if contact[b, i] != FREE and sg[_seg, S_XIP] != 0.0:
                 # The tangential spring is anchored in the terrain: where the surface under the point turns, keep its
                 # projection on the new tangent (a flat face: factor exactly 1; a sudden 90 deg turn: reset to 0).
                 xi *= cnrm[b, i, 0] * nx + cnrm[b, i, 1] * nz
@@ -493,20 +504,18 @@ def advance_record(n_rec, every, state, belt, xis, contact, cnrm, eslot, segs, n
 
 @nb.njit(cache=True)
 def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table, feats, cst, depth):
-    """(B, N + E) contact depths [m] of the current state (the shoes at their current belt phase by the terrain's
-    point query, then the convex corners in the edge slots the next substep would give them), with the kernel's
-    geometry; <= 0 is no contact. For diagnostics (``mechanical_energy``)."""
+    """(B, N + E) contact depths [m] of the current state, with the kernel's geometry: the shoes at their current
+    belt phase, then the edge slots (a slot's corner, or a corner that touches now and would take that free slot,
+    as the next substep assigns them); <= 0 is no contact. For diagnostics (``mechanical_energy``)."""
     m_tab = table.shape[0] - 1
     n_edge = eslot.shape[1]
     n_pts = depth.shape[1] - n_edge
     for b in range(state.shape[0]):
         cb = cst[b]
         length = cb[C_LEN]
-        rmax = cb[C_RMAX]
-        ox = cb[C_OX]
-        oz = cb[C_OZ]
         scale = m_tab / length
         spacing = length / n_pts
+        rmax = cb[C_RMAX]
         x, z, th = state[b, 0], state[b, 1], state[b, 2]
         c, s = math.cos(th), math.sin(th)
         sg = segs[b]
@@ -523,8 +532,8 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
             if j >= m_tab:
                 j = m_tab - 1
             f = ui - j
-            lx = table[j, 0] * (1.0 - f) + table[j + 1, 0] * f + ox
-            lz = table[j, 1] * (1.0 - f) + table[j + 1, 1] * f + oz
+            lx = table[j, 0] * (1.0 - f) + table[j + 1, 0] * f + cb[C_OX]
+            lz = table[j, 1] * (1.0 - f) + table[j + 1, 1] * f + cb[C_OZ]
             depth[b, i] = point_query(x + c * lx - s * lz, z + s * lx + c * lz, sg, cr, lo, hi, ztop)[0]
         for q in range(n_edge):
             depth[b, n_pts + q] = 0.0
@@ -533,17 +542,15 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
             cid = int(sg[sidx, S_CB])
             if cid < 0:
                 continue
-            rho = cr[cid, K_R]
-            ccx = cr[cid, K_CX] - x
-            ccz = cr[cid, K_CZ] - z
-            if ccx * ccx + ccz * ccz >= (rmax + rho) ** 2:
+            ccx, ccz = cr[cid, K_CX] - x, cr[cid, K_CZ] - z
+            if ccx * ccx + ccz * ccz >= (rmax + cr[cid, K_R]) ** 2:
                 continue
-            qx = c * ccx + s * ccz - ox
-            qz = -s * ccx + c * ccz - oz
-            d = rho - _belt_closest(qx, qz, feats)[0]
+            qx = c * ccx + s * ccz - cb[C_OX]
+            qz = -s * ccx + c * ccz - cb[C_OZ]
+            d = cr[cid, K_R] - _belt_closest(qx, qz, feats)[0]
             if d <= 0.0:
                 continue
-            j = -1  # the slot the kernel would give this corner: its own, else the first free one
+            j = -1
             for q in range(n_edge):
                 if eslot[b, q] == cid:
                     j = q
@@ -553,10 +560,9 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
                     if eslot[b, q] < 0 and not (used >> q) & 1:
                         j = q
                         break
-            if j < 0:
-                continue
-            used |= 1 << j
-            depth[b, n_pts + j] = d
+            if j >= 0:
+                used |= 1 << j
+                depth[b, n_pts + j] = d
 
 
 @nb.njit(cache=True)

@@ -136,14 +136,9 @@ def simulate(
     climb_time = None
     k_end = n
     done = 0  # records written after the initial one
-    tb = sim.tb
     while done < n:
         m = min(chunk, n - done)
-        got = kernel.advance_record(
-            m, every, sim.state, sim.belt, sim.xi, sim.contact, sim.contact_normal, sim.edge_corner, tb.segs,
-            tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, tb.zrange, sim.table, sim.feats, sim.cst, sim.out,
-            sim.status, raw[1 + done:], TIPPED_PITCH,
-        )  # fmt: skip
+        got = kernel.advance_record(m, every, *sim.kernel_arrays(), raw[1 + done :], TIPPED_PITCH)
         if sim.status[0] != 0:
             raise_diverged(sim.status)
         rows = raw[1 + done : 1 + done + got]

@@ -37,6 +37,10 @@ PARALLEL_MIN_BATCH = 8
 #: Open: edge-contact slots per crawler, for convex terrain corners touching one belt at once (a step: 1; stairs
 #: with 0.25 m treads under the 0.66 m crawler: at most 3). More are flagged (status 3), never dropped.
 EDGE_SLOTS = 4
+#: The step task's terrain (``place``) keeps ``CrawlerStep-v0``'s calibrated v0 contact rules
+#: (``Terrain.smooth_corners`` False: bitwise its recorded trajectories) until a versioned env change (-v1) turns
+#: issue 10.4's rules on; the constant-speed threshold is 162.65 mm with either (measured, test_terrain_kernel.py).
+SMOOTH_STEP_CORNERS = False
 #: Belt contact states (``BatchSimulator.contact``).
 FREE, STICK, SLIP = kernel.FREE, kernel.STICK, kernel.SLIP
 #: Per-crawler physics values of ``BatchSimulator.set_crawler`` -> their column of the constants ``cst``
@@ -94,6 +98,8 @@ class BatchSimulator:
         incline: gravity tilted by this angle [rad] (positive: as if the ground rose in +x). Real slopes are terrain
             (``terrain.slope``); this stays for comparison.
         edge_slots: contact slots per crawler for convex terrain corners touching its belt at once (``EDGE_SLOTS``).
+        smooth_step_corners: the contact rules of the step task's terrain (``Terrain.smooth_corners``); None:
+            ``SMOOTH_STEP_CORNERS`` (off: ``CrawlerStep-v0``'s v0 rules, bitwise).
 
     Terrain: each crawler has its own. ``place(step_x, step_height, ...)`` gives the step task's terrain (tile ground,
     a concrete step whose face is at ``step_x``, flat ground for height 0; frictions from ``set_friction``) and keeps
@@ -101,7 +107,7 @@ class BatchSimulator:
     """
 
     def __init__(self, batch_size: int = 1, params: CrawlerParams | None = None, incline: float = 0.0,
-                 edge_slots: int = EDGE_SLOTS) -> None:  # fmt: skip
+                 edge_slots: int = EDGE_SLOTS, smooth_step_corners: bool | None = None) -> None:  # fmt: skip
         if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be an int >= 1, got {batch_size!r}")
         self.params = params or DEFAULT_PARAMS
@@ -128,6 +134,7 @@ class BatchSimulator:
         if isinstance(edge_slots, bool) or not isinstance(edge_slots, (int, np.integer)) or not 1 <= edge_slots <= 62:
             raise ValueError(f"edge_slots must be an int in [1, 62], got {edge_slots!r}")
         b, n, e = self.batch_size, self.n_shoes, int(edge_slots)
+        self.smooth_step_corners = bool(SMOOTH_STEP_CORNERS if smooth_step_corners is None else smooth_step_corners)
         self.edge_slots = e
         self.state = np.zeros((b, 6))  # x, z, pitch, vx, vz, omega (CG, world frame)
         self.belt = np.zeros((b, 3))  # phase [m], speed [m/s], command [m/s]
@@ -143,7 +150,14 @@ class BatchSimulator:
         self.status = np.zeros(b, dtype=np.int8)
         self.time = np.zeros(b)
         self.terrains: list[Terrain | None] = [None] * b  # None: the step terrain of ``scen`` and ``fric``
-        self.tb: TerrainBatch = terrain_mod.pack_terrains([self._step_terrain(0)] * b)
+        # (scen, fric) each step terrain was packed from: written directly (e.g. a restored env state), they are
+        # packed again before the next substep.
+        self._key_scen = np.zeros((b, 2))
+        self._key_fric = np.zeros((b, 3, 2))
+        c = self.params.contact
+        self.tb: TerrainBatch = terrain_mod.pack_steps(self.scen[:, 0], self.scen[:, 1], self.fric[:, 0],
+                                                       self.fric[:, 1], c, c.corner_radius,
+                                                       self.smooth_step_corners)  # fmt: skip
         self.set_friction(self.params.ground_friction, self.params.step_friction)
 
     # ------------------------------------------------------------------------------------------------- set-up
@@ -278,14 +292,30 @@ class BatchSimulator:
         c = self.params.contact
         ground, step = tuple(self.fric[i, 0]), tuple(self.fric[i, 1])
         if sh <= 0.0:
-            return terrain_mod.flat(ground, corner_radius=c.corner_radius, law=c)
-        return terrain_mod.step_up(sx, sh, ground=ground, step=step, corner_radius=c.corner_radius, law=c)
+            return terrain_mod.flat(ground, corner_radius=c.corner_radius, law=c,
+                                    smooth_corners=self.smooth_step_corners)  # fmt: skip
+        return terrain_mod.step_up(sx, sh, ground=ground, step=step, corner_radius=c.corner_radius, law=c,
+                                   smooth_corners=self.smooth_step_corners)  # fmt: skip
 
     def _write_terrains(self, ids: Sequence[int]) -> None:
         """Pack the terrains of crawlers ``ids`` into the padded arrays, growing them when a terrain needs more."""
         if len(ids) == 0:
             return
-        new = terrain_mod.pack_terrains([self.terrains[i] or self._step_terrain(i) for i in ids])
+        steps = [i for i in ids if self.terrains[i] is None]
+        other = [i for i in ids if self.terrains[i] is not None]
+        if steps:  # the step task's resets: vectorised, bitwise what the builders give
+            c = self.params.contact
+            sel = np.asarray(steps, dtype=int)
+            self._put(sel, terrain_mod.pack_steps(self.scen[sel, 0], self.scen[sel, 1], self.fric[sel, 0],
+                                                  self.fric[sel, 1], c, c.corner_radius,
+                                                  self.smooth_step_corners))  # fmt: skip
+        if other:
+            self._put(np.asarray(other, dtype=int), terrain_mod.pack_terrains([self.terrains[i] for i in other]))
+
+    def _put(self, sel: np.ndarray, new: TerrainBatch) -> None:
+        """Write packed terrains ``new`` into rows ``sel`` of the padded arrays, growing them if needed."""
+        self._key_scen[sel] = self.scen[sel]
+        self._key_fric[sel] = self.fric[sel]
         tb = self.tb
         for name in ("segs", "corners", "cells"):
             old, add = getattr(tb, name), getattr(new, name)
@@ -293,7 +323,6 @@ class BatchSimulator:
                 wide = np.zeros((self.batch_size, add.shape[1], *old.shape[2:]), dtype=old.dtype)
                 wide[:, : old.shape[1]] = old
                 setattr(tb, name, wide)
-        sel = np.asarray(ids, dtype=int)
         for name in ("segs", "corners", "cells"):
             arr, add = getattr(tb, name), getattr(new, name)
             arr[sel] = 0
@@ -301,7 +330,7 @@ class BatchSimulator:
         tb.nseg[sel], tb.ncor[sel], tb.ncell[sel], tb.x0[sel] = new.nseg, new.ncor, new.ncell, new.x0
         tb.zrange[sel] = new.zrange
         self.edge_corner[sel] = -1  # corner ids of an old terrain mean nothing on the new one
-        self.contact[sel, self.n_points :] = FREE
+        self.contact[sel, self.n_shoes :] = FREE
 
     def set_terrain(self, terrains: Terrain | Sequence[Terrain], idx: np.ndarray | Sequence[int] | None = None) -> None:
         """Give crawlers ``idx`` (default all) general terrains: one ``Terrain`` for all of them or one each.
@@ -393,12 +422,14 @@ class BatchSimulator:
         if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
             raise ValueError(f"n_substeps must be an int >= 1, got {n_substeps!r}")
         fn = kernel.advance_parallel if self.batch_size >= PARALLEL_MIN_BATCH else kernel.advance_serial
-        tb = self.tb
-        fn(
-            int(n_substeps), self.state, self.belt, self.xi, self.contact, self.contact_normal, self.edge_corner,
-            tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, tb.zrange, self.table, self.feats, self.cst,
-            self.out, self.status,
-        )  # fmt: skip
+        if self.scen.tobytes() != self._key_scen.tobytes() or self.fric.tobytes() != self._key_fric.tobytes():
+            # scen / fric written directly (e.g. a restored env state): pack those step terrains again
+            rows = (self.scen != self._key_scen).any(axis=1) | (self.fric != self._key_fric).any(axis=(1, 2))
+            stale = [int(i) for i in np.flatnonzero(rows)]
+            self._key_scen[stale] = self.scen[stale]
+            self._key_fric[stale] = self.fric[stale]
+            self._write_terrains([i for i in stale if self.terrains[i] is None])
+        fn(int(n_substeps), *self.kernel_arrays())
         self.time += n_substeps * self.dt
         if check and np.any(self.status):
             raise_diverged(self.status)
@@ -475,6 +506,14 @@ class BatchSimulator:
         kernel.contact_depths(self.state, self.belt, self.edge_corner, tb.segs, tb.nseg, tb.corners, tb.cells,
                               tb.ncell, tb.x0, self.table, self.feats, self.cst, depth)  # fmt: skip
         return depth
+
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays the compiled kernels take after ``n_sub`` (``kernel.advance_*``), in their order, up to
+        ``status``: state, belt, contact state and the terrain arrays, orbit, constants, output."""
+        tb = self.tb
+        return (self.state, self.belt, self.xi, self.contact, self.contact_normal, self.edge_corner, tb.segs,
+                tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, tb.zrange, self.table, self.feats, self.cst, self.out,
+                self.status)  # fmt: skip
 
     def mechanical_energy(self) -> np.ndarray:
         """(B,) kinetic + gravitational + elastic energy [J] of the current state, all taken after the last substep:
