@@ -62,12 +62,12 @@ class CrawlerVecEnv(VecEnv):
     Args:
         num_envs: number of crawlers.
         seed: seed of the first reset (env ``i`` gets ``seed + i``); None: random.
-        max_episode_steps: time limit [steps] (default: the registered 1500).
+        max_episode_steps: time limit [steps]; None: the registered limit of ``env_id`` (1500 for CrawlerStep).
         env: an existing ``CrawlerStepVectorEnv`` to wrap instead (then ``num_envs`` and ``env_kwargs`` are
             ignored).
-        env_id: a registered id whose vector entry point is ``CrawlerStepVectorEnv`` (e.g.
-            ``"CrawlerStepRandomized-v0"``): its registered kwargs apply, ``env_kwargs`` override them. Default: the
-            plain ``CrawlerStepVectorEnv`` (``CrawlerStep-v0``).
+        env_id: a registered crawler_gym id with a native vector env (e.g. ``"CrawlerStepRandomized-v0"``,
+            ``"CrawlerStairs-v0"``): its registered kwargs apply, ``env_kwargs`` override them. Default: the plain
+            ``CrawlerStepVectorEnv`` (``CrawlerStep-v0``).
         env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges,
             ``randomization``, ``autoreset_mode``, ...).
     """
@@ -76,7 +76,7 @@ class CrawlerVecEnv(VecEnv):
         self,
         num_envs: int = 8,
         seed: int | None = None,
-        max_episode_steps: int = MAX_EPISODE_STEPS,
+        max_episode_steps: int | None = None,
         env: CrawlerStepVectorEnv | None = None,
         env_id: str | None = None,
         **env_kwargs: Any,
@@ -84,7 +84,8 @@ class CrawlerVecEnv(VecEnv):
         if env is None and env_id is not None:
             env = _make_native(env_id, num_envs, max_episode_steps, env_kwargs)
         self.venv = env if env is not None else CrawlerStepVectorEnv(
-            num_envs, max_episode_steps=max_episode_steps, **env_kwargs
+            num_envs, max_episode_steps=MAX_EPISODE_STEPS if max_episode_steps is None else max_episode_steps,
+            **env_kwargs,
         )
         super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: np.ndarray | None = None
@@ -168,19 +169,21 @@ class CrawlerVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
 
-def _make_native(env_id: str, num_envs: int, max_episode_steps: int, kwargs: dict[str, Any]) -> CrawlerStepVectorEnv:
-    """The native vector env of a registered CrawlerStep id (``module:`` prefixes allowed), through the registry."""
+def _make_native(env_id: str, num_envs: int, max_episode_steps: int | None, kwargs: dict[str, Any]):
+    """The native vector env of a registered crawler_gym id (``module:`` prefixes allowed), through the registry;
+    ``max_episode_steps`` None: the id's registered limit."""
     name = env_id.split(":")[-1]
     try:
         spec = gym.spec(name)
     except gym.error.Error as exc:
         raise ValueError(f"env_id {env_id!r} is not registered ({exc})") from None
-    native = f"{CrawlerStepVectorEnv.__module__}:{CrawlerStepVectorEnv.__name__}"
-    if spec.vector_entry_point != native:
-        raise ValueError(f"env_id {env_id!r} is not a CrawlerStep env: CrawlerVecEnv needs the vector entry point "
-                         f"{native}, got {spec.vector_entry_point!r}")  # fmt: skip
+    entry = spec.vector_entry_point
+    if not isinstance(entry, str) or not entry.startswith("crawler_gym.envs."):
+        raise ValueError(f"env_id {env_id!r} is not a crawler_gym env with a native vector env (vector entry point "
+                         f"in crawler_gym.envs), got {entry!r}")  # fmt: skip
+    steps = spec.max_episode_steps if max_episode_steps is None else max_episode_steps
     return gym.make_vec(name, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                        max_episode_steps=max_episode_steps, **kwargs)  # fmt: skip
+                        max_episode_steps=steps, **kwargs)  # fmt: skip
 
 
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs: Any) -> CrawlerVecEnv:

@@ -172,7 +172,10 @@ def test_registered_variants_through_env_id():
     assert 0.8 <= infos[2]["rand_mass_scale"] <= 1.2
     over = make_sb3_vec_env(2, env_id="CrawlerStepRandomized-v0", randomization=None)  # kwargs override the spec
     assert not over.venv.config.randomization.enabled
-    with pytest.raises(ValueError, match=r"env_id 'CartPole-v1' is not a CrawlerStep env"):
+    with pytest.raises(ValueError, match=r"env_id 'CartPole-v1' is not a crawler_gym env with a native vector env"):
         make_sb3_vec_env(2, env_id="CartPole-v1")
+    stairs = make_sb3_vec_env(2, seed=0, env_id="CrawlerStairs-v0")  # any crawler_gym id, its registered limit
+    assert stairs.venv.max_episode_steps == gym.spec("CrawlerStairs-v0").max_episode_steps
+    assert stairs.reset().shape == (2, *gym.spec("CrawlerStairs-v0").make().observation_space.shape)
     with pytest.raises(ValueError, match=r"env_id 'Nope-v0' is not registered"):
         make_sb3_vec_env(2, env_id="Nope-v0")
