@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..policies import VECNORMALIZE_FILE as _VECNORMALIZE_FILE
 from .config import (
     DEFAULTS,
     algo_class,
@@ -67,7 +68,7 @@ __all__ = ["DEFAULTS", "train", "main", "load_config", "resolve_config", "find_c
 
 #: Files of a run (beside each other, as ``crawler_gym.policies.load_policy`` expects them).
 MODEL_FILE = "model.zip"
-VECNORMALIZE_FILE = "vecnormalize.pkl"
+VECNORMALIZE_FILE = _VECNORMALIZE_FILE  # one home: crawler_gym.policies, which loads it
 CONFIG_FILE = "config.yaml"
 SUMMARY_FILE = "training_summary.json"
 RUN_FILE = "run.json"
