@@ -1,0 +1,42 @@
+"""Regression guards on each shipped model (issue 7 item 6): on the fixed start-gap grid of the issue (26 gaps
+0.10-0.35 m, 1 cm apart, the paper's concrete step on tile), each model must still climb a height it held when it was
+shipped. The measured tables are in docs/results/ (benchmarks/recipes.py grid); these are their floors, a few
+seconds each, with a margin of a few episodes for BLAS/numba rounding differences between machines."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from crawler_gym.evaluation.runner import Scenario, run_episodes
+from crawler_gym.policies import MODELS_DIR, load_policy
+
+GAPS = np.round(np.arange(0.10, 0.35 + 1e-9, 0.01), 4)
+PAPER_STEP, PAPER_GROUND = (1.44, 1.2), (0.6, 0.5)
+
+#: model folder -> (env id the model is evaluated on, step height [m], least successes of the 26 gaps, measured).
+GUARDS = {
+    "ppo_crawler_step": ("CrawlerStep-v0", 0.175, 24, "26/26 (docs/results/grid/shipped_ppo_crawler_step.json)"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GUARDS))
+def test_shipped_model_holds_its_height_on_the_gap_grid(name):
+    env_id, height, least, measured = GUARDS[name]
+    folder = MODELS_DIR / name
+    for f in ("model.zip", "vecnormalize.pkl", "config.yaml", "training_summary.json"):
+        assert (folder / f).is_file() and (folder / f).stat().st_size < 2_000_000, f
+    cfg = yaml.safe_load((folder / "config.yaml").read_text())
+    assert cfg["env_id"] == env_id and not cfg.get("frame_stack"), "load_policy needs a plain MLP policy"
+    assert json.loads((folder / "training_summary.json").read_text())["num_timesteps"] > 0
+    pol = load_policy(folder / "model.zip")
+    scen = [Scenario(height, PAPER_STEP, PAPER_GROUND, float(g)) for g in GAPS]
+    res = run_episodes(pol, scen, num_envs=len(scen), env_id=env_id, seed=0)
+    k = int(res["success"].sum())
+    assert k >= least, f"{name}: {k}/26 at {height * 1e3:.1f} mm on {env_id}, shipped with {measured}"
+    # A guard that can fail: the same policy far above what it climbs must not succeed.
+    high = [Scenario(0.25, PAPER_STEP, PAPER_GROUND, float(g)) for g in GAPS[::5]]
+    assert not run_episodes(pol, high, num_envs=len(high), env_id=env_id, seed=0)["success"].any()
