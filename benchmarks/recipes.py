@@ -192,7 +192,7 @@ def cmd_grid(args) -> None:
     out.update({"run": str(run), "model": args.model, "label": args.label or run.name, "algo": cfg.get("algo"),
                 "frame_stack": cfg.get("frame_stack"), "seed": cfg.get("seed"),
                 "num_timesteps": summ.get("num_timesteps"), "wall_time_s": summ.get("wall_time_s"),
-                "init_from": summ.get("init_from")})  # fmt: skip
+                "init_from": summ.get("init_from"), "process_cpu_s": summ.get("process_cpu_s")})  # fmt: skip
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))
     print(f"{out['label']}: {out['num_timesteps']} steps, 50 % height {out['height_50_text']}")
@@ -240,32 +240,49 @@ def cmd_aggregate(args) -> None:
     per_seed = []
     for g in grids:
         h50 = g["height_50"]
-        per_seed.append({"label": g["label"], "seed": g["seed"], "num_timesteps": g["num_timesteps"],
-                         "wall_time_s": g["wall_time_s"], "height_50_m": h50["height_50_m"],
-                         "height_50_ci": [h50["ci_low_m"], h50["ci_high_m"]], "height_50_text": g["height_50_text"],
-                         **{f"success_{round(h * 1e3)}": _rate_at(g, h) for h in (0.175, 0.18, 0.185, 0.19)}})
+        stack = f" + frame_stack {g['frame_stack']}" if g.get("frame_stack") else ""
+        row = {"label": g["label"], "algo": (g["algo"] or "PPO") + stack,
+               "seed": g["seed"], "init_from": g.get("init_from"), "num_timesteps": g["num_timesteps"],
+               "wall_time_s": g["wall_time_s"], "process_cpu_s": g.get("process_cpu_s"),
+               "height_50_m": h50["height_50_m"] if h50["bracketed"] else None,
+               "height_50_ci": [h50["ci_low_m"], h50["ci_high_m"]], "height_50_text": g["height_50_text"]}
+        for r in g["rows"]:
+            key = f"{r['step_height_m'] * 1e3:.1f}"
+            row[f"success_{key}"] = [r["success_rate"], r["ci_low"], r["ci_high"], r["successes"], r["episodes"]]
+        per_seed.append(row)
     agg = {}
-    for key in ("height_50_m", "success_175", "success_180", "success_185", "success_190"):
-        vals = np.array([[r[key]] for r in per_seed if r[key] is not None], dtype=float)
-        if len(vals):
-            m, lo, hi = iqm_interval(vals)
-            agg[key] = {"iqm": m, "ci_low": lo, "ci_high": hi, "runs": int(len(vals)), "method": "IQM, 95 % "
-                        "percentile interval of a 50,000-replicate stratified bootstrap (rliable's defaults)"}
-    result = {"per_seed": per_seed, "aggregate": agg}
+    if not args.no_aggregate:
+        for key in ("height_50_m", "success_175.0", "success_180.0", "success_185.0", "success_190.0"):
+            vals = [r[key] if key == "height_50_m" else r[key][0] for r in per_seed if r.get(key) is not None]
+            if len(vals) == len(per_seed):
+                m, lo, hi = iqm_interval(np.array(vals, dtype=float)[:, None])
+                agg[key] = {"iqm": m, "ci_low": lo, "ci_high": hi, "runs": len(vals), "method": "IQM, 95 % "
+                            "percentile interval of a 50,000-replicate stratified bootstrap (rliable's defaults)"}
+            else:
+                agg[key] = {"iqm": None, "note": f"{len(per_seed) - len(vals)} runs' 50 % height is not bracketed"}
+    result = {"per_run": per_seed, "aggregate": agg}
     out.with_suffix(".json").write_text(json.dumps(result, indent=1))
-    lines = ["| run | seed | env steps | wall min | 50 % height [mm] (95 % CI) | 175 mm | 180 mm | 185 mm | 190 mm |",
-             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    hs = ("175.0", "180.0", "185.0", "190.0")
+    lines = ["| run | algorithm | seed | env steps | wall min | CPU min | 50 % height (95 % CI) | "
+             + " | ".join(f"{h} mm" for h in hs) + " |", "|---" * (7 + len(hs)) + "|"]
+
+    def cell(v):
+        return f"{100 * v[0]:.0f} % [{100 * v[1]:.0f}, {100 * v[2]:.0f}]" if v else "n/a"
+
     for r in per_seed:
-        lines.append(f"| {r['label']} | {r['seed']} | {r['num_timesteps'] / 1e6:.1f}M | {r['wall_time_s'] / 60:.1f} | "
-                     f"{r['height_50_text']} | " + " | ".join(f"{100 * r[f'success_{h}']:.0f} %"
-                                                             for h in (175, 180, 185, 190)) + " |")  # fmt: skip
+        cpu = f"{r['process_cpu_s'] / 60:.1f}" if r.get("process_cpu_s") else "n/a"
+        lines.append(f"| {r['label']} | {r['algo']} | {r['seed']} | {r['num_timesteps'] / 1e6:.2f}M | "
+                     f"{r['wall_time_s'] / 60:.1f} | {cpu} | {r['height_50_text']} | "
+                     + " | ".join(cell(r.get(f"success_{h}")) for h in hs) + " |")
     if agg:
         def fmt(k, s=100, u=" %"):
             a = agg.get(k)
-            return f"{s * a['iqm']:.1f}{u} [{s * a['ci_low']:.1f}, {s * a['ci_high']:.1f}]" if a else "n/a"
+            if not a or a["iqm"] is None:
+                return "n/a"
+            return f"{s * a['iqm']:.1f}{u} [{s * a['ci_low']:.1f}, {s * a['ci_high']:.1f}]"
 
-        lines.append(f"| IQM [95 % CI] | {len(per_seed)} seeds | | | {fmt('height_50_m', 1e3, ' mm')} | "
-                     f"{fmt('success_175')} | {fmt('success_180')} | {fmt('success_185')} | {fmt('success_190')} |")
+        lines.append(f"| **IQM [95 % CI]** | | {len(per_seed)} seeds | | | | {fmt('height_50_m', 1e3, ' mm')} | "
+                     + " | ".join(fmt(f"success_{h}") for h in hs) + " |")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     # Learning curves: eval success (175-195 mm, paper friction, random gaps) vs env steps and vs wall time.
@@ -292,6 +309,165 @@ def cmd_aggregate(args) -> None:
     fig.savefig(out.with_suffix(".png"), dpi=110)
 
 
+def cmd_curve(args) -> None:
+    """Every checkpoint of a run on the gap grid at a few heights: the learning curve in the issue's own measure.
+    A run started from another (``--init``) is shifted by that policy's steps and wall time."""
+    from crawler_gym.training.train import find_checkpoints
+
+    run = Path(args.run)
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    prog = json.loads((run / "checkpoints" / "progress.json").read_text())
+    off_steps, off_wall = 0, 0.0
+    summ_path = run / "recipe_summary.json"
+    init = json.loads(summ_path.read_text()).get("init_from") if summ_path.is_file() else None
+    if init:
+        src = json.loads((Path(init) / "training_summary.json").read_text())
+        off_steps, off_wall = int(src["num_timesteps"]), float(src["wall_time_s"])
+    heights = np.array([float(h) for h in args.heights.split(",")])
+    points = []
+    for steps, zip_path, vn_path in find_checkpoints(run):
+        from stable_baselines3 import PPO
+
+        from crawler_gym.policies import SB3Policy
+        from crawler_gym.training.config import algo_class
+
+        model = (algo_class(cfg.get("algo", "PPO")) if cfg.get("algo") else PPO).load(str(zip_path), device="cpu")
+        with open(vn_path, "rb") as fh:
+            vn = pickle.load(fh)
+        vn.training = False
+        pol = FrameStackPolicy(model, vn, cfg["frame_stack"]) if cfg.get("frame_stack") else SB3Policy(model, vn)
+        g = grid_eval(pol, heights)
+        rec = prog.get(str(steps))
+        wall = rec["wall_time_s"] if isinstance(rec, dict) else rec
+        points.append({"steps": off_steps + steps, "wall_s": off_wall + wall,
+                       "success": {f"{r['step_height_m'] * 1e3:.1f}": r["success_rate"] for r in g["rows"]}})
+        print(points[-1], flush=True)
+    out = {"run": str(run), "label": args.label or run.name, "init_from": init, "offset_steps": off_steps,
+           "offset_wall_s": off_wall, "heights_m": heights.tolist(), "gaps_m": GRID_GAPS.tolist(), "points": points}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=1))
+
+
+def cmd_plot_curves(args) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = [json.loads(Path(p).read_text()) for p in args.curve]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    styles = {"175.0": "-", "180.0": "--", "185.0": ":", "190.0": "-."}
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, c in enumerate(curves):
+        col = colors[i % len(colors)]
+        pts = sorted(c["points"], key=lambda p: p["steps"])
+        for h in c["points"][0]["success"] if pts else ():
+            if h not in styles:
+                continue
+            y = [100 * p["success"][h] for p in pts]
+            kw = {"color": col, "ls": styles[h], "marker": "o", "ms": 3}
+            axes[0].plot([p["steps"] / 1e6 for p in pts], y, label=f"{c['label']} {h} mm", **kw)
+            axes[1].plot([p["wall_s"] / 60 for p in pts], y, **kw)
+    axes[0].set_xlabel("env steps [M]")
+    axes[1].set_xlabel("wall time [min] (2 cores shared with 5 other jobs; nice 19)")
+    axes[1].axvline(15, color="grey", lw=0.8)
+    axes[1].axhline(80, color="grey", lw=0.8)
+    axes[0].axhline(80, color="grey", lw=0.8)
+    for ax in axes:
+        ax.set_ylabel("success on the 26 start gaps [%]")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=6, ncol=2)
+    fig.suptitle(args.title, fontsize=10)
+    fig.tight_layout()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+
+
+#: Worlds whose physics and commands are the nominal ones for a constant-speed crawler: it ignores the observation
+#: (sensor noise) and a 60 ms delay only postpones its start, so their reference is the nominal world's.
+SAME_REFERENCE_AS_NONE = ("obs_noise_0.01", "obs_noise_0.03", "delay_60ms")
+
+
+def robustness_worlds():
+    """The suite's worlds plus the randomized one (the CrawlerStepRandomized-v0 ranges on CrawlerStep-v0)."""
+    from crawler_gym.envs.randomization import EVERYTHING_TOGETHER
+    from crawler_gym.evaluation.robustness import Perturbation, default_suite
+
+    return [*default_suite(), Perturbation("randomized_all", "every issue-7 range drawn per episode "
+                                           "(CrawlerStepRandomized-v0)", {"randomization": EVERYTHING_TOGETHER})]
+
+
+def cmd_robust(args) -> None:
+    """The robustness suite (crawler_gym.evaluation.robustness.run_suite) for several policies, the constant-speed
+    reference searched once per distinct physics (over the gap grid, seed 0: those worlds are deterministic for a
+    constant speed; the randomized world over every seed) or read from an earlier run (--reference-from)."""
+    from crawler_gym.evaluation.plots import plot_robustness
+    from crawler_gym.evaluation.robustness import (
+        REFERENCE_COLUMNS,
+        ROBUSTNESS_COLUMNS,
+        constant_speed_reference,
+        run_suite,
+    )
+    from crawler_gym.evaluation.runner import NamedPolicy
+    from crawler_gym.evaluation.sweeps import write_csv
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    worlds = robustness_worlds()
+    if args.worlds != "all":
+        worlds = [w for w in worlds if w.name in args.worlds.split(",")]
+    heights = [float(h) for h in args.heights.split(",")]
+    seeds = [int(x) for x in args.seeds.split(",")]
+    policies = []
+    for spec in args.policy:
+        label, _, path = spec.partition("=")
+        pol, _ = load_run_policy(Path(path))
+        policies.append(NamedPolicy(label, path, pol))
+    t0 = time.perf_counter()
+    refs: dict[str, dict] = {}
+    if args.reference_from:
+        refs = json.loads(Path(args.reference_from).read_text())["reference_by_world"]
+    speeds = np.round(np.arange(0.1, 0.6 + 1e-9, 0.05), 4)
+    for w in worlds:
+        if w.name in refs or w.name in SAME_REFERENCE_AS_NONE:
+            continue
+        t1 = time.perf_counter()
+        ref_seeds = seeds if w.name == "randomized_all" else seeds[:1]
+        per = constant_speed_reference(w, speeds, GRID_GAPS, ref_seeds)
+        climbed = {v: h for v, h in per.items() if h is not None}
+        best = max(climbed, key=lambda v: (climbed[v], -v)) if climbed else None
+        refs[w.name] = {"per_speed": {str(v): h for v, h in per.items()}, "best_speed_m_s": best,
+                        "height_m": climbed.get(best), "seeds": ref_seeds}
+        print(f"reference {w.name}: {refs[w.name]['height_m']} m at {best} m/s ({time.perf_counter() - t1:.0f} s)",
+              flush=True)
+    for name in SAME_REFERENCE_AS_NONE:
+        if name not in refs and "none" in refs:
+            refs[name] = {**refs["none"], "note": "the nominal world's (a constant speed ignores the observation; "
+                          "a delay only postpones its start)"}
+    rows, _ = run_suite(policies, worlds, heights, GRID_GAPS, seeds, None)
+    for r in rows:
+        ref = refs.get(r["perturbation"], {})
+        r["reference_height_m"], r["reference_speed_m_s"] = ref.get("height_m"), ref.get("best_speed_m_s")
+    write_csv(out / "robustness.csv", rows, ROBUSTNESS_COLUMNS)
+    write_csv(out / "reference.csv", [{"perturbation": k, "speed_m_s": v, "height_m": h,
+                                       "episodes_per_height": len(GRID_GAPS) * len(ref["seeds"])}
+                                      for k, ref in refs.items() for v, h in ref["per_speed"].items()],
+              REFERENCE_COLUMNS)  # fmt: skip
+    plot_robustness(rows, out / "robustness.png", f"success under perturbations ({len(GRID_GAPS)} gaps x "
+                    f"{len(seeds)} seeds a cell; Wilson 95 % CI)")  # fmt: skip
+    (out / "robustness.json").write_text(json.dumps({
+        "worlds": [w.to_dict() if w.name != "randomized_all" else {"name": w.name, "description": w.description}
+                   for w in worlds],
+        "policies": {p.label: p.source for p in policies}, "heights_m": heights, "gaps_m": GRID_GAPS.tolist(),
+        "seeds": seeds, "table": [{k: r[k] for k in ROBUSTNESS_COLUMNS} for r in rows],
+        "reference_by_world": refs, "wall_time_s": time.perf_counter() - t0}, indent=1, default=str))
+    for r in rows:
+        print(f"{r['perturbation']:15s} {r['policy']:12s} {r['step_height_m'] * 1e3:.1f} mm "
+              f"{100 * r['success_rate']:5.1f} % [{100 * r['ci_low']:.0f}, {100 * r['ci_high']:.0f}]  ref "
+              f"{r['reference_height_m']}")  # fmt: skip
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -315,8 +491,26 @@ def main(argv=None) -> None:
     a.add_argument("--grid", nargs="+", required=True)
     a.add_argument("--out", required=True)
     a.add_argument("--title", default="")
+    a.add_argument("--no-aggregate", action="store_true", help="a comparison of recipes: no IQM row")
+    c = sub.add_parser("curve")
+    c.add_argument("--run", required=True)
+    c.add_argument("--out", required=True)
+    c.add_argument("--label")
+    c.add_argument("--heights", default="0.175,0.18,0.185,0.19")
+    p = sub.add_parser("plot-curves")
+    p.add_argument("--curve", nargs="+", required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--title", default="")
+    r = sub.add_parser("robust")
+    r.add_argument("--policy", action="append", required=True, metavar="LABEL=RUN_DIR")
+    r.add_argument("--out", required=True)
+    r.add_argument("--heights", default="0.165,0.17,0.175")
+    r.add_argument("--seeds", default="0,1")
+    r.add_argument("--worlds", default="all")
+    r.add_argument("--reference-from", help="robustness.json of an earlier run: reuse its references")
     args = ap.parse_args(argv)
-    {"train": cmd_train, "grid": cmd_grid, "aggregate": cmd_aggregate}[args.cmd](args)
+    {"robust": cmd_robust, "train": cmd_train, "grid": cmd_grid, "aggregate": cmd_aggregate, "curve": cmd_curve,
+     "plot-curves": cmd_plot_curves}[args.cmd](args)
 
 
 if __name__ == "__main__":
