@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from crawler_gym.physics import DEFAULT_PARAMS, BatchSimulator, CrawlerGeometry, CrawlerParams, build_orbit
+from crawler_gym.physics.simulator import EDGE_SLOTS
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "physics.md"
 
@@ -16,7 +17,7 @@ def test_default_belt_has_48_shoes_of_31_mm_pitch():
     assert g.n_shoes == 48
     assert g.belt_length == pytest.approx(build_orbit(g).length, abs=1e-6)
     assert g.shoe_pitch == pytest.approx(0.03135, abs=1e-5)
-    assert BatchSimulator(1).n_shoes == 48 and BatchSimulator(1).xi.shape == (1, 49)  # shoes + the step edge
+    assert BatchSimulator(1).n_shoes == 48 and BatchSimulator(1).xi.shape == (1, 48 + EDGE_SLOTS)  # + edge slots
 
 
 @pytest.mark.parametrize("kw", [{}, {"idler_radius": 0.0}, {"front_raise": -0.05, "rear_radius": 0.06}])

@@ -1,12 +1,16 @@
-"""Evaluate crawler_gym policies: success rate vs step height (and vs step friction), belt-speed profiles, and the
-robustness suite.
+"""Evaluate crawler_gym policies: success rate vs step height (and vs step friction), belt-speed profiles, the
+robustness suite and multi-seed aggregates.
 
     crawler-gym evaluate --policy baseline --policy crawler_gym/models/ppo_crawler_step/model.zip \\
         [--heights 0.10:0.22:0.005] [--episodes 100] [--step-friction 1.44,1.2] [--ground-friction 0.6,0.5] \\
         [--env-id CrawlerStep-v0] [--env-kwargs '{"obs_noise": 0.01}'] [--out results/evaluation] [--seed 0]
     crawler-gym evaluate robustness --policy ... [--heights 0.165,0.175] (see crawler-gym evaluate robustness -h)
+    crawler-gym evaluate seeds --group ppo=runs/s0,runs/s1,... (multi-seed IQM, see crawler-gym evaluate seeds -h)
 
 (``python -m training.evaluate`` in a clone, ``python -m crawler_gym.training.evaluate`` anywhere: the same.)
+
+``--refine N``: up to N rounds of three more heights inside a policy's 50 % interval where its success falls
+within one grid cell (the fit cannot place the fall inside a cell; ``crawler-gym all`` uses 2).
 
 Every policy meets the same scenarios (common random numbers): for each step height, ``--episodes`` start gaps
 drawn uniformly from the evaluated env's ``start_gap_range`` with ``--seed``, at fixed step and ground frictions
@@ -53,7 +57,7 @@ from crawler_gym.evaluation.sweeps import (
     speed_profiles,
     write_csv,
 )
-from crawler_gym.physics.parameters import PAPER_STATIC_LIMIT
+from crawler_gym.physics.parameters import PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT
 
 __all__ = [
     "DEFAULT_ENV_ID", "DEFAULT_GROUND_FRICTION", "DEFAULT_STEP_FRICTION", "EPISODE_COLUMNS", "FRICTION_COLUMNS",
@@ -163,7 +167,8 @@ def parse_env_kwargs(env_id: str, text: str | None) -> dict[str, Any]:
 def build_parser() -> ArgumentParser:
     ap = ArgumentParser(
         prog="crawler-gym evaluate",
-        description=__doc__.split("\n\n")[0] + "\n\nSubcommand: 'robustness' (crawler-gym evaluate robustness -h).",
+        description=__doc__.split("\n\n")[0]
+        + "\n\nSubcommands: 'robustness' and 'seeds' (crawler-gym evaluate robustness -h, ... seeds -h).",
     )
     ap.add_argument(
         "--policy",
@@ -174,16 +179,28 @@ def build_parser() -> ArgumentParser:
         "(default: baseline)",
     )
     ap.add_argument("--heights", default=DEFAULT_HEIGHTS, metavar="LO:HI:STEP", help="step heights [m], HI included")
-    ap.add_argument("--episodes", type=positive_int("--episodes"), default=100,
-                    help="episodes (start gaps) per height and per friction value")  # fmt: skip
-    ap.add_argument("--step-friction", default="1.44,1.2", metavar="MU_S,MU_D", help="step friction [-]")
-    ap.add_argument("--ground-friction", default="0.6,0.5", metavar="MU_S,MU_D", help="ground friction [-]")
+    ap.add_argument(
+        "--episodes",
+        type=positive_int("--episodes"),
+        default=100,
+        help="episodes (start gaps drawn uniformly from the env's range) per height and friction value",
+    )
+    ap.add_argument(
+        "--gaps",
+        metavar="LO:HI:STEP",
+        help="a start-gap grid [m] instead of --episodes random gaps (e.g. 0.10:0.35:0.01, 26 gaps)",
+    )
+    ap.add_argument("--step-friction", default="{:g},{:g}".format(*DEFAULT_STEP_FRICTION), metavar="MU_S,MU_D",
+                    help="step friction [-] (Table 2: concrete)")  # fmt: skip
+    ap.add_argument("--ground-friction", default="{:g},{:g}".format(*DEFAULT_GROUND_FRICTION), metavar="MU_S,MU_D",
+                    help="ground friction [-] (Table 2: plastic tile)")  # fmt: skip
     ap.add_argument("--env-id", default=DEFAULT_ENV_ID, help="registered env id (with a native vector env)")
     ap.add_argument("--env-kwargs", metavar="JSON", help="env constructor kwargs as a JSON object")
     ap.add_argument("--out", default="results/evaluation", help="output folder")
     ap.add_argument("--seed", type=int, default=0, help="seed of the start-gap draws")
     ap.add_argument("--num-envs", type=positive_int("--num-envs"), default=256, help="crawlers simulated at once")
-    ap.add_argument("--friction-height", type=float, default=0.165, help="step height of the friction sweep [m]")
+    ap.add_argument("--friction-height", type=float, default=PAPER_FAILED_HEIGHT,
+                    help="step height of the friction sweep [m] (the paper's failed height)")  # fmt: skip
     ap.add_argument(
         "--friction-mu-d",
         default=DEFAULT_FRICTION_MU_D,
@@ -197,6 +214,13 @@ def build_parser() -> ArgumentParser:
         type=float,
         help="step height of the speed-profile plot [m] (default: the highest height above 163 mm "
         "where the learned policy succeeds in at least half the episodes)",
+    )
+    ap.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        metavar="ROUNDS",
+        help="rounds of 3 extra heights inside the 50 %% interval where the fall lies within one grid cell",
     )
     ap.add_argument("--no-friction-sweep", action="store_true", help="skip the friction sweep")
     ap.add_argument("--no-profile", action="store_true", help="skip the speed-profile episodes")
@@ -212,6 +236,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         from crawler_gym.evaluation import robustness
 
         return robustness.main(argv[1:])
+    if argv and argv[0] == "seeds":
+        from crawler_gym.evaluation import seeds
+
+        return seeds.main(argv[1:])
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
@@ -226,21 +254,55 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             lo, hi = _valid_height_range()
             if not lo < args.friction_height <= hi:
                 raise ValueError(f"--friction-height must be within ({lo:g}, {hi:g}] m, got {args.friction_height}")
+        if not 0 <= args.refine <= 10:
+            raise ValueError(f"--refine must be an int in [0, 10], got {args.refine}")
         if args.profile_height is not None and not 0 < args.profile_height <= _valid_height_range()[1]:
             raise ValueError(
                 f"--profile-height must be within (0, {_valid_height_range()[1]:g}] m, got {args.profile_height}"
             )
         env_kwargs = parse_env_kwargs(args.env_id, args.env_kwargs)
+        gaps = None
+        if args.gaps is not None:
+            from crawler_gym.envs.crawler_step import START_GAP_LIMITS
+
+            gaps = parse_range(args.gaps, "--gaps", START_GAP_LIMITS, low_open=False)
+            args.episodes = len(gaps)
     except ValueError as exc:
         ap.error(str(exc))
     try:
         policies = load_policies(args.policies or ["baseline"])
     except (OSError, ValueError) as exc:
         ap.error(f"--policy: {exc}")
-    return run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs)
+    return run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs, gaps)
 
 
-def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs) -> dict[str, Any]:
+def refine_height_50(args, policies, rows, ep_rows, step_friction, ground_friction, progress, gaps, env):
+    """``--refine`` rounds: where a policy's 50 % fall lies inside one grid cell (``Height50.resolved`` False),
+    evaluate three more heights evenly inside its interval, with the same start gaps, and fit again."""
+    from crawler_gym.evaluation.sweeps import height_50
+
+    for _ in range(args.refine):
+        added = False
+        for pol in policies:
+            fit = height_50(ep_rows, pol.label)
+            if fit.resolved or not fit.bracketed:
+                continue
+            have = {round(r["step_height_m"], 9) for r in rows if r["policy"] == pol.label}
+            new = [h for h in np.round(np.linspace(fit.ci_low_m, fit.ci_high_m, 5)[1:-1], 6) if round(h, 9) not in have]
+            if not new:
+                continue
+            print(f"  {pol.label}: refining the 50 % height at {', '.join(f'{h * 1e3:.2f}' for h in new)} mm")
+            r2, e2 = height_sweep([pol], np.array(new), args.episodes, step_friction, ground_friction, args.seed,
+                                  args.num_envs, progress=progress, gaps=gaps, log=lambda _: None, **env)  # fmt: skip
+            rows, ep_rows, added = rows + r2, ep_rows + e2, True
+        if not added:
+            break
+    order = {p.label: i for i, p in enumerate(policies)}
+    rows = sorted(rows, key=lambda r: (order[r["policy"]], r["step_height_m"]))
+    return rows, ep_rows
+
+
+def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwargs, gaps=None) -> dict[str, Any]:
     import crawler_gym
 
     env = {"env_id": args.env_id, "env_kwargs": env_kwargs}
@@ -254,7 +316,9 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
         + (f" {json.dumps(env_kwargs)}" if env_kwargs else "")
     )
     rows, ep_rows = height_sweep(policies, heights, args.episodes, step_friction, ground_friction, args.seed,
-                                 args.num_envs, progress=progress, **env)  # fmt: skip
+                                 args.num_envs, progress=progress, gaps=gaps, **env)  # fmt: skip
+    rows, ep_rows = refine_height_50(args, policies, rows, ep_rows, step_friction, ground_friction, progress, gaps,
+                                     env)  # fmt: skip
     write_csv(out / "success_vs_height.csv", rows, HEIGHT_COLUMNS)
     write_csv(out / "episodes.csv", ep_rows, EPISODE_COLUMNS)
     from crawler_gym.evaluation.plots import plot_success
@@ -272,7 +336,7 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
     )
     labels = [p.label for p in policies]
     print(f"\nsuccess vs step height ({args.episodes} episodes per height):")
-    print(format_table(rows, labels, "step_height_m", "step [mm]", scale=1e3))
+    print(format_table(rows, labels, "step_height_m", "step [mm]", scale=1e3, fmt="9.2f"))
 
     summary: dict[str, Any] = {
         "crawler_gym_version": crawler_gym.__version__,
@@ -286,7 +350,9 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
             "num_envs": args.num_envs,
             "env_id": args.env_id,
             "env_kwargs": env_kwargs,
-            "start_gap": "uniform over the evaluated env's start_gap_range, same draws for every policy",
+            "start_gap": "uniform over the evaluated env's start_gap_range, same draws for every policy"
+            if gaps is None
+            else {"grid_m": gaps.tolist()},
         },
         "policies": {},
     }
@@ -305,10 +371,10 @@ def run(args, policies, heights, step_friction, ground_friction, mu_d, env_kwarg
         print(f"  {pol.label}: {h50.describe()}")
 
     if mu_d is not None:
-        fe = args.friction_episodes or args.episodes
+        fe = len(gaps) if gaps is not None else args.friction_episodes or args.episodes
         print(f"\nsuccess vs step friction at {args.friction_height * 1e3:.0f} mm: {len(mu_d)} values x {fe} episodes")
         frows = friction_sweep(policies, mu_d, args.friction_height, fe, ground_friction, args.seed, args.num_envs,
-                               progress=progress, **env)  # fmt: skip
+                               progress=progress, gaps=gaps, **env)  # fmt: skip
         write_csv(out / "success_vs_friction.csv", frows, FRICTION_COLUMNS)
         plot_success(
             frows,
