@@ -240,6 +240,12 @@ def cmd_aggregate(args) -> None:
     per_seed = []
     for g in grids:
         h50 = g["height_50"]
+        # A run started from another policy (--init) counts that policy's steps and wall time too.
+        init = Path(g["init_from"]) if g.get("init_from") else None
+        if init is not None and (init / "training_summary.json").is_file():
+            src = json.loads((init / "training_summary.json").read_text())
+            g = {**g, "num_timesteps": g["num_timesteps"] + src["num_timesteps"],
+                 "wall_time_s": g["wall_time_s"] + src["wall_time_s"]}
         stack = f" + frame_stack {g['frame_stack']}" if g.get("frame_stack") else ""
         row = {"label": g["label"], "algo": (g["algo"] or "PPO") + stack,
                "seed": g["seed"], "init_from": g.get("init_from"), "num_timesteps": g["num_timesteps"],
@@ -263,7 +269,8 @@ def cmd_aggregate(args) -> None:
     result = {"per_run": per_seed, "aggregate": agg}
     out.with_suffix(".json").write_text(json.dumps(result, indent=1))
     hs = ("175.0", "180.0", "185.0", "190.0")
-    lines = ["| run | algorithm | seed | env steps | wall min | CPU min | 50 % height (95 % CI) | "
+    lines = ["| run | algorithm | seed | env steps (incl. init) | wall min (incl. init) | CPU min | "
+             "50 % height (95 % CI) | "
              + " | ".join(f"{h} mm" for h in hs) + " |", "|---" * (7 + len(hs)) + "|"]
 
     def cell(v):

@@ -20,6 +20,9 @@ PAPER_STEP, PAPER_GROUND = (1.44, 1.2), (0.6, 0.5)
 #: model folder -> (env id the model is evaluated on, step height [m], least successes of the 26 gaps, measured).
 GUARDS = {
     "ppo_crawler_step": ("CrawlerStep-v0", 0.175, 24, "26/26 (docs/results/grid/shipped_ppo_crawler_step.json)"),
+    "ppo_crawler_step_tall": ("CrawlerStep-v0", 0.1825, 23, "26/26 (docs/results/grid/ppo_tall_stage2_s2.json)"),
+    # The robust policy on the nominal world (deterministic); its randomized-world results are in docs/results.
+    "crawler_step_robust": ("CrawlerStep-v0", 0.1725, 24, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
 }
 
 
@@ -30,7 +33,8 @@ def test_shipped_model_holds_its_height_on_the_gap_grid(name):
     for f in ("model.zip", "vecnormalize.pkl", "config.yaml", "training_summary.json"):
         assert (folder / f).is_file() and (folder / f).stat().st_size < 2_000_000, f
     cfg = yaml.safe_load((folder / "config.yaml").read_text())
-    assert cfg["env_id"] == env_id and not cfg.get("frame_stack"), "load_policy needs a plain MLP policy"
+    assert cfg["env_id"] in ("CrawlerStep-v0", "CrawlerStepRandomized-v0"), cfg["env_id"]
+    assert not cfg.get("frame_stack"), "load_policy needs a plain MLP policy (no observation history)"
     assert json.loads((folder / "training_summary.json").read_text())["num_timesteps"] > 0
     pol = load_policy(folder / "model.zip")
     scen = [Scenario(height, PAPER_STEP, PAPER_GROUND, float(g)) for g in GAPS]
