@@ -30,14 +30,16 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from crawler_gym.physics.parameters import CONCRETE, TILE
+
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 #: The issue's evaluation grid: 26 start gaps 0.10-0.35 m, 1 cm apart; the paper's concrete step on tile.
 GRID_GAPS = np.round(np.arange(0.10, 0.35 + 1e-9, 0.01), 4)
-PAPER_STEP_FRICTION = (1.44, 1.2)
-PAPER_GROUND_FRICTION = (0.6, 0.5)
+PAPER_STEP_FRICTION = (CONCRETE.mu_s, CONCRETE.mu_d)  # Table 2
+PAPER_GROUND_FRICTION = (TILE.mu_s, TILE.mu_d)  # Table 2
 CURVE_FILE = "curve.json"
 
 
@@ -110,40 +112,13 @@ def cmd_train(args) -> None:
 
 
 # -------------------------------------------------------------------------------------------------------- grid
-class FrameStackPolicy:
-    """A model trained under VecNormalize + VecFrameStack(n): normalises each observation, stacks the last n (zeros
-    before the first, as VecFrameStack after a reset) and predicts. The stack restarts where episode_start is True."""
-
-    def __init__(self, model, vecnormalize, n_stack: int) -> None:
-        self.model, self.vn, self.n = model, vecnormalize, int(n_stack)
-        self.stack: np.ndarray | None = None
-
-    def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        o = np.asarray(self.vn.normalize_obs(np.asarray(obs, dtype=np.float32)), dtype=np.float32)
-        b, d = o.shape
-        if self.stack is None or self.stack.shape[0] != b:
-            self.stack = np.zeros((b, self.n * d), dtype=np.float32)
-        if episode_start is not None:
-            self.stack[np.asarray(episode_start, dtype=bool)] = 0.0
-        self.stack = np.roll(self.stack, -d, axis=1)
-        self.stack[:, -d:] = o
-        return self.model.predict(self.stack, state=state, episode_start=episode_start, deterministic=deterministic)
-
-
 def load_run_policy(run: Path, model_name: str = "model.zip"):
-    """The policy of a run folder (or shipped model folder) by its config's algo and frame_stack."""
-    from crawler_gym.policies import SB3Policy
-    from crawler_gym.training.config import algo_class
+    """The policy of a run folder (or shipped model folder) and its config: ``crawler_gym.policies.load_policy``
+    reads the config's ``algo`` and ``frame_stack``."""
+    from crawler_gym.policies import load_policy
 
     cfg = yaml.safe_load((run / "config.yaml").read_text())
-    zip_path = run / model_name
-    model = algo_class(cfg.get("algo", "PPO")).load(str(zip_path), device="cpu")
-    with open(zip_path.parent / "vecnormalize.pkl", "rb") as fh:
-        vn = pickle.load(fh)
-    vn.training = False
-    if cfg.get("frame_stack"):
-        return FrameStackPolicy(model, vn, cfg["frame_stack"]), cfg
-    return SB3Policy(model, vn), cfg
+    return load_policy(run / model_name), cfg
 
 
 def _heights(text: str) -> np.ndarray:
@@ -342,7 +317,7 @@ def cmd_curve(args) -> None:
         with open(vn_path, "rb") as fh:
             vn = pickle.load(fh)
         vn.training = False
-        pol = FrameStackPolicy(model, vn, cfg["frame_stack"]) if cfg.get("frame_stack") else SB3Policy(model, vn)
+        pol = SB3Policy(model, vn, frame_stack=cfg.get("frame_stack"))
         g = grid_eval(pol, heights)
         rec = prog.get(str(steps))
         wall = rec["wall_time_s"] if isinstance(rec, dict) else rec
