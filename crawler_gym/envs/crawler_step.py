@@ -281,8 +281,38 @@ def coerce_dataclass(value: Any, cls: type, name: str) -> Any:
         raise ValueError(f"{name}.{msg[len(prefix):]}" if msg.startswith(prefix) else f"{name}: {msg}") from None
 
 
+class EnvConfigMixin:
+    """What the env configs (``CrawlerStepConfig``, ``TerrainTaskConfig``) share: construction from an env's
+    keyword arguments and the control period. Needs the dataclass fields ``frame_skip`` and ``params``."""
+
+    frame_skip: int
+    params: CrawlerParams
+
+    @classmethod
+    def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str | None = None):
+        """The config of an env's keyword arguments; an unknown name is a one-line ``ValueError`` naming it and
+        the allowed ones (instead of ``TypeError``)."""
+        allowed = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+        for key in kwargs:
+            if key not in allowed:
+                raise UnknownArgumentError(
+                    f"{owner or cls.__name__} got an unknown argument {key!r}; allowed: {', '.join(allowed)}"
+                )
+        return cls(**kwargs)
+
+    @property
+    def control_dt(self) -> float:
+        """Seconds of simulated time per env step."""
+        return self.frame_skip * self.params.dt
+
+    @property
+    def render_fps(self) -> int | float:
+        fps = 1.0 / self.control_dt
+        return int(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps
+
+
 @dataclass(frozen=True)
-class CrawlerStepConfig:
+class CrawlerStepConfig(EnvConfigMixin):
     """The validated constructor arguments shared by the single and the vector env (see the module docstring).
 
     The one home of their defaults: both envs take these fields as keyword arguments (``CrawlerStepEnv(**kw)``,
@@ -334,25 +364,6 @@ class CrawlerStepConfig:
             raise ValueError(f"smooth_step_corners must be True or False, got {self.smooth_step_corners!r}")
         object.__setattr__(self, "smooth_step_corners", bool(self.smooth_step_corners))
 
-    @classmethod
-    def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str = "CrawlerStepConfig") -> CrawlerStepConfig:
-        """The config of an env's keyword arguments; an unknown name is a one-line ``ValueError`` naming it and
-        the allowed ones (instead of ``TypeError``)."""
-        allowed = [f.name for f in fields(cls)]
-        for key in kwargs:
-            if key not in allowed:
-                raise UnknownArgumentError(f"{owner} got an unknown argument {key!r}; allowed: {', '.join(allowed)}")
-        return cls(**kwargs)
-
-    @property
-    def control_dt(self) -> float:
-        """Seconds of simulated time per env step."""
-        return self.frame_skip * self.params.dt
-
-    @property
-    def render_fps(self) -> int | float:
-        fps = 1.0 / self.control_dt
-        return int(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps
 
 
 def make_spaces() -> tuple[spaces.Box, spaces.Box]:

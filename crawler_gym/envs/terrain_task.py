@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -25,7 +25,7 @@ from ..physics import terrain as terrain_mod
 from ..physics.parameters import check_range
 from ..physics.simulator import climb_criterion
 from ..physics.terrain import CELL_WIDTH, S_AX, S_AZ, S_BX, S_BZ
-from .crawler_step import UnknownArgumentError, _range, coerce_dataclass
+from .crawler_step import EnvConfigMixin, _range, coerce_dataclass
 
 KINDS = ("stairs", "course")
 #: Reward terms, in the order of ``TerrainTask.step``'s ``terms`` columns (those of ``CrawlerStep-v0``).
@@ -56,7 +56,7 @@ RESET_OPTIONS = {"stairs": ("n_steps", "rise", "run", "start_gap", "level"),
 
 
 @dataclass(frozen=True)
-class TerrainTaskConfig:
+class TerrainTaskConfig(EnvConfigMixin):
     """The validated constructor arguments of the terrain envs (one home of their defaults; see the Arguments table
     of ``crawler_terrain.py``). ``kind`` selects the task; the other kind's fields are ignored."""
 
@@ -135,23 +135,6 @@ class TerrainTaskConfig:
         if self.params is None:
             object.__setattr__(self, "params", DEFAULT_PARAMS)
         object.__setattr__(self, "params", coerce_dataclass(self.params, CrawlerParams, "params"))
-
-    @classmethod
-    def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str = "TerrainTaskConfig") -> TerrainTaskConfig:
-        allowed = [f.name for f in fields(cls)]
-        for key in kwargs:
-            if key not in allowed:
-                raise UnknownArgumentError(f"{owner} got an unknown argument {key!r}; allowed: {', '.join(allowed)}")
-        return cls(**kwargs)
-
-    @property
-    def control_dt(self) -> float:
-        return self.frame_skip * self.params.dt
-
-    @property
-    def render_fps(self) -> int | float:
-        fps = 1.0 / self.control_dt
-        return int(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps
 
     @property
     def obs_size(self) -> int:

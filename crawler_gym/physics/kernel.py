@@ -90,6 +90,19 @@ def _pow(x: float, e: float) -> float:
 
 
 @nb.njit(cache=True, inline="always")
+def _edge_slot(eslot, b: int, n_edge: int, cid: int, used: int) -> int:
+    """The edge slot of crawler ``b`` that holds corner ``cid`` (it keeps its tangential state), else the first free
+    slot not yet taken this substep (bit set in ``used``), else -1 (more touching corners than slots)."""
+    for q in range(n_edge):
+        if eslot[b, q] == cid:
+            return q
+    for q in range(n_edge):
+        if eslot[b, q] < 0 and not (used >> q) & 1:
+            return q
+    return -1
+
+
+@nb.njit(cache=True, inline="always")
 def _belt_closest(qx: float, qz: float, feats):
     """Signed distance of body-frame point q to the belt surface (positive outside), the belt's outward normal,
     the closest belt point and the belt's travel direction there."""
@@ -373,16 +386,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 continue
             bpx += ox  # the closest belt point, back in the body frame
             bpz += oz
-            j = -1
-            for q in range(n_edge):
-                if eslot[b, q] == cid:
-                    j = q
-                    break
-            if j < 0:
-                for q in range(n_edge):
-                    if eslot[b, q] < 0 and not (used >> q) & 1:
-                        j = q
-                        break
+            j = _edge_slot(eslot, b, n_edge, cid, used)
             if j < 0:  # more corners touch than there are slots: flagged and frozen, never silently dropped
                 status[b] = EDGE_OVERFLOW
                 return
@@ -550,16 +554,7 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
             d = cr[cid, K_R] - _belt_closest(qx, qz, feats)[0]
             if d <= 0.0:
                 continue
-            j = -1
-            for q in range(n_edge):
-                if eslot[b, q] == cid:
-                    j = q
-                    break
-            if j < 0:
-                for q in range(n_edge):
-                    if eslot[b, q] < 0 and not (used >> q) & 1:
-                        j = q
-                        break
+            j = _edge_slot(eslot, b, n_edge, cid, used)
             if j >= 0:
                 used |= 1 << j
                 depth[b, n_pts + j] = d
