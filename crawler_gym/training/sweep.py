@@ -38,7 +38,6 @@ import json
 import math
 import os
 import re
-import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -46,6 +45,7 @@ from typing import Any
 
 import yaml
 
+from ..cli_args import ArgumentParser
 from .config import ALGOS, algo_class, canonical_algo, fingerprint, load_config, read_config
 from .train import RUN_FILE, SUMMARY_FILE, ConfigError, run_status, train
 
@@ -349,14 +349,8 @@ def format_table(rows: list[dict[str, Any]], grid_keys: list[str]) -> str:
 
 
 # --------------------------------------------------------------------------------------------------------- cli
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        print(f"{self.prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def build_parser(prog: str = "python -m training.sweep") -> argparse.ArgumentParser:
-    ap = _Parser(prog=prog, description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", required=True, help="sweep YAML (configs/sweep_*.yaml)")
     ap.add_argument("--out", help="root folder of sweeps (default: the sweep file's out, runs/sweeps); the sweep "
                                   "folder is <out>/<name>")  # fmt: skip

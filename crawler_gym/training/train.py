@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..cli_args import ArgumentParser
 from ..policies import VECNORMALIZE_FILE as _VECNORMALIZE_FILE
 from .config import (
     DEFAULTS,
@@ -619,16 +620,8 @@ def _restore_eval_history(eval_cb, path: Path, upto: int) -> None:
 
 
 # --------------------------------------------------------------------------------------------------------- cli
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit 2), as every crawler_gym command."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        print(f"{self.prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def build_parser(prog: str = "python -m training.train") -> argparse.ArgumentParser:
-    ap = _Parser(prog=prog, description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", help="YAML config (default with --resume: the run folder's config.yaml)")
     ap.add_argument("--total-timesteps", type=int, help="override total_timesteps [env steps]")
     ap.add_argument("--out", help="run folder (default: runs/<config name>)")
