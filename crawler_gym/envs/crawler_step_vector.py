@@ -46,6 +46,9 @@ trajectory of ``gym.make("crawler_gym:CrawlerStep-v0")`` reset with seed ``s + i
 - States: ``get_state(indices)`` / ``set_state(state, indices)`` copy and restore sub-envs (see
   ``CrawlerStepEnv``); ``copy.deepcopy`` and pickle copy the whole vector env.
 - Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
+
+The seeding, reset, autoreset, infos and rendering machinery is ``BatchedVectorEnv``'s
+(``batched_vector_env.py``), shared with ``CrawlerTerrainVectorEnv``; this module supplies the task's hooks.
 """
 
 from __future__ import annotations
@@ -54,18 +57,15 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
+from gymnasium.vector import AutoresetMode
 
-from ..physics import BatchSimulator
+from .batched_vector_env import BatchedVectorEnv
 from .crawler_step import (
     FAIL_FLAGS,
     MAX_EPISODE_STEPS,
     REWARD_TERMS,
     CrawlerStepConfig,
     CrawlerStepTask,
-    check_action,
     check_state,
     generator_from_state,
     generator_state,
@@ -74,12 +74,14 @@ from .crawler_step import (
 )
 
 
-class CrawlerStepVectorEnv(VectorEnv):
+class CrawlerStepVectorEnv(BatchedVectorEnv):
     """``num_envs`` crawlers, one physics batch; see the module docstring and ``CrawlerStepEnv`` for the task."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
     #: ``autoreset_mode`` unless given (``metadata`` of an instance carries its own).
     DEFAULT_AUTORESET_MODE = AutoresetMode.SAME_STEP
+    REWARD_TERMS = REWARD_TERMS
+    FAIL_FLAGS = FAIL_FLAGS
 
     def __init__(
         self,
@@ -93,226 +95,29 @@ class CrawlerStepVectorEnv(VectorEnv):
         **config: Any,
     ) -> None:
         """``config``: any ``CrawlerStepConfig`` field by name, as for ``CrawlerStepEnv``."""
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
-        if (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, (int, np.integer))
-            or max_episode_steps < 1
-        ):
-            raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        try:
-            self.autoreset_mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            allowed = ", ".join(f"{m.name} ({m.value!r})" for m in AutoresetMode)
-            raise ValueError(f"autoreset_mode must be one of {allowed}, got {autoreset_mode!r}") from None
+        self._check_num_envs(num_envs)
+        self._check_max_episode_steps(max_episode_steps, max_episode_steps)
         self.config = CrawlerStepConfig.from_kwargs(config, "CrawlerStepVectorEnv")
-        self.num_envs = int(num_envs)
-        self.max_episode_steps = int(max_episode_steps)
-        self.render_mode = render_mode
-        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps,
-                         "autoreset_mode": self.autoreset_mode}  # fmt: skip
-        self.single_observation_space, self.single_action_space = make_spaces()
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.task = CrawlerStepTask(self.num_envs, self.config)
-        self.width, self.height = int(width), int(height)
-        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
-        self._rng_seeds: list[int | None] = [None] * self.num_envs
-        self._steps = np.zeros(self.num_envs, dtype=np.int64)
-        # Sub-envs whose episode ended in the last step (NEXT_STEP: reset by the next step; DISABLED: must be
-        # reset by the caller) and the last returned observation (what a partial reset returns for the others).
-        self._ended = np.zeros(self.num_envs, dtype=bool)
-        self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
-        self._needs_reset = True
-        self._renderer = None
-        self._action_shape = (self.num_envs, 1)
+        self._setup(num_envs, max_episode_steps=max_episode_steps, autoreset_mode=autoreset_mode,
+                    render_mode=render_mode, width=width, height=height)  # fmt: skip
 
-    # ------------------------------------------------------------------------------------------ properties
-    @property
-    def sim(self) -> BatchSimulator:
-        """The underlying ``BatchSimulator(num_envs)``."""
-        return self.task.sim
+    # ----------------------------------------------------------------------------------------------- hooks
+    def _make_spaces(self) -> tuple[Any, Any]:
+        return make_spaces()
 
-    @property
-    def dt(self) -> float:
-        """Simulated seconds per step of every sub-env."""
-        return self.config.control_dt
+    def _make_task(self) -> CrawlerStepTask:
+        return CrawlerStepTask(self.num_envs, self.config)
 
-    @property
-    def np_random_seeds(self) -> list[int | None]:
-        """The seed of every sub-env's generator (-1 / None where unknown / not yet created)."""
-        return list(self._rng_seeds)
+    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+        return parse_options(options)
 
-    def _rng(self, i: int) -> np.random.Generator:
-        if self._rngs[i] is None:
-            self._rngs[i], self._rng_seeds[i] = seeding.np_random()
-        return self._rngs[i]  # type: ignore[return-value]
-
-    # ---------------------------------------------------------------------------------------------- reset
-    def reset(
-        self,
-        *,
-        seed: int | Sequence[int | None] | None = None,
-        options: dict[str, Any] | Sequence[dict[str, Any]] | None = None,
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        n = self.num_envs
-        mask = np.ones(n, dtype=bool)
-        if isinstance(options, dict) and "reset_mask" in options:
-            options = dict(options)
-            mask = options.pop("reset_mask")
-            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,) or not mask.any():
-                raise ValueError(f"options['reset_mask'] must be a ({n},) bool numpy array with a True, got {mask!r}")
-            if self._needs_reset and not mask.all():
-                raise ValueError("options['reset_mask']: the first reset() must reset every sub-env")
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-            # The vector env's own generator too, as gymnasium's VectorEnv.reset does.
-            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed must be None, an int or a list of {n} ints / None, got {seed!r}")
-        if options is None or isinstance(options, dict):
-            parsed = [parse_options(options)] * n
-        else:
-            opts = list(options)
-            if len(opts) != n:
-                raise ValueError(f"options must be a dict or a list of {n} dicts, got {options!r}")
-            parsed = [parse_options(o) for o in opts]
-        ids = np.flatnonzero(mask)
-        for i in ids:
-            if seeds[i] is not None:
-                self._rngs[i], self._rng_seeds[i] = seeding.np_random(seeds[i])
-        infos = self._reset_ids(ids, [parsed[i] for i in ids], self._obs, {})
-        self._needs_reset = False
-        return self._obs.copy(), infos
-
-    def _reset_ids(
-        self, ids: np.ndarray, options: Sequence[dict[str, Any]], obs: np.ndarray, infos: dict[str, Any]
-    ) -> dict[str, Any]:
-        """Reset sub-envs ``ids`` (new scenarios from their own generators, ``options`` parsed), write their first
-        observations into ``obs`` and their reset infos into ``infos``."""
+    def _reset_scenarios(self, ids: np.ndarray, options: Sequence[dict[str, Any]]) -> None:
         task = self.task
         drawn = [task.draw(self._rng(i), o) for i, o in zip(ids, options, strict=True)]
         task.reset(ids, np.stack([row for row, _ in drawn]), np.stack([d for _, d in drawn]))
-        self._steps[ids] = 0
-        self._ended[ids] = False
-        obs[ids] = task.observe([self._rng(i) for i in ids] if self._noisy else None, ids)
-        return self._scenario_infos(ids, infos)
 
-    def _scenario_infos(self, ids: np.ndarray, infos: dict[str, Any]) -> dict[str, Any]:
-        """Set the per-episode keys (scenario, randomization draws) of ``ids`` in ``infos`` (masks included)."""
-        n = self.num_envs
-        for key, values in self.task.episode_values().items():
-            arr = infos.get(key)
-            if arr is None:
-                arr, mask = np.zeros(n, dtype=values.dtype), np.zeros(n, dtype=bool)
-            else:
-                mask = infos[f"_{key}"]
-            arr[ids] = values[ids]
-            mask[ids] = True
-            infos[key], infos[f"_{key}"] = arr, mask
-        return infos
-
-    # ----------------------------------------------------------------------------------------------- step
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        if self._needs_reset:
-            raise RuntimeError("CrawlerStepVectorEnv: call reset() before step()")
-        act = check_action(actions, self._action_shape)
-        mode = self.autoreset_mode
-        pending = self._ended if mode == AutoresetMode.NEXT_STEP and self._ended.any() else None
-        if mode == AutoresetMode.DISABLED and self._ended.any():
-            raise RuntimeError(
-                f"CrawlerStepVectorEnv: sub-envs {np.flatnonzero(self._ended).tolist()} ended their episodes; "
-                "reset them with reset(options={'reset_mask': mask}) first (autoreset_mode=DISABLED)"
-            )
-        if pending is not None:
-            return self._step_next(act, pending.copy())
-        task = self.task
-        reward, terminated, success, terms, flags = task.step(act)
-        self._steps += 1
-        truncated = self._steps >= self.max_episode_steps
-        done = terminated | truncated
-        rngs = [self._rng(i) for i in range(self.num_envs)] if self._noisy else None
-        obs = task.observe(rngs)
-        same_step = mode == AutoresetMode.SAME_STEP
-        # SAME_STEP: the ended sub-envs' step infos go to final_info; otherwise they report like the others.
-        infos = self._step_infos(success, terms, flags, ~done if same_step else np.ones(self.num_envs, dtype=bool))
-        if done.any():
-            if same_step:
-                ids = np.flatnonzero(done)
-                final_obs = np.full(self.num_envs, None, dtype=object)
-                for i in ids:
-                    final_obs[i] = obs[i].copy()
-                final_info = self._step_infos(success, terms, flags, done)
-                # Autoreset (SAME_STEP): new scenarios from each sub-env's own generator, no options.
-                self._reset_ids(ids, [{}] * len(ids), obs, infos)
-                infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
-                infos["final_info"], infos["_final_info"] = final_info, done.copy()
-            else:  # NEXT_STEP resets them on the next step, DISABLED leaves that to the caller
-                self._ended[:] = done
-        self._obs[:] = obs
-        return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
-
-    def _step_next(
-        self, act: np.ndarray, pending: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """A NEXT_STEP step in which the sub-envs ``pending`` reset (their actions are ignored: the physics
-        advances them too, one batch, and the reset then overwrites their state)."""
-        task = self.task
-        active = ~pending
-        reward, terminated, success, terms, flags = task.step(act, active=active)
-        self._steps[active] += 1
-        truncated = (self._steps >= self.max_episode_steps) & active
-        done = terminated | truncated
-        obs = np.empty(self.observation_space.shape, dtype=np.float32)
-        stepped = np.flatnonzero(active)
-        if len(stepped):
-            obs[stepped] = task.observe([self._rng(i) for i in stepped] if self._noisy else None, stepped)
-        infos = self._step_infos(success, terms, flags, active)
-        reset = np.flatnonzero(pending)
-        self._reset_ids(reset, [{}] * len(reset), obs, infos)
-        self._ended[:] = done
-        self._obs[:] = obs
-        return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
-
-    @property
-    def _noisy(self) -> bool:
-        """Whether observations draw sensor noise (then each sub-env's generator draws its own)."""
-        return self.task.noisy
-
-    def _step_infos(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray, mask: np.ndarray) -> dict:
-        """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos."""
-        sim = self.task.sim
-        infos: dict[str, Any] = {}
-        if not mask.any():  # SyncVectorEnv has no key that no sub-env reported
-            return infos
-
-        def put(key: str, values: np.ndarray) -> None:
-            infos[key], infos[f"_{key}"] = values, mask.copy()
-
-        put("x_position", sim.state[:, 0].copy())
-        put("z_position", sim.state[:, 1].copy())
-        put("pitch", sim.state[:, 2].copy())
-        put("belt_speed", sim.belt[:, 1].copy())
-        put("time", sim.time.copy())
-        for k, name in enumerate(REWARD_TERMS):
-            put(f"reward_{name}", terms[:, k].copy())
-        put("is_success", success.copy())
-        for k, name in enumerate(FAIL_FLAGS):
-            put(name, flags[:, k].copy())
-        for key, values in self.task.episode_values().items():
-            put(key, values.copy())
-        if not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
-            for key in list(infos):
-                if not key.startswith("_"):
-                    infos[key][~mask] = 0
-        return infos
+    def _render_frame(self, i: int) -> np.ndarray:
+        return self._renderer.render(self.task.sim, i)
 
     # ---------------------------------------------------------------------------------------------- state
     def _indices(self, indices: Sequence[int] | np.ndarray | None) -> np.ndarray:
@@ -353,26 +158,6 @@ class CrawlerStepVectorEnv(VectorEnv):
         self._ended[ids] = state["ended"]
         self._obs[ids] = state["obs"]
         self._needs_reset = False
-
-    def __getstate__(self) -> dict[str, Any]:
-        d = self.__dict__.copy()
-        d["_renderer"] = None  # rebuilt on demand
-        return d
-
-    # --------------------------------------------------------------------------------------------- render
-    def render(self) -> tuple[np.ndarray, ...] | None:
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            from .rendering import CrawlerRenderer
-
-            self._renderer = CrawlerRenderer(self.width, self.height, "rgb_array", self.metadata["render_fps"])
-        return tuple(self._renderer.render(self.task.sim, i) for i in range(self.num_envs))
-
-    def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
     def __repr__(self) -> str:
         spec_id = self.spec.id if getattr(self, "spec", None) is not None else "CrawlerStep"

@@ -113,11 +113,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
+from gymnasium.vector import AutoresetMode
 
 from ..physics import BatchSimulator
+from .batched_vector_env import BatchedVectorEnv
 from .crawler_step import check_action
 from .curriculum import initial_level, next_level
 from .terrain_task import FAIL_FLAGS, REWARD_TERMS, TerrainTask, TerrainTaskConfig, make_spaces, parse_options
@@ -210,112 +209,56 @@ class CrawlerTerrainEnv(gym.Env[np.ndarray, np.ndarray]):
             self._renderer = None
 
 
-class CrawlerTerrainVectorEnv(VectorEnv):
-    """``num_envs`` crawlers on their own terrains, one physics batch, with ``CrawlerStepVectorEnv``'s conventions:
-    sub-env ``i`` seeded ``s + i`` follows the single env seeded ``s + i``; ``autoreset_mode`` SAME_STEP (default),
-    NEXT_STEP or DISABLED with the same infos layout (``final_obs`` / ``final_info`` and masks); partial resets with
-    ``reset(options={"reset_mask": mask})``; the time limit ``max_episode_steps``. With ``curriculum=True`` each
-    sub-env's level moves on each of its resets after an episode (autoresets included)."""
+class CrawlerTerrainVectorEnv(BatchedVectorEnv):
+    """``num_envs`` crawlers on their own terrains, one physics batch, with ``CrawlerStepVectorEnv``'s conventions
+    (both ``BatchedVectorEnv`` subclasses): sub-env ``i`` seeded ``s + i`` follows the single env seeded ``s + i``;
+    ``autoreset_mode`` SAME_STEP (default), NEXT_STEP or DISABLED with the same infos layout (``final_obs`` /
+    ``final_info`` and masks); partial resets with ``reset(options={"reset_mask": mask})``; the time limit
+    ``max_episode_steps``. With ``curriculum=True`` each sub-env's level moves on each of its resets after an
+    episode (autoresets included)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
+    REWARD_TERMS = REWARD_TERMS
+    FAIL_FLAGS = FAIL_FLAGS
+    _WARN_NO_RENDER_MODE = True
 
     def __init__(self, num_envs: int = 1, *, max_episode_steps: int | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP, render_mode: str | None = None,
                  width: int = 640, height: int = 400, **config: Any) -> None:  # fmt: skip
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        self._check_num_envs(num_envs)
         self.config = TerrainTaskConfig.from_kwargs(config, "CrawlerTerrainVectorEnv")
         steps = MAX_EPISODE_STEPS[self.config.kind] if max_episode_steps is None else max_episode_steps
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-            raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        try:
-            self.autoreset_mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            allowed = ", ".join(f"{m.name} ({m.value!r})" for m in AutoresetMode)
-            raise ValueError(f"autoreset_mode must be one of {allowed}, got {autoreset_mode!r}") from None
-        self.num_envs = int(num_envs)
-        self.max_episode_steps = int(steps)
-        self.render_mode = render_mode
-        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps,
-                         "autoreset_mode": self.autoreset_mode}  # fmt: skip
-        self.single_observation_space, self.single_action_space = make_spaces(self.config)
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.task = TerrainTask(self.num_envs, self.config)
-        self.width, self.height = int(width), int(height)
-        n = self.num_envs
-        self._rngs: list[np.random.Generator | None] = [None] * n
-        self._rng_seeds: list[int | None] = [None] * n
-        self._steps = np.zeros(n, dtype=np.int64)
-        self._ended = np.zeros(n, dtype=bool)
+        self._check_max_episode_steps(steps, max_episode_steps)
+        n = int(num_envs)
         self._stepped = np.zeros(n, dtype=bool)
         self._success = np.zeros(n, dtype=bool)
         self._fresh = np.ones(n, dtype=bool)  # no level yet (or reseeded): the curriculum draws a first one
-        self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
-        self._needs_reset = True
-        self._renderer = None
-
-    @property
-    def sim(self) -> BatchSimulator:
-        return self.task.sim
-
-    @property
-    def dt(self) -> float:
-        return self.config.control_dt
-
-    @property
-    def np_random_seeds(self) -> list[int | None]:
-        return list(self._rng_seeds)
+        self._setup(num_envs, max_episode_steps=steps, autoreset_mode=autoreset_mode, render_mode=render_mode,
+                    width=width, height=height)  # fmt: skip
 
     @property
     def levels(self) -> np.ndarray:
         """(num_envs,) current curriculum level of every sub-env (0 with the curriculum off)."""
         return self.task.levels.copy()
 
-    def _rng(self, i: int) -> np.random.Generator:
-        if self._rngs[i] is None:
-            self._rngs[i], self._rng_seeds[i] = seeding.np_random()
-        return self._rngs[i]  # type: ignore[return-value]
+    # ----------------------------------------------------------------------------------------------- hooks
+    def _make_spaces(self) -> tuple[Any, Any]:
+        return make_spaces(self.config)
 
-    def reset(self, *, seed: int | Sequence[int | None] | None = None,
-              options: dict[str, Any] | Sequence[dict[str, Any]] | None = None):  # fmt: skip
-        n = self.num_envs
-        mask = np.ones(n, dtype=bool)
-        if isinstance(options, dict) and "reset_mask" in options:
-            options = dict(options)
-            mask = options.pop("reset_mask")
-            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,) or not mask.any():
-                raise ValueError(f"options['reset_mask'] must be a ({n},) bool numpy array with a True, got {mask!r}")
-            if self._needs_reset and not mask.all():
-                raise ValueError("options['reset_mask']: the first reset() must reset every sub-env")
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed must be None, an int or a list of {n} ints / None, got {seed!r}")
-        if options is None or isinstance(options, dict):
-            parsed = [parse_options(options, self.config)] * n
-        else:
-            opts = list(options)
-            if len(opts) != n:
-                raise ValueError(f"options must be a dict or a list of {n} dicts, got {options!r}")
-            parsed = [parse_options(o, self.config) for o in opts]
-        ids = np.flatnonzero(mask)
-        for i in ids:
-            if seeds[i] is not None:
-                self._rngs[i], self._rng_seeds[i] = seeding.np_random(seeds[i])
-                self._fresh[i] = True
-        infos = self._reset_ids(ids, [parsed[i] for i in ids], self._obs, {})
-        self._needs_reset = False
-        return self._obs.copy(), infos
+    def _make_task(self) -> TerrainTask:
+        return TerrainTask(self.num_envs, self.config)
 
-    def _reset_ids(self, ids: np.ndarray, options: Sequence[dict[str, Any]], obs: np.ndarray, infos: dict) -> dict:
+    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+        return parse_options(options, self.config)
+
+    def _on_seed(self, i: int) -> None:
+        self._fresh[i] = True
+
+    def _after_task_step(self, live: np.ndarray, success: np.ndarray) -> None:
+        self._stepped |= live
+        self._success[live] = success[live]
+
+    def _reset_scenarios(self, ids: np.ndarray, options: Sequence[dict[str, Any]]) -> None:
         task, c = self.task, self.config
         rows = []
         for i, o in zip(ids, options, strict=True):
@@ -331,110 +274,6 @@ class CrawlerTerrainVectorEnv(VectorEnv):
         self._fresh[ids] = False
         self._stepped[ids] = False
         self._success[ids] = False
-        self._steps[ids] = 0
-        self._ended[ids] = False
-        obs[ids] = task.observe([self._rng(i) for i in ids] if task.noisy else None, ids)
-        for key, values in task.episode_values().items():
-            arr = infos.get(key)
-            if arr is None:
-                arr, m = np.zeros(self.num_envs, dtype=values.dtype), np.zeros(self.num_envs, dtype=bool)
-            else:
-                m = infos[f"_{key}"]
-            arr[ids] = values[ids]
-            m[ids] = True
-            infos[key], infos[f"_{key}"] = arr, m
-        return infos
 
-    def step(self, actions: np.ndarray):
-        if self._needs_reset:
-            raise RuntimeError("CrawlerTerrainVectorEnv: call reset() before step()")
-        act = check_action(actions, (self.num_envs, 1))
-        mode = self.autoreset_mode
-        if mode == AutoresetMode.DISABLED and self._ended.any():
-            raise RuntimeError(
-                f"CrawlerTerrainVectorEnv: sub-envs {np.flatnonzero(self._ended).tolist()} ended their episodes; "
-                "reset them with reset(options={'reset_mask': mask}) first (autoreset_mode=DISABLED)"
-            )
-        pending = self._ended.copy() if mode == AutoresetMode.NEXT_STEP and self._ended.any() else None
-        active = None if pending is None else ~pending
-        task = self.task
-        reward, terminated, success, terms, flags = task.step(act, active=active)
-        live = np.ones(self.num_envs, dtype=bool) if active is None else active
-        self._steps[live] += 1
-        self._stepped |= live
-        self._success[live] = success[live]
-        truncated = (self._steps >= self.max_episode_steps) & live
-        done = terminated | truncated
-        obs = np.empty(self.observation_space.shape, dtype=np.float32)
-        stepped = np.flatnonzero(live)
-        if len(stepped):
-            obs[stepped] = task.observe([self._rng(i) for i in stepped] if task.noisy else None, stepped)
-        if pending is not None:
-            infos = self._step_infos(success, terms, flags, live)
-            reset = np.flatnonzero(pending)
-            self._reset_ids(reset, [{}] * len(reset), obs, infos)
-            self._ended[:] = done
-        elif mode == AutoresetMode.SAME_STEP:
-            infos = self._step_infos(success, terms, flags, ~done)
-            if done.any():
-                ids = np.flatnonzero(done)
-                final_obs = np.full(self.num_envs, None, dtype=object)
-                for i in ids:
-                    final_obs[i] = obs[i].copy()
-                final_info = self._step_infos(success, terms, flags, done)
-                self._reset_ids(ids, [{}] * len(ids), obs, infos)
-                infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
-                infos["final_info"], infos["_final_info"] = final_info, done.copy()
-        else:
-            infos = self._step_infos(success, terms, flags, np.ones(self.num_envs, dtype=bool))
-            self._ended[:] = done
-        self._obs[:] = obs
-        return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
-
-    def _step_infos(self, success, terms, flags, mask: np.ndarray) -> dict[str, Any]:
-        """The step infos of the sub-envs in ``mask``, as ``SyncVectorEnv`` batches the single env's infos."""
-        sim = self.task.sim
-        infos: dict[str, Any] = {}
-        if not mask.any():
-            return infos
-
-        def put(key: str, values: np.ndarray) -> None:
-            infos[key], infos[f"_{key}"] = values, mask.copy()
-
-        put("x_position", sim.state[:, 0].copy())
-        put("z_position", sim.state[:, 1].copy())
-        put("pitch", sim.state[:, 2].copy())
-        put("belt_speed", sim.belt[:, 1].copy())
-        put("time", sim.time.copy())
-        for k, name in enumerate(REWARD_TERMS):
-            put(f"reward_{name}", terms[:, k].copy())
-        put("is_success", success.copy())
-        for k, name in enumerate(FAIL_FLAGS):
-            put(name, flags[:, k].copy())
-        for key, values in self.task.episode_values().items():
-            put(key, values.copy())
-        if not mask.all():
-            for key in list(infos):
-                if not key.startswith("_"):
-                    infos[key][~mask] = 0
-        return infos
-
-    def render(self) -> tuple[np.ndarray, ...] | None:
-        if self.render_mode is None:
-            gym.logger.warn("You are calling render method without specifying any render mode.")
-            return None
-        if self._renderer is None:
-            from .rendering import CrawlerRenderer
-
-            self._renderer = CrawlerRenderer(self.width, self.height, "rgb_array", self.metadata["render_fps"])
-        return tuple(self._renderer.draw(self.task.sim, i) for i in range(self.num_envs))
-
-    def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        d = self.__dict__.copy()
-        d["_renderer"] = None
-        return d
+    def _render_frame(self, i: int) -> np.ndarray:
+        return self._renderer.draw(self.task.sim, i)

@@ -1,0 +1,324 @@
+"""BatchedVectorEnv: the vector-env machinery shared by ``CrawlerStepVectorEnv`` and ``CrawlerTerrainVectorEnv``.
+
+Both advance ``num_envs`` crawlers with one batch-first task (one ``BatchSimulator(num_envs)`` call) and follow the
+same conventions, implemented here once:
+
+- Seeding: each sub-env has its own generator; ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i`` (a list seeds
+  them one by one, ``None`` entries keep their generator; an int also seeds the vector env's own generator, as
+  gymnasium's ``VectorEnv.reset`` does). A sub-env's scenarios and sensor noise come from its generator only.
+- ``reset(options=...)``: one options dict for every sub-env or a list of ``num_envs`` dicts;
+  ``options["reset_mask"]`` ((num_envs,) bool, gymnasium's partial reset) resets only the masked sub-envs, the
+  others keep their state and their current observation is returned. Autoresets draw new scenarios without
+  options.
+- Time limit: the vector env truncates itself after ``max_episode_steps`` steps.
+- Autoreset (``autoreset_mode``, see https://farama.org/Vector-Autoreset-Mode): ``SAME_STEP`` (default; the
+  ended sub-envs' last observation / info in ``infos["final_obs"]`` / ``infos["final_info"]`` with masks),
+  ``NEXT_STEP`` (the next ``step`` ignores the ended sub-envs' actions and returns their reset) or ``DISABLED``
+  (a ``step`` with an ended sub-env raises ``RuntimeError``). The infos have the layout that
+  ``gymnasium.vector.SyncVectorEnv`` builds from the single env's infos in the same mode.
+- Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
+
+A subclass builds its config and task and implements the hooks ``_parse_options`` (one sub-env's reset options),
+``_reset_scenarios`` (draw and apply new scenarios of some sub-envs) and ``_render_frame``; ``_on_seed`` and
+``_after_task_step`` are optional.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..physics import BatchSimulator
+from .crawler_step import check_action
+
+
+class BatchedVectorEnv(VectorEnv):
+    """``num_envs`` sub-envs of one batch-first task; see the module docstring for the conventions."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
+    #: ``autoreset_mode`` unless given (``metadata`` of an instance carries its own).
+    DEFAULT_AUTORESET_MODE = AutoresetMode.SAME_STEP
+    #: Names of the task's reward terms (columns of ``terms``) and failure flags (columns of ``flags``).
+    REWARD_TERMS: Sequence[str] = ()
+    FAIL_FLAGS: Sequence[str] = ()
+    #: Whether ``render()`` without a render mode warns (as the single env does).
+    _WARN_NO_RENDER_MODE = False
+
+    @staticmethod
+    def _check_num_envs(num_envs: int) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+
+    @staticmethod
+    def _check_max_episode_steps(steps: int, given: Any) -> None:
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+            raise ValueError(f"max_episode_steps must be an int >= 1, got {given!r}")
+
+    def _setup(
+        self,
+        num_envs: int,
+        *,
+        max_episode_steps: int,
+        autoreset_mode: AutoresetMode | str,
+        render_mode: str | None,
+        width: int,
+        height: int,
+    ) -> None:
+        """Validate the vector-env arguments and set up the spaces and per-sub-env bookkeeping; ``self.config``
+        and the subclass's ``_make_spaces`` / ``_make_task`` must be usable."""
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            allowed = ", ".join(f"{m.name} ({m.value!r})" for m in AutoresetMode)
+            raise ValueError(f"autoreset_mode must be one of {allowed}, got {autoreset_mode!r}") from None
+        self.num_envs = n = int(num_envs)
+        self.max_episode_steps = int(max_episode_steps)
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps,
+                         "autoreset_mode": self.autoreset_mode}  # fmt: skip
+        self.single_observation_space, self.single_action_space = self._make_spaces()
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.task = self._make_task()
+        self.width, self.height = int(width), int(height)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._rng_seeds: list[int | None] = [None] * n
+        self._steps = np.zeros(n, dtype=np.int64)
+        # Sub-envs whose episode ended in the last step (NEXT_STEP: reset by the next step; DISABLED: must be
+        # reset by the caller) and the last returned observation (what a partial reset returns for the others).
+        self._ended = np.zeros(n, dtype=bool)
+        self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
+        self._needs_reset = True
+        self._renderer = None
+        self._action_shape = (n, 1)
+
+    # ----------------------------------------------------------------------------------------------- hooks
+    def _make_spaces(self) -> tuple[Any, Any]:
+        """The single env's (observation space, action space)."""
+        raise NotImplementedError
+
+    def _make_task(self) -> Any:
+        """The batch-first task of ``num_envs`` crawlers (``step``, ``observe``, ``noisy``, ``episode_values``)."""
+        raise NotImplementedError
+
+    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+        """One sub-env's validated reset options."""
+        raise NotImplementedError
+
+    def _reset_scenarios(self, ids: np.ndarray, options: Sequence[dict[str, Any]]) -> None:
+        """Draw new scenarios of sub-envs ``ids`` (each from its own generator, ``options`` parsed) and reset the
+        task's rows ``ids`` to them."""
+        raise NotImplementedError
+
+    def _render_frame(self, i: int) -> np.ndarray:
+        """The rgb frame of sub-env ``i`` (``self._renderer`` exists)."""
+        raise NotImplementedError
+
+    def _on_seed(self, i: int) -> None:
+        """Called when ``reset`` gives sub-env ``i`` a new seeded generator."""
+
+    def _after_task_step(self, live: np.ndarray, success: np.ndarray) -> None:
+        """Called after each task step with the sub-envs that stepped (``live``) and the task's success flags."""
+
+    # ------------------------------------------------------------------------------------------ properties
+    @property
+    def sim(self) -> BatchSimulator:
+        """The underlying ``BatchSimulator(num_envs)``."""
+        return self.task.sim
+
+    @property
+    def dt(self) -> float:
+        """Simulated seconds per step of every sub-env."""
+        return self.config.control_dt
+
+    @property
+    def np_random_seeds(self) -> list[int | None]:
+        """The seed of every sub-env's generator (-1 / None where unknown / not yet created)."""
+        return list(self._rng_seeds)
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:
+            self._rngs[i], self._rng_seeds[i] = seeding.np_random()
+        return self._rngs[i]  # type: ignore[return-value]
+
+    @property
+    def _noisy(self) -> bool:
+        """Whether observations draw sensor noise (then each sub-env's generator draws its own)."""
+        return self.task.noisy
+
+    # ---------------------------------------------------------------------------------------------- reset
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | Sequence[dict[str, Any]] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        mask = np.ones(n, dtype=bool)
+        if isinstance(options, dict) and "reset_mask" in options:
+            options = dict(options)
+            mask = options.pop("reset_mask")
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,) or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a ({n},) bool numpy array with a True, got {mask!r}")
+            if self._needs_reset and not mask.all():
+                raise ValueError("options['reset_mask']: the first reset() must reset every sub-env")
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+            # The vector env's own generator too, as gymnasium's VectorEnv.reset does.
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed must be None, an int or a list of {n} ints / None, got {seed!r}")
+        if options is None or isinstance(options, dict):
+            parsed = [self._parse_options(options)] * n
+        else:
+            opts = list(options)
+            if len(opts) != n:
+                raise ValueError(f"options must be a dict or a list of {n} dicts, got {options!r}")
+            parsed = [self._parse_options(o) for o in opts]
+        ids = np.flatnonzero(mask)
+        for i in ids:
+            if seeds[i] is not None:
+                self._rngs[i], self._rng_seeds[i] = seeding.np_random(seeds[i])
+                self._on_seed(i)
+        infos = self._reset_ids(ids, [parsed[i] for i in ids], self._obs, {})
+        self._needs_reset = False
+        return self._obs.copy(), infos
+
+    def _reset_ids(
+        self, ids: np.ndarray, options: Sequence[dict[str, Any]], obs: np.ndarray, infos: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Reset sub-envs ``ids`` (new scenarios from their own generators, ``options`` parsed), write their first
+        observations into ``obs`` and their reset infos into ``infos``."""
+        self._reset_scenarios(ids, options)
+        self._steps[ids] = 0
+        self._ended[ids] = False
+        obs[ids] = self.task.observe([self._rng(i) for i in ids] if self._noisy else None, ids)
+        return self._scenario_infos(ids, infos)
+
+    def _scenario_infos(self, ids: np.ndarray, infos: dict[str, Any]) -> dict[str, Any]:
+        """Set the per-episode keys (scenario, randomization draws) of ``ids`` in ``infos`` (masks included)."""
+        n = self.num_envs
+        for key, values in self.task.episode_values().items():
+            arr = infos.get(key)
+            if arr is None:
+                arr, mask = np.zeros(n, dtype=values.dtype), np.zeros(n, dtype=bool)
+            else:
+                mask = infos[f"_{key}"]
+            arr[ids] = values[ids]
+            mask[ids] = True
+            infos[key], infos[f"_{key}"] = arr, mask
+        return infos
+
+    # ----------------------------------------------------------------------------------------------- step
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        name = type(self).__name__
+        if self._needs_reset:
+            raise RuntimeError(f"{name}: call reset() before step()")
+        act = check_action(actions, self._action_shape)
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.DISABLED and self._ended.any():
+            raise RuntimeError(
+                f"{name}: sub-envs {np.flatnonzero(self._ended).tolist()} ended their episodes; "
+                "reset them with reset(options={'reset_mask': mask}) first (autoreset_mode=DISABLED)"
+            )
+        # NEXT_STEP: the sub-envs that ended in the last step reset now; their actions are ignored (the physics
+        # advances them too, one batch, and the reset then overwrites their state).
+        pending = self._ended.copy() if mode == AutoresetMode.NEXT_STEP and self._ended.any() else None
+        active = None if pending is None else ~pending
+        task = self.task
+        reward, terminated, success, terms, flags = task.step(act, active=active)
+        live = np.ones(self.num_envs, dtype=bool) if active is None else active
+        self._steps[live] += 1
+        self._after_task_step(live, success)
+        truncated = (self._steps >= self.max_episode_steps) & live
+        done = terminated | truncated
+        obs = np.empty(self.observation_space.shape, dtype=np.float32)
+        stepped = np.flatnonzero(live)
+        if len(stepped):
+            obs[stepped] = task.observe([self._rng(i) for i in stepped] if self._noisy else None, stepped)
+        if pending is not None:
+            infos = self._step_infos(success, terms, flags, live)
+            reset = np.flatnonzero(pending)
+            self._reset_ids(reset, [{}] * len(reset), obs, infos)
+            self._ended[:] = done
+        elif mode == AutoresetMode.SAME_STEP:
+            # The ended sub-envs' step infos go to final_info; the others report as usual.
+            infos = self._step_infos(success, terms, flags, ~done)
+            if done.any():
+                ids = np.flatnonzero(done)
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in ids:
+                    final_obs[i] = obs[i].copy()
+                final_info = self._step_infos(success, terms, flags, done)
+                # Autoreset (SAME_STEP): new scenarios from each sub-env's own generator, no options.
+                self._reset_ids(ids, [{}] * len(ids), obs, infos)
+                infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+                infos["final_info"], infos["_final_info"] = final_info, done.copy()
+        else:  # NEXT_STEP resets them on the next step, DISABLED leaves that to the caller
+            infos = self._step_infos(success, terms, flags, np.ones(self.num_envs, dtype=bool))
+            self._ended[:] = done
+        self._obs[:] = obs
+        return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
+
+    def _step_infos(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray, mask: np.ndarray) -> dict:
+        """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos."""
+        sim = self.task.sim
+        infos: dict[str, Any] = {}
+        if not mask.any():  # SyncVectorEnv has no key that no sub-env reported
+            return infos
+
+        def put(key: str, values: np.ndarray) -> None:
+            infos[key], infos[f"_{key}"] = values, mask.copy()
+
+        put("x_position", sim.state[:, 0].copy())
+        put("z_position", sim.state[:, 1].copy())
+        put("pitch", sim.state[:, 2].copy())
+        put("belt_speed", sim.belt[:, 1].copy())
+        put("time", sim.time.copy())
+        for k, name in enumerate(self.REWARD_TERMS):
+            put(f"reward_{name}", terms[:, k].copy())
+        put("is_success", success.copy())
+        for k, name in enumerate(self.FAIL_FLAGS):
+            put(name, flags[:, k].copy())
+        for key, values in self.task.episode_values().items():
+            put(key, values.copy())
+        if not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
+            for key in list(infos):
+                if not key.startswith("_"):
+                    infos[key][~mask] = 0
+        return infos
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = self.__dict__.copy()
+        d["_renderer"] = None  # rebuilt on demand
+        return d
+
+    # --------------------------------------------------------------------------------------------- render
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            if self._WARN_NO_RENDER_MODE:
+                import gymnasium as gym
+
+                gym.logger.warn("You are calling render method without specifying any render mode.")
+            return None
+        if self._renderer is None:
+            from .rendering import CrawlerRenderer
+
+            self._renderer = CrawlerRenderer(self.width, self.height, "rgb_array", self.metadata["render_fps"])
+        return tuple(self._render_frame(i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
