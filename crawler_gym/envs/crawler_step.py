@@ -741,10 +741,44 @@ class CrawlerStepTask:
         return info
 
 
-class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray]):
+class SingleEnvRenderMixin:
+    """``render`` / ``close`` / pickling of a single crawler env (``CrawlerStepEnv``, ``CrawlerTerrainEnv``): the
+    renderer (pygame, GL) is built on the first ``render()`` and left out of pickle / deepcopy copies, which carry
+    the whole env (mid-episode too). Needs ``render_mode``, ``width``, ``height``, ``metadata``, ``task`` and
+    ``_last_info``."""
+
+    #: What ``render()`` without a render mode warns.
+    _NO_RENDER_MODE_WARNING = "You are calling render method without specifying any render mode."
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = self.__dict__.copy()
+        d["_renderer"] = None  # rebuilt on demand
+        return d
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn(self._NO_RENDER_MODE_WARNING)
+            return None
+        if self._renderer is None:
+            from .rendering import CrawlerRenderer
+
+            self._renderer = CrawlerRenderer(self.width, self.height, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.render(self.task.sim, 0, self._last_info)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class CrawlerStepEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
     """The crawler-climbs-a-step task, one crawler; see the module docstring."""
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # 1 / (20 * 1 ms), set in __init__
+    _NO_RENDER_MODE_WARNING = (
+        "You are calling render method without specifying any render mode. You can specify the render_mode "
+        'at initialization, e.g. gym.make("crawler_gym:CrawlerStep-v0", render_mode="rgb_array")'
+    )
 
     def __init__(
         self, *, render_mode: str | None = None, width: int = 640, height: int = 400, **config: Any
@@ -816,30 +850,6 @@ class CrawlerStepEnv(gym.Env[np.ndarray, np.ndarray]):
         self.task.set_state(state["task"])
         self._np_random = generator_from_state(state["rng"][0])
         self._last_info = copy.deepcopy(dict(state["info"]))
-
-    def __getstate__(self) -> dict[str, Any]:
-        # Pickle / deepcopy carry the whole env (mid-episode too); a renderer (pygame, GL) is rebuilt on demand.
-        d = self.__dict__.copy()
-        d["_renderer"] = None
-        return d
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gym.logger.warn(
-                "You are calling render method without specifying any render mode. You can specify the render_mode "
-                'at initialization, e.g. gym.make("crawler_gym:CrawlerStep-v0", render_mode="rgb_array")'
-            )
-            return None
-        if self._renderer is None:
-            from .rendering import CrawlerRenderer
-
-            self._renderer = CrawlerRenderer(self.width, self.height, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.task.sim, 0, self._last_info)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
 
 def check_state(state: Any, keys: tuple[str, ...], config: CrawlerStepConfig, rows: int) -> None:

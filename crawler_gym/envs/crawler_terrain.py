@@ -117,7 +117,7 @@ from gymnasium.vector import AutoresetMode
 
 from ..physics import BatchSimulator
 from .batched_vector_env import BatchedVectorEnv
-from .crawler_step import check_action
+from .crawler_step import SingleEnvRenderMixin, check_action
 from .curriculum import initial_level, next_level
 from .terrain_task import FAIL_FLAGS, REWARD_TERMS, TerrainTask, TerrainTaskConfig, make_spaces, parse_options
 
@@ -125,7 +125,7 @@ from .terrain_task import FAIL_FLAGS, REWARD_TERMS, TerrainTask, TerrainTaskConf
 MAX_EPISODE_STEPS = {"stairs": 2000, "course": 3000}
 
 
-class CrawlerTerrainEnv(gym.Env[np.ndarray, np.ndarray]):
+class CrawlerTerrainEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
     """One crawler on stairs or a procedural course; see the module docstring."""
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -187,26 +187,6 @@ class CrawlerTerrainEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward[0]), bool(terminated[0]), False, info
-
-    def __getstate__(self) -> dict[str, Any]:
-        d = self.__dict__.copy()
-        d["_renderer"] = None
-        return d
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gym.logger.warn("You are calling render method without specifying any render mode.")
-            return None
-        if self._renderer is None:
-            from .rendering import CrawlerRenderer
-
-            self._renderer = CrawlerRenderer(self.width, self.height, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.task.sim, 0, self._last_info)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
 
 class CrawlerTerrainVectorEnv(BatchedVectorEnv):
