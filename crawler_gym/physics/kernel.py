@@ -90,6 +90,19 @@ def _pow(x: float, e: float) -> float:
 
 
 @nb.njit(cache=True, inline="always")
+def _record(out, b: int, i: int, fn, ft, nx, nz, depth, xi, px, pz) -> None:
+    """Contact ``i`` of crawler ``b`` into the output channels (last substep of a call)."""
+    out[b, i, O_FN] = fn
+    out[b, i, O_FT] = ft
+    out[b, i, O_NX] = nx
+    out[b, i, O_NZ] = nz
+    out[b, i, O_DEPTH] = depth
+    out[b, i, O_XI] = xi
+    out[b, i, O_X] = px
+    out[b, i, O_Z] = pz
+
+
+@nb.njit(cache=True, inline="always")
 def _edge_slot(eslot, b: int, n_edge: int, cid: int, used: int) -> int:
     """The edge slot of crawler ``b`` that holds corner ``cid`` (it keeps its tangential state), else the first free
     slot not yet taken this substep (bit set in ``used``), else -1 (more touching corners than slots)."""
@@ -357,14 +370,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             xis[b, i] = xi
             contact[b, i] = st
             if last:
-                out[b, i, O_FN] = fn
-                out[b, i, O_FT] = ft
-                out[b, i, O_NX] = nx
-                out[b, i, O_NZ] = nz
-                out[b, i, O_DEPTH] = depth
-                out[b, i, O_XI] = xi
-                out[b, i, O_X] = x + rx
-                out[b, i, O_Z] = z + rz
+                _record(out, b, i, fn, ft, nx, nz, depth, xi, x + rx, z + rz)
 
         # Convex terrain corners (circles of their rounding radius) against the exact belt surface: one slot each
         # while they touch; a corner keeps its slot, and with it its tangential state, for as long as it touches.
@@ -407,14 +413,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             xis[b, ie] = xi
             contact[b, ie] = st
             if last:
-                out[b, ie, O_FN] = fn
-                out[b, ie, O_FT] = ft
-                out[b, ie, O_NX] = nx
-                out[b, ie, O_NZ] = nz
-                out[b, ie, O_DEPTH] = depth
-                out[b, ie, O_XI] = xi
-                out[b, ie, O_X] = x + rx
-                out[b, ie, O_Z] = z + rz
+                _record(out, b, ie, fn, ft, nx, nz, depth, xi, x + rx, z + rz)
         for q in range(n_edge):
             if not (used >> q) & 1:
                 eslot[b, q] = -1
