@@ -147,3 +147,64 @@ def _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed):
     t_end = time.perf_counter()
     print(f"sweep smoke: killed after {t_killed - t_ray:.1f} s, restart {t_restarted - t_killed:.1f} s, "
           f"second restart {t_end - t_restarted:.1f} s, total {t_end - t_ray:.1f} s")
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_sweep_on_a_ray_cluster_through_address(tmp_path):
+    """`--address` against a real cluster: a head node started by `ray start --head` (token authentication, as Ray's
+    default), one trial run on it to a complete run folder, the results table printed; then the cluster is stopped."""
+    pytest.importorskip("ray.tune", reason="Ray Tune is not installed (pip install 'crawler_gym[sweep]')")
+    ray_bin = Path(sys.executable).with_name("ray")
+    if not ray_bin.exists():
+        pytest.skip("the `ray` command is not beside this Python")
+    port = _free_port()
+    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_USAGE_STATS_ENABLED": "0",
+           "RAY_AUTH_TOKEN_PATH": str(tmp_path / "auth_token")}  # fmt: skip
+    (tmp_path / "auth_token").write_text("crawler-gym-test-token-0123456789abcdef")
+    # --block keeps the head's processes in this process group, so killing the group stops exactly this cluster
+    # (`ray stop` would stop every Ray of the user).
+    head = subprocess.Popen([str(ray_bin), "start", "--head", "--block", f"--port={port}", "--num-cpus=1",
+                             "--include-dashboard=false", "--disable-usage-stats"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)  # fmt: skip
+    try:
+        path = _sweep_file(tmp_path, stem="sweep_cluster", seeds=[0])
+        out = tmp_path / "sweeps"
+        cmd = [sys.executable, "-m", "training.sweep", "--config", str(path), "--out", str(out),
+               "--address", f"127.0.0.1:{port}"]  # fmt: skip
+        done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], head.poll())
+        run = out / "sweep_cluster" / "runs" / "ppo_smoke_s0"
+        assert train.run_status(run)["status"] == "complete" and (run / "model.zip").exists()
+        rows = _rows(out / "sweep_cluster")
+        assert [(r["trial"], r["status"], r["num_timesteps"]) for r in rows] == [("ppo_smoke_s0", "complete", "2048")]
+        assert "ppo_smoke_s0" in done.stdout
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+            head.wait()
+
+
+def test_address_without_a_cluster_is_one_line(tmp_path):
+    """Nothing listening at the address (ray.init alone retries for minutes) or a malformed one: exit 2, one line."""
+    pytest.importorskip("ray.tune", reason="Ray Tune is not installed (pip install 'crawler_gym[sweep]')")
+    path = _sweep_file(tmp_path, seeds=[0])
+    env = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_MODE"}
+    cmd = [sys.executable, "-m", "training.sweep", "--config", str(path), "--out", str(tmp_path / "s"),
+           "--address", f"127.0.0.1:{_free_port()}"]  # fmt: skip
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    err = done.stderr.strip().splitlines()[-1]
+    assert "--address 127.0.0.1:" in err and "no Ray cluster answers" in err
+    for bad in ("head", "head:port", "head:70000"):
+        done = subprocess.run([*cmd[:-1], bad], cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 2 and "expected auto, HOST:PORT or ray://HOST:PORT" in done.stderr, done.stderr

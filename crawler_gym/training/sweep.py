@@ -15,8 +15,11 @@ A sweep file (``configs/sweep_*.yaml``):
     name: null                                            # null: the sweep file's stem
 
 - Ray: an embedded local Ray by default (this machine's cores, nothing to start, CPU only); ``--address`` (e.g.
-  ``auto`` or ``ray://head:10001``) runs the same sweep on a Ray cluster, whose nodes must then see the sweep folder
-  at the same path (a shared file system).
+  ``auto``, ``head:6379`` or ``ray://head:10001``) runs the same sweep on a Ray cluster, whose nodes must then see
+  the sweep folder at the same path (a shared file system) and have crawler_gym installed. A cluster started with
+  ``ray start --head`` (Ray >= 2.59) uses token authentication: run the sweep with ``RAY_AUTH_MODE=token`` (the
+  token from ``~/.ray/auth_token`` or ``RAY_AUTH_TOKEN``). Tested against a real ``ray start --head`` cluster
+  (tests/test_sweep.py).
 - Each trial is ``crawler_gym.training.train.train`` into its own run folder ``<sweep>/runs/<trial name>``, the name
   made from the trial's config (``ppo_s3``, ``ppo_RecurrentPPO_s3`` with ``algos``, ``ppo_s3_gamma=0.99``), and
   reports to Tune after every evaluation through ``train(callbacks=...)`` (``eval_success_rate``,
@@ -38,6 +41,7 @@ import json
 import math
 import os
 import re
+import socket
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -220,6 +224,20 @@ def _final(summary: Mapping[str, Any], skipped: bool) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------------------- the sweep
+def _probe(address: str, timeout: float = 10.0) -> None:
+    """Refuses a ``host:port`` (or ``ray://host:port``) address where nothing accepts a connection, in one line:
+    ``ray.init`` itself keeps retrying such an address for minutes. ``auto``/``local`` are Ray's to resolve."""
+    if address in ("auto", "local"):
+        return
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(f"--address {address}: expected auto, HOST:PORT or ray://HOST:PORT")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError(f"--address {address}: no Ray cluster answers at {host}:{port} ({exc})") from None
+
+
 def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int | None = None,
               verbose: int = 1) -> list[dict[str, Any]]:  # fmt: skip
     """Run the trials of ``sw`` (``load_sweep``) on Ray Tune; returns the results table (also written as CSV)."""
@@ -234,11 +252,17 @@ def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int |
     started = not ray.is_initialized()
     if started:
         if address:
+            _probe(address)
             try:
                 ray.init(address=address, runtime_env={"env_vars": env_vars}, log_to_driver=verbose > 0)
             except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
                 first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-                raise ConfigError(f"--address {address}: cannot connect to a Ray cluster ({first})") from None
+                # Ray >= 2.59's `ray start` turns token authentication on, and a driver without RAY_AUTH_MODE=token
+                # is then refused with this same generic message (the token itself comes from RAY_AUTH_TOKEN,
+                # RAY_AUTH_TOKEN_PATH or ~/.ray/auth_token).
+                hint = ("; if the cluster uses token authentication, set RAY_AUTH_MODE=token (and RAY_AUTH_TOKEN "
+                        "if ~/.ray/auth_token is not its token)" if not os.environ.get("RAY_AUTH_MODE") else "")
+                raise ConfigError(f"--address {address}: cannot connect to a Ray cluster ({first}){hint}") from None
         else:
             # Embedded local Ray: this machine's cores, no dashboard, nothing left running after the sweep, and no
             # usage report sent from it unless the user asked for one.
