@@ -2,6 +2,7 @@
 failure), the level fixing the rise / difficulty, single == vector, and the SB3 callback logging the mean level."""
 
 import csv
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -107,3 +108,28 @@ def test_curriculum_callback_logs_the_mean_level_to_the_logger(tmp_path):
         rows = list(csv.DictReader(fh))
     assert float(rows[-1]["curriculum/mean_level"]) == pytest.approx(cb.history[-1][1])
     assert float(rows[-1]["curriculum/mean_difficulty"]) == pytest.approx(cb.history[-1][1] / 9)
+
+
+def test_training_with_a_curriculum_logs_its_levels(tmp_path):
+    """training.train on a curriculum env adds the level callback itself: the mean level per rollout goes to
+    TensorBoard (curriculum/mean_level) and to the training summary."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from crawler_gym.training import train
+
+    smoke = Path(__file__).resolve().parent.parent / "configs" / "ppo_smoke.yaml"
+    cfg = train.load_config(smoke, {"env_id": "CrawlerStairs-v0", "env_kwargs": {"curriculum": True},
+                                    "max_episode_steps": 60, "total_timesteps": 2048,
+                                    "eval": {"env_kwargs": {"curriculum": False}, "n_eval_episodes": 4}})  # fmt: skip
+    summary = train.train(cfg, tmp_path / "run")
+    history = summary["curriculum_mean_level"]
+    assert [t for t, _ in history] == [1024, 2048]  # 8 envs x 128 steps a rollout
+    assert all(0.0 <= m <= 9.0 for _, m in history)
+    (event_file,) = (tmp_path / "run" / "tb").rglob("events.out.tfevents.*")
+    acc = EventAccumulator(str(event_file))
+    acc.Reload()
+    logged = [(e.step, e.value) for e in acc.Scalars("curriculum/mean_level")]
+    assert [s for s, _ in logged] == [t for t, _ in history]
+    assert [v for _, v in logged] == pytest.approx([m for _, m in history])
+    # Off by default: the step task has no levels and no record.
+    assert train.train(train.load_config(smoke), tmp_path / "plain")["curriculum_mean_level"] is None

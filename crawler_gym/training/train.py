@@ -516,6 +516,12 @@ def train(
     AtomicCheckpointCallback, FinalEvalCallback, SaveBestCallback, ReportCallback = _callbacks()
     reports = [c for c in callbacks if not isinstance(c, BaseCallback)]
     sb3_callbacks = [c for c in callbacks if isinstance(c, BaseCallback)]
+    curriculum_cb = None
+    if cfg["env_kwargs"].get("curriculum"):  # terrain levels: their mean to TensorBoard after every rollout
+        from crawler_gym.envs.curriculum import CurriculumLogCallback
+
+        curriculum_cb = CurriculumLogCallback()
+        sb3_callbacks.append(curriculum_cb)
     eval_cb = FinalEvalCallback(
         eval_env,
         n_eval_episodes=int(ev["n_eval_episodes"]),
@@ -584,6 +590,9 @@ def train(
             "success_rate": float(np.mean(successes[-1])) if successes else None,
         },
         "best_eval_mean_reward": None if not np.isfinite(eval_cb.best_mean_reward) else eval_cb.best_mean_reward,
+        # (steps, mean terrain level over the training envs) after each rollout of this session; None without one.
+        "curriculum_mean_level": None if curriculum_cb is None else [[int(t), float(m)] for t, m in
+                                                                      curriculum_cb.history],
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
         "note": "wall_time_s counts earlier sessions up to the checkpoint resumed from (checkpoints/progress.json)",
     }
