@@ -12,5 +12,6 @@ env_kwargs:
   failure_penalty: 0.0
   # 170-200 mm: the policies already climb <= 185 mm; above 200 mm nothing found climbs (single-gap profiles 197.5).
   step_height_range: [0.17, 0.20]
-# A step budget, not a wall-clock one: the seeds run side by side with other jobs on 2 cores.
-total_timesteps: 12000000
+# A step budget, not a wall-clock one (the seeds run side by side with other jobs on 2 cores); the pilot
+# (shipped tall policy, 170-200 mm) stopped improving after ~4M steps.
+total_timesteps: 8000000
