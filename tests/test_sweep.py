@@ -5,9 +5,11 @@ import contextlib
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -110,7 +112,7 @@ def test_sweep_smoke_kill_and_restart(tmp_path):
     # (Both restarts share one embedded Ray started here; run_sweep uses a Ray that is already up and leaves it.)
     import ray
 
-    ray.init(num_cpus=2, num_gpus=0, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, num_gpus=0, include_dashboard=False, log_to_driver=False)
     try:
         _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed)
     finally:
@@ -168,10 +170,12 @@ def test_sweep_on_a_ray_cluster_through_address(tmp_path):
     env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_USAGE_STATS_ENABLED": "0",
            "RAY_AUTH_TOKEN_PATH": str(tmp_path / "auth_token")}  # fmt: skip
     (tmp_path / "auth_token").write_text("crawler-gym-test-token-0123456789abcdef")
-    # --block keeps the head's processes in this process group, so killing the group stops exactly this cluster
-    # (`ray stop` would stop every Ray of the user).
+    # Its own short temp dir (Ray's socket paths must stay short): the cluster's address file goes there, not into
+    # /tmp/ray where a later bare ray.init() would find it. --block keeps the head's processes in this process
+    # group, so killing the group stops exactly this cluster (`ray stop` would stop every Ray of the user).
+    temp_dir = tempfile.mkdtemp(prefix="cgray", dir="/tmp")
     head = subprocess.Popen([str(ray_bin), "start", "--head", "--block", f"--port={port}", "--num-cpus=1",
-                             "--include-dashboard=false", "--disable-usage-stats"], env=env,
+                             "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp_dir}"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)  # fmt: skip
     try:
         path = _sweep_file(tmp_path, stem="sweep_cluster", seeds=[0])
@@ -192,6 +196,7 @@ def test_sweep_on_a_ray_cluster_through_address(tmp_path):
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
             head.wait()
+        shutil.rmtree(temp_dir, ignore_errors=True)
 
 
 def test_address_without_a_cluster_is_one_line(tmp_path):

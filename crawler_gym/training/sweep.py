@@ -265,9 +265,11 @@ def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int |
                 raise ConfigError(f"--address {address}: cannot connect to a Ray cluster ({first}){hint}") from None
         else:
             # Embedded local Ray: this machine's cores, no dashboard, nothing left running after the sweep, and no
-            # usage report sent from it unless the user asked for one.
+            # usage report sent from it unless the user asked for one. address="local": a new instance even when
+            # another Ray runs here (or a dead one left its address in /tmp/ray/ray_current_cluster, which a bare
+            # ray.init() would try to join).
             os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-            ray.init(num_cpus=num_cpus or os.cpu_count(), num_gpus=0, include_dashboard=False,
+            ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), num_gpus=0, include_dashboard=False,
                      runtime_env={"env_vars": env_vars}, log_to_driver=verbose > 0)  # fmt: skip
     trainable = tune.with_resources(run_trial, {"cpu": float(sw["num_cpus"])})
     param_space = {"trial": tune.grid_search(list(sw["trials"]))}
