@@ -1,6 +1,7 @@
 # PPO on CrawlerStairs-v0 (flights of 3-5 steps, rise 0.10-0.20 m, run 0.25-0.45 m).
 #   python -m training.train --config configs/ppo_stairs.yaml --out runs/ppo_stairs
-# The intended recipe; not yet trained into a shipped policy (issue 8's session had no CPU budget for it).
+# The shipped crawler_gym/models/ppo_crawler_stairs: this config, seed 0, stopped by a 40 min wall-clock budget at
+# 19.5M steps (benchmarks/recipes.py train --minutes 40 --set total_timesteps=30000000; shared 2-core machine).
 # Values not commented are ppo.yaml's (the CrawlerStep-v0 recipe), kept for comparability.
 algo: PPO
 env_id: CrawlerStairs-v0

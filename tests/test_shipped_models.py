@@ -44,3 +44,31 @@ def test_shipped_model_holds_its_height_on_the_gap_grid(name):
     # A guard that can fail: the same policy far above what it climbs must not succeed.
     high = [Scenario(0.25, PAPER_STEP, PAPER_GROUND, float(g)) for g in GAPS[::5]]
     assert not run_episodes(pol, high, num_envs=len(high), env_id=env_id, seed=0)["success"].any()
+
+
+#: Terrain models -> (sweep kind, swept value (stair rise [m] / course difficulty), episodes, least successes,
+#: measured). ``evaluation.terrain_sweeps.run_sweep`` with seed 0: the episodes' draws (flight length, run, course)
+#: are those of the first episodes of the shipped sweep (docs/figures/terrain_*).
+TERRAIN_GUARDS = {
+    "ppo_crawler_stairs": ("stairs", 0.165, 20, 18, "100/100 (docs/figures/terrain_stairs_success_vs_rise.csv)"),
+}
+#: A value each terrain model must fail at (a guard that can fail): 0/100 for every policy measured.
+TERRAIN_TOO_HARD = {"stairs": 0.20, "course": None}
+
+
+@pytest.mark.parametrize("name", sorted(TERRAIN_GUARDS))
+def test_shipped_terrain_model_holds_its_value(name):
+    from crawler_gym.evaluation.terrain_sweeps import SWEEPS, run_sweep
+
+    kind, value, episodes, least, measured = TERRAIN_GUARDS[name]
+    folder = MODELS_DIR / name
+    for f in ("model.zip", "vecnormalize.pkl", "config.yaml", "training_summary.json", "evaluation_summary.json"):
+        assert (folder / f).is_file() and (folder / f).stat().st_size < 2_000_000, f
+    cfg = yaml.safe_load((folder / "config.yaml").read_text())
+    assert cfg["env_id"] == SWEEPS[kind][0], cfg["env_id"]
+    pol = load_policy(folder / "model.zip")
+    (row,) = run_sweep(kind, pol, [value], episodes, seed=0)
+    assert row["successes"] >= least, f"{name}: {row['successes']}/{episodes} at {value}, shipped with {measured}"
+    if TERRAIN_TOO_HARD[kind] is not None:
+        (row,) = run_sweep(kind, pol, [TERRAIN_TOO_HARD[kind]], 8, seed=0)
+        assert row["successes"] == 0, row
