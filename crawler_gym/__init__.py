@@ -26,7 +26,7 @@ def _register_envs() -> None:
     # (re-import, importlib.reload), which gymnasium would warn about.
     from gymnasium.envs.registration import register, registry
 
-    from .envs.randomization import EVERYTHING_TOGETHER
+    from .envs.randomization import EVERYTHING_TOGETHER, EVERYTHING_TOGETHER_TERRAIN
 
     # Variants of one task share the entry points and differ in their kwargs (as gymnasium's
     # BipedalWalkerHardcore-v3 does): CrawlerStepRandomized-v0 is CrawlerStep-v0 with issue 7's "everything
@@ -44,14 +44,20 @@ def _register_envs() -> None:
     # The terrain envs: one entry point, the task picked by ``kind`` (crawler_gym.envs.crawler_terrain).
     from .envs.crawler_terrain import MAX_EPISODE_STEPS as terrain_steps
 
-    for env_id, kind in (("CrawlerStairs-v0", "stairs"), ("CrawlerTerrain-v0", "course")):
+    # Their randomized variants: issue 7's "everything together" world with the height scan's noise in place of the
+    # step env's range-sensor readings (crawler_gym.envs.randomization.EVERYTHING_TOGETHER_TERRAIN).
+    for env_id, kind, extra in (
+        ("CrawlerStairs-v0", "stairs", {}), ("CrawlerTerrain-v0", "course", {}),
+        ("CrawlerStairsRandomized-v0", "stairs", {"randomization": EVERYTHING_TOGETHER_TERRAIN}),
+        ("CrawlerTerrainRandomized-v0", "course", {"randomization": EVERYTHING_TOGETHER_TERRAIN}),
+    ):  # fmt: skip
         if env_id not in registry:
             register(
                 id=env_id,
                 entry_point="crawler_gym.envs.crawler_terrain:CrawlerTerrainEnv",
                 vector_entry_point="crawler_gym.envs.crawler_terrain:CrawlerTerrainVectorEnv",
                 max_episode_steps=terrain_steps[kind],
-                kwargs={"kind": kind},
+                kwargs={"kind": kind, **extra},
             )
 
 

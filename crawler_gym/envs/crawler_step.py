@@ -181,16 +181,7 @@ from gymnasium import spaces
 from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams, Friction
 from ..physics.geometry import wheels
 from ..physics.parameters import check_range
-from .randomization import (
-    DRAW_ORDER,
-    LATENCY_LIMITS,
-    NOMINAL,
-    OBS_NAMES,
-    OFFSETS,
-    DomainRandomization,
-    draw_randomization,
-    parse_draw_option,
-)
+from .randomization import DRAW_ORDER, OBS_NAMES, DomainRandomization, RandomizedTaskMixin, parse_draw_option
 
 #: Registered episode limit [steps] (30 s at the default 50 Hz control).
 MAX_EPISODE_STEPS = 1500
@@ -223,12 +214,6 @@ SCENARIO_KEYS = ("step_height", "step_mu_s", "step_mu_d", "ground_mu_s", "ground
 SC_HEIGHT, SC_STEP_MU_S, SC_STEP_MU_D, SC_GROUND_MU_S, SC_GROUND_MU_D, SC_GAP = range(len(SCENARIO_KEYS))
 #: The ``info`` keys of the domain randomization draws (present when it is enabled), in ``DRAW_ORDER``.
 RAND_KEYS = tuple(f"rand_{name}" for name in DRAW_ORDER)
-_LATENCY = DRAW_ORDER.index("latency_steps")  # the physics draws come before it
-_NOMINAL_PHYSICS = np.array([NOMINAL[n] for n in DRAW_ORDER[:_LATENCY]])
-#: ``BatchSimulator.set_crawler`` value of each physics draw, and how the draw applies to the nominal value.
-_PHYSICS_DRAWS = {"mass_scale": "mass", "inertia_scale": "inertia", "cg_forward_offset": "cg_forward",
-                  "cg_up_offset": "cg_up", "contact_k_scale": "k", "contact_b_scale": "b",
-                  "max_accel_scale": "max_accel", "max_speed_scale": "max_speed"}  # fmt: skip
 #: ``climbed()`` tests a 128-point sample of the belt outline; the exact belt (hull of the wheels) lies less than
 #: a millimetre outside that sample, so "exact belt beyond the face minus this margin [m]" is a safe pre-check.
 _BEYOND_MARGIN = 0.01
@@ -491,9 +476,10 @@ def generator_from_state(state: Mapping[str, Any] | None) -> np.random.Generator
     return np.random.Generator(bit_generator)
 
 
-class CrawlerStepTask:
+class CrawlerStepTask(RandomizedTaskMixin):
     """Scenario draws, observation, reward and termination of ``B`` crawlers, batch-first, on one
-    ``BatchSimulator(B)``. Used by ``CrawlerStepEnv`` (B = 1) and ``CrawlerStepVectorEnv`` (B = num_envs)."""
+    ``BatchSimulator(B)``. Used by ``CrawlerStepEnv`` (B = 1) and ``CrawlerStepVectorEnv`` (B = num_envs). The
+    domain randomization is ``RandomizedTaskMixin``'s (shared with the terrain envs' ``TerrainTask``)."""
 
     #: The ``BatchSimulator`` arrays that make up a crawler's dynamic state: CG state, belt (phase, speed,
     #: command), contact displacements and states (free / stick / slip), step, friction, last contact forces,
@@ -528,23 +514,12 @@ class CrawlerStepTask:
         self._success = np.zeros(self.num, dtype=np.bool_)
         self._act = np.zeros(self.num)  # last normalised action
         self._cmd = np.zeros(self.num)  # last command sent [m/s at the nominal max speed]
-        # Domain randomization: the draws of each crawler's episode (columns DRAW_ORDER), applied below.
+        # Domain randomization (draws, latency queue, per-crawler physics): RandomizedTaskMixin. Sensor noise std
+        # per component: the scalar obs_noise (all but the command) and the per-component one, in quadrature;
+        # with only obs_noise the draws are exactly the older ones.
         rnd = config.randomization
-        self.randomized = rnd.enabled
-        self.draws = np.tile(np.array([float(NOMINAL[n]) for n in DRAW_ORDER]), (self.num, 1))
-        self.latency = np.zeros(self.num, dtype=np.int64)
-        self.umax = np.full(self.num, self.max_speed)  # each crawler's own max speed [m/s]
-        self.offset = np.zeros((self.num, 2))  # BatchSimulator.body_offset, kept for the compiled read-outs
-        # Latency queue: column j holds the normalised action to apply j steps from now (room for any allowed
-        # latency, so that reset options and states fit every env of a config).
-        self._queue = np.zeros((self.num, LATENCY_LIMITS[1] + 1))
-        self._nominal = {v: float(self.sim.crawler_values(v)[0]) for v in _PHYSICS_DRAWS.values()}
-        self._custom = np.zeros(self.num, dtype=bool)  # crawlers whose physics differs from the nominal
-        # Sensor noise std per component: the scalar obs_noise (all but the command) and the per-component one,
-        # in quadrature; with only obs_noise the draws are exactly the older ones.
+        self._init_randomization(rnd, self.max_speed, OBS_NAMES, config.obs_noise * OBS_NOISY)
         self._noise_legacy = not rnd.noise_std.any()
-        self.noise_std = np.sqrt((config.obs_noise * OBS_NOISY) ** 2 + rnd.noise_std**2)
-        self.noisy = bool(self.noise_std.any())
 
     # ------------------------------------------------------------------------------------------------ reset
     def draw(self, rng: np.random.Generator, options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -564,9 +539,7 @@ class CrawlerStepTask:
         row[SC_STEP_MU_S], row[SC_STEP_MU_D] = step.mu_s, step.mu_d
         row[SC_GROUND_MU_S], row[SC_GROUND_MU_D] = ground.mu_s, ground.mu_d
         row[SC_GAP] = options.get("start_gap", gap)
-        rand = draw_randomization(c.randomization, rng) if self.randomized else NOMINAL
-        draws = np.array([float(options.get(n, rand[n])) for n in DRAW_ORDER])
-        return row, draws
+        return row, self._draw_randomization(rng, options)
 
     def reset(self, ids: np.ndarray, rows: np.ndarray, draws: np.ndarray | None = None) -> None:
         """Place crawlers ``ids`` at rest before their scenarios ``rows`` (len(ids), len(SCENARIO_KEYS)), with the
@@ -583,30 +556,10 @@ class CrawlerStepTask:
         sim.place(step_x=front + rows[:, SC_GAP], step_height=rows[:, SC_HEIGHT], idx=ids, x0=0.0)
         self._act[ids] = 0.0
         self._cmd[ids] = 0.0
-        self._queue[ids] = 0.0
+        self._reset_randomization(ids)
         self.scenario[ids] = rows
         self.x_start[ids] = sim.state[ids, 0]
         self.prev[ids] = sim.state[ids, :2]
-
-    def _apply_draws(self, ids: np.ndarray, draws: np.ndarray) -> None:
-        """Per-crawler physics (``BatchSimulator.set_crawler``), max speed, body offset and latency of ``draws``."""
-        self.draws[ids] = draws
-        self.latency[ids] = draws[:, _LATENCY].astype(np.int64)
-        physics = draws[:, :_LATENCY]
-        odd = np.any(physics != _NOMINAL_PHYSICS, axis=1)
-        need = odd | self._custom[ids]  # a nominal crawler that stays nominal is left alone
-        if not need.any():
-            return
-        sel = ids[need]
-        overrides = {}
-        for j, name in enumerate(DRAW_ORDER[:_LATENCY]):
-            nominal = self._nominal[_PHYSICS_DRAWS[name]]
-            value = physics[need, j]
-            overrides[_PHYSICS_DRAWS[name]] = nominal + value if name in OFFSETS else nominal * value
-        self.sim.set_crawler(idx=sel, **overrides)
-        self._custom[sel] = odd[need]
-        self.umax[sel] = self.sim.crawler_values("max_speed")[sel]
-        self.offset[sel] = self.sim.body_offset[sel]
 
     # ---------------------------------------------------------------------------------------------- state
     def get_state(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -642,17 +595,13 @@ class CrawlerStepTask:
         """The (B,) per-episode values by ``info`` key: the scenario and, if enabled, the randomization draws
         (views: copy what you keep)."""
         out = {key: self.scenario[:, k] for k, key in enumerate(SCENARIO_KEYS)}
-        if self.randomized:
-            out.update({key: self.draws[:, k] for k, key in enumerate(RAND_KEYS)})
-            out["rand_latency_steps"] = self.latency
+        out.update(self._randomization_values())
         return out
 
     def scenario_info(self, i: int) -> dict[str, float]:
         """The reset ``info`` of crawler ``i``: its scenario (and its randomization draws, if enabled)."""
         info = dict(zip(SCENARIO_KEYS, self.scenario[i].tolist(), strict=True))
-        if self.randomized:
-            info.update(zip(RAND_KEYS, self.draws[i].tolist(), strict=True))
-            info["rand_latency_steps"] = int(self.latency[i])
+        info.update(self._randomization_info(i))
         return info
 
     # ---------------------------------------------------------------------------------------- observation
@@ -663,21 +612,18 @@ class CrawlerStepTask:
         sim = self.sim
         _observe(sim.state, sim.belt, self._cmd, sim.scen, self.wheels, self.offset, 1.0 / self.max_speed, self._raw)
         raw = self._raw if ids is None else self._raw[ids]
-        if self.noisy:
-            if rngs is None or len(rngs) != raw.shape[0]:
-                raise ValueError("observe: sensor noise needs one generator per returned observation")
-            if self._noise_legacy:  # the scalar obs_noise alone: exactly the draws of CrawlerStep-v0
-                sigma = self.config.obs_noise
-                for j, rng in enumerate(rngs):
-                    raw[j] += rng.normal(0.0, sigma, size=raw.shape[1]) * OBS_NOISY
-            else:
-                for j, rng in enumerate(rngs):
-                    raw[j] += rng.normal(0.0, 1.0, size=raw.shape[1]) * self.noise_std
-        if self.randomized:
-            raw += self.draws[slice(None) if ids is None else ids, _LATENCY + 1 :]  # per-episode bias
+        self._sensor_errors(raw, rngs, ids)
         out = np.empty(raw.shape, dtype=np.float32)
         _clip32(raw, OBS_LOW, OBS_HIGH, out)
         return out
+
+    def _add_noise(self, raw: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        if self._noise_legacy:  # the scalar obs_noise alone: exactly the draws of CrawlerStep-v0
+            sigma = self.config.obs_noise
+            for j, rng in enumerate(rngs):
+                raw[j] += rng.normal(0.0, sigma, size=raw.shape[1]) * OBS_NOISY
+        else:
+            super()._add_noise(raw, rngs)
 
     # ----------------------------------------------------------------------------------------------- step
     def step(
@@ -693,14 +639,7 @@ class CrawlerStepTask:
         c = self.config
         self._act[:] = act
         self._cmd[:] = self._act * self.max_speed
-        if self.latency.any():  # the queue: each action lands ``latency`` steps ahead, column 0 is applied now
-            q = self._queue
-            q[np.arange(self.num), self.latency] = self._act
-            applied = q[:, 0].copy()
-            q[:, :-1] = q[:, 1:]
-            q[:, -1] = 0.0
-        else:
-            applied = self._act
+        applied = self._actuate(self._act)  # the latency queue
         # Validated and clipped by check_action, so the command is within each crawler's max_speed (a fraction of
         # it: what set_command checks); for the nominal crawler the same product as the observed command.
         sim.belt[:, 2] = applied * self.umax

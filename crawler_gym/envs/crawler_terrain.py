@@ -108,7 +108,8 @@ All keyword arguments are ``TerrainTaskConfig`` fields (one home of the defaults
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import copy
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -117,7 +118,7 @@ from gymnasium.vector import AutoresetMode
 
 from ..physics import BatchSimulator
 from .batched_vector_env import BatchedVectorEnv
-from .crawler_step import SingleEnvRenderMixin, check_action
+from .crawler_step import SingleEnvRenderMixin, check_action, check_state, generator_from_state, generator_state
 from .curriculum import initial_level, next_level
 from .terrain_task import FAIL_FLAGS, REWARD_TERMS, TerrainTask, TerrainTaskConfig, make_spaces, parse_options
 
@@ -163,8 +164,8 @@ class CrawlerTerrainEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
                 self._level = initial_level(self.np_random, c.max_init_level)
             elif self._stepped:
                 self._level = next_level(self._level, self._success, c.n_levels, self.np_random)
-        row = self.task.draw(self.np_random, opts, self._level or 0)
-        self.task.reset(np.zeros(1, dtype=int), row[None])
+        row, draws = self.task.draw(self.np_random, opts, self._level or 0)
+        self.task.reset(np.zeros(1, dtype=int), row[None], draws[None])
         self._level = int(row[-1]) if c.curriculum else None
         self._stepped, self._success = False, False
         obs = self.task.observe((self.np_random,) if self.task.noisy else None)[0]
@@ -187,6 +188,34 @@ class CrawlerTerrainEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward[0]), bool(terminated[0]), False, info
+
+    # ---------------------------------------------------------------------------------------------- state
+    def get_state(self) -> dict[str, Any]:
+        """Everything the rest of the episode depends on, as copies, for planning / model-predictive control:
+        ``set_state`` of it (on this env or another one of the same config) continues bitwise as this env would.
+
+        Keys: ``"config"`` (the ``TerrainTaskConfig``), ``"task"`` (``TerrainTask.get_state``, one row: physics
+        state, belt, contact displacements and stick / slip states incl. the edge contacts' corners, the terrain,
+        scenario, curriculum level, goal, the randomization's draws and latency queue), ``"rng"`` (a list of one
+        bit-generator state: scenario, curriculum and randomization draws, sensor noise), ``"curriculum"`` (the
+        level and the last episode's outcome that the next reset moves it by) and ``"info"`` (the last info;
+        empty before the first reset). Wrappers keep their own state (e.g. ``TimeLimit``'s step count): to copy
+        a wrapped env whole, ``copy.deepcopy`` it (or pickle it)."""
+        return {"config": self.config, "task": self.task.get_state(), "rng": [generator_state(self.np_random)],
+                "curriculum": {"level": self._level, "stepped": self._stepped, "success": self._success},
+                "info": copy.deepcopy(self._last_info)}  # fmt: skip
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a ``get_state`` result (of this env's config); raises ``ValueError`` naming what does not fit."""
+        check_state(state, ("config", "task", "rng", "curriculum", "info"), self.config, 1)
+        cur = state["curriculum"]
+        if not isinstance(cur, Mapping) or sorted(cur) != ["level", "stepped", "success"]:
+            raise ValueError(f"state['curriculum'] must be a dict with the keys level, stepped, success, got {cur!r}")
+        self.task.set_state(state["task"])
+        self._np_random = generator_from_state(state["rng"][0])
+        self._level = None if cur["level"] is None else int(cur["level"])
+        self._stepped, self._success = bool(cur["stepped"]), bool(cur["success"])
+        self._last_info = copy.deepcopy(dict(state["info"]))
 
 
 class CrawlerTerrainVectorEnv(BatchedVectorEnv):
@@ -250,10 +279,57 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
                 elif self._stepped[i]:
                     level = next_level(level, bool(self._success[i]), c.n_levels, rng)
             rows.append(task.draw(rng, o, level))
-        task.reset(ids, np.stack(rows))
+        task.reset(ids, np.stack([row for row, _ in rows]), np.stack([d for _, d in rows]))
         self._fresh[ids] = False
         self._stepped[ids] = False
         self._success[ids] = False
 
     def _render_frame(self, i: int) -> np.ndarray:
         return self._renderer.draw(self.task.sim, i)
+
+    # ---------------------------------------------------------------------------------------------- state
+    def _indices(self, indices: Sequence[int] | np.ndarray | None) -> np.ndarray:
+        ids = np.arange(self.num_envs) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
+        if len(ids) == 0 or ids.min() < 0 or ids.max() >= self.num_envs or len(set(ids.tolist())) != len(ids):
+            raise ValueError(f"indices must be distinct sub-env indices in [0, {self.num_envs - 1}], got {indices!r}")
+        return ids
+
+    def get_state(self, indices: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
+        """Copies of everything the rest of the episodes of sub-envs ``indices`` (default all) depend on, for
+        planning / model-predictive control: ``set_state`` continues them bitwise as they would have continued.
+
+        Keys (``CrawlerStepVectorEnv.get_state``'s, plus ``"curriculum"``): ``"config"``, ``"task"``
+        (``TerrainTask.get_state``, one row per index: physics, contact and edge-contact states, terrain,
+        scenario, level, randomization draws and latency queue), ``"rng"`` (each sub-env's bit-generator state,
+        None if not created yet), ``"steps"`` (steps into the episode, for the time limit), ``"ended"`` (episode
+        ended, awaiting a NEXT_STEP / manual reset), ``"obs"`` (the last returned observation) and
+        ``"curriculum"`` (per index: ``fresh``, no level yet; ``stepped`` / ``success``, what the next reset
+        moves the level by)."""
+        ids = self._indices(indices)
+        return {"config": self.config, "task": self.task.get_state(ids),
+                "rng": [generator_state(self._rngs[i]) for i in ids], "steps": self._steps[ids].copy(),
+                "ended": self._ended[ids].copy(), "obs": self._obs[ids].copy(),
+                "curriculum": {"fresh": self._fresh[ids].copy(), "stepped": self._stepped[ids].copy(),
+                               "success": self._success[ids].copy()}}  # fmt: skip
+
+    def set_state(self, state: Mapping[str, Any], indices: Sequence[int] | np.ndarray | None = None) -> None:
+        """Restore a ``get_state`` result into sub-envs ``indices`` (default all). A state of one sub-env is
+        broadcast to all ``indices`` (e.g. to roll out candidate action sequences from one state; their
+        generators then start alike)."""
+        ids = self._indices(indices)
+        keys = ("config", "task", "rng", "steps", "ended", "obs", "curriculum")
+        rows = len(state["rng"]) if isinstance(state, Mapping) and isinstance(state.get("rng"), list) else len(ids)
+        check_state(state, keys, self.config, rows if rows == 1 else len(ids))
+        if self._needs_reset and len(ids) != self.num_envs:
+            raise ValueError("set_state: before the first reset() the state must cover every sub-env")
+        cur = state["curriculum"]
+        if not isinstance(cur, Mapping) or sorted(cur) != ["fresh", "stepped", "success"]:
+            raise ValueError(f"state['curriculum'] must be a dict with the keys fresh, stepped, success, got {cur!r}")
+        self.task.set_state(state["task"], ids)
+        for j, i in enumerate(ids):
+            self._rngs[i] = generator_from_state(state["rng"][0 if rows == 1 else j])
+        self._steps[ids] = state["steps"]
+        self._ended[ids] = state["ended"]
+        self._obs[ids] = state["obs"]
+        self._fresh[ids], self._stepped[ids], self._success[ids] = cur["fresh"], cur["stepped"], cur["success"]
+        self._needs_reset = False

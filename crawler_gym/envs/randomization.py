@@ -57,9 +57,9 @@ Issue 7's "everything together" world: sensor noise std pitch 0.02 rad, pitch ra
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -86,6 +86,7 @@ DRAW_ORDER = (
     "mass_scale", "inertia_scale", "cg_forward_offset", "cg_up_offset", "contact_k_scale", "contact_b_scale",
     "max_accel_scale", "max_speed_scale", "latency_steps", *BIAS_NAMES,
 )  # fmt: skip
+_N_PHYSICS = DRAW_ORDER.index("latency_steps")  # the physics draws come first
 #: The value of each drawn name that leaves the crawler as it is.
 NOMINAL = {**dict.fromkeys(SCALES, 1.0), **dict.fromkeys(OFFSETS, 0.0), "latency_steps": 0,
            **dict.fromkeys(BIAS_NAMES, 0.0)}  # fmt: skip
@@ -108,16 +109,16 @@ def _pair(name: str, value: Any, limits: tuple[float, float], integer: bool = Fa
     return (int(lo), int(hi)) if integer else (lo, hi)
 
 
-def _stds(name: str, value: Any) -> dict[str, float]:
+def _stds(name: str, value: Any, names: tuple[str, ...]) -> dict[str, float]:
     if value is None:
         value = {}
     if not isinstance(value, Mapping):
-        raise ValueError(f"randomization.{name} must be a dict of observation names ({', '.join(OBS_NAMES)}) to "
+        raise ValueError(f"randomization.{name} must be a dict of observation names ({', '.join(names)}) to "
                          f"standard deviations, got {value!r}")  # fmt: skip
     for key in value:
-        if key not in OBS_NAMES:
-            raise ValueError(f"randomization.{name}: unknown observation {key!r}; allowed: {', '.join(OBS_NAMES)}")
-    return {n: check_range(f"randomization.{name}['{n}']", value.get(n, 0.0), *STD_LIMITS) for n in OBS_NAMES}
+        if key not in names:
+            raise ValueError(f"randomization.{name}: unknown observation {key!r}; allowed: {', '.join(names)}")
+    return {n: check_range(f"randomization.{name}['{n}']", value.get(n, 0.0), *STD_LIMITS) for n in names}
 
 
 @dataclass(frozen=True)
@@ -126,8 +127,12 @@ class DomainRandomization:
 
     The (low, high) pairs are uniform ranges: factors on the nominal value for the ``*_scale`` fields, offsets
     [m] for the CG, whole control steps for ``latency_steps``. ``obs_noise_std`` / ``obs_bias_std`` map
-    observation names (``OBS_NAMES``) to a standard deviation in that component's unit; missing names are 0.
+    observation names (``OBS_NAMES``: ``CrawlerStep-v0``'s; ``TerrainDomainRandomization`` has the terrain envs')
+    to a standard deviation in that component's unit; missing names are 0.
     """
+
+    #: The observation components the noise and bias dicts name (one bias draw per name, in this order).
+    OBS_NAMES: ClassVar[tuple[str, ...]] = OBS_NAMES
 
     mass_scale: tuple[float, float] = (1.0, 1.0)
     inertia_scale: tuple[float, float] = (1.0, 1.0)
@@ -147,8 +152,8 @@ class DomainRandomization:
         for name in OFFSETS:
             object.__setattr__(self, name, _pair(name, getattr(self, name), OFFSET_LIMITS))
         object.__setattr__(self, "latency_steps", _pair("latency_steps", self.latency_steps, LATENCY_LIMITS, True))
-        object.__setattr__(self, "obs_noise_std", _stds("obs_noise_std", self.obs_noise_std))
-        object.__setattr__(self, "obs_bias_std", _stds("obs_bias_std", self.obs_bias_std))
+        object.__setattr__(self, "obs_noise_std", _stds("obs_noise_std", self.obs_noise_std, self.OBS_NAMES))
+        object.__setattr__(self, "obs_bias_std", _stds("obs_bias_std", self.obs_bias_std, self.OBS_NAMES))
 
     def __hash__(self) -> int:  # the std dicts are not hashable; their values are
         return hash(tuple(tuple(v.values()) if isinstance(v, dict) else v for v in self._values()))
@@ -158,12 +163,19 @@ class DomainRandomization:
 
     @classmethod
     def coerce(cls, value: DomainRandomization | Mapping[str, Any] | None) -> DomainRandomization:
-        """A ``DomainRandomization`` from itself, a dict of its fields (validated; an unknown key is a one-line
-        ``ValueError`` naming it and the allowed ones) or None (off)."""
+        """A ``cls`` from itself, a dict of its fields (validated; an unknown key is a one-line ``ValueError``
+        naming it and the allowed ones) or None (off). A randomization of the other observation (a
+        ``DomainRandomization`` for a ``TerrainDomainRandomization`` or back) converts field by field: its zero
+        noise / bias entries are dropped, a non-zero one of a component this observation lacks is that
+        ``ValueError`` (e.g. ``step_distance`` for the terrain envs, which have a height scan instead)."""
         if value is None:
             return cls()
-        if isinstance(value, cls):
+        if type(value) is cls:
             return value
+        if isinstance(value, DomainRandomization):
+            value = {f.name: ({k: v for k, v in getattr(value, f.name).items() if v}
+                              if f.name in ("obs_noise_std", "obs_bias_std") else getattr(value, f.name))
+                     for f in fields(value)}  # fmt: skip
         if not isinstance(value, Mapping):
             raise ValueError(f"randomization must be a DomainRandomization, a dict of its fields or None, "
                              f"got {type(value).__name__}")  # fmt: skip
@@ -176,17 +188,40 @@ class DomainRandomization:
     @property
     def enabled(self) -> bool:
         """Whether anything is randomized (only then are there draws, ``rand_*`` infos and bias)."""
-        return self != DomainRandomization()
+        return self != type(self)()
 
     @property
     def noise_std(self) -> np.ndarray:
-        """(9,) sensor noise std per observation component."""
-        return np.array([self.obs_noise_std[n] for n in OBS_NAMES])
+        """(len(OBS_NAMES),) sensor noise std per observation name (9 for ``CrawlerStep-v0``)."""
+        return np.array([self.obs_noise_std[n] for n in self.OBS_NAMES])
 
     @property
     def bias_std(self) -> np.ndarray:
-        """(9,) per-episode bias std per observation component."""
-        return np.array([self.obs_bias_std[n] for n in OBS_NAMES])
+        """(len(OBS_NAMES),) per-episode bias std per observation name."""
+        return np.array([self.obs_bias_std[n] for n in self.OBS_NAMES])
+
+    @property
+    def draw_order(self) -> tuple[str, ...]:
+        """Every drawn name in the order of the draws: ``DRAW_ORDER`` with this class's bias names."""
+        return (*DRAW_ORDER[:_N_PHYSICS + 1], *(f"obs_bias_{n}" for n in self.OBS_NAMES))
+
+
+#: Observation names of the terrain envs (``CrawlerStairs-v0``, ``CrawlerTerrain-v0``; see ``terrain_task.py``):
+#: the step env's names where the component is the same quantity (``cg_height`` is above the terrain under the
+#: CG there), then ``height_scan``, which names all ``scan_points`` samples of the forward height scan together.
+TERRAIN_OBS_NAMES = (
+    "pitch", "pitch_rate", "forward_velocity", "vertical_velocity", "belt_command", "belt_speed", "cg_height",
+    "height_scan",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TerrainDomainRandomization(DomainRandomization):
+    """``DomainRandomization`` of the terrain envs: the same fields, ranges and draws; the noise and bias dicts
+    name ``TERRAIN_OBS_NAMES`` (see the module docstring's height-scan noise model)."""
+
+    OBS_NAMES: ClassVar[tuple[str, ...]] = TERRAIN_OBS_NAMES
+    __hash__ = DomainRandomization.__hash__  # a dataclass would otherwise hash the (unhashable) std dicts
 
 
 #: Open: a real crawler's CG is known to about a centimetre (battery, payload and wear move it); larger offsets
@@ -217,18 +252,31 @@ EVERYTHING_TOGETHER = DomainRandomization(
 )
 
 
+#: Issue 7's "everything together" world for the terrain envs, registered as ``CrawlerStairsRandomized-v0`` and
+#: ``CrawlerTerrainRandomized-v0``: ``EVERYTHING_TOGETHER``'s physics, latency and the noise of the components both
+#: observations share; the step env's range-sensor readings (step distance 0.01 m, step height 0.005 m) become the
+#: height scan's 0.01 m per sample (the same range sensor reading terrain 0.1-1.5 m ahead; a depth camera's error
+#: at that range is of that order too). No bias, as in ``EVERYTHING_TOGETHER``.
+EVERYTHING_TOGETHER_TERRAIN = TerrainDomainRandomization(
+    **{f.name: getattr(EVERYTHING_TOGETHER, f.name) for f in fields(DomainRandomization) if f.name[:4] != "obs_"},
+    obs_noise_std={**{n: v for n, v in EVERYTHING_TOGETHER.obs_noise_std.items() if n in TERRAIN_OBS_NAMES},
+                   "height_scan": 0.01},  # m per scan sample
+)
+
+
 def draw_randomization(cfg: DomainRandomization, rng: np.random.Generator) -> dict[str, float]:
-    """One episode's draws from ``rng``, every name of ``DRAW_ORDER`` in that order (see the module docstring):
-    8 uniforms (the scales and offsets), one integer (the latency), 9 normals (the biases). Pure: the result
-    depends only on ``cfg`` and the generator's state, which advances by the same draws for every ``cfg``."""
+    """One episode's draws from ``rng``, every name of ``cfg.draw_order`` in that order (see the module
+    docstring): 8 uniforms (the scales and offsets), one integer (the latency), one normal per observation name
+    (the biases: 9 for ``CrawlerStep-v0``, 8 for the terrain envs). Pure: the result depends only on ``cfg`` and
+    the generator's state, which advances by the same draws for every ``cfg`` of a class."""
     out: dict[str, Any] = {}
-    for name in DRAW_ORDER[:8]:
+    for name in DRAW_ORDER[:_N_PHYSICS]:
         lo, hi = getattr(cfg, name)
         out[name] = float(rng.uniform(lo, hi))
     lo, hi = cfg.latency_steps
     out["latency_steps"] = int(rng.integers(lo, hi, endpoint=True))
-    bias = rng.normal(0.0, 1.0, size=len(OBS_NAMES)) * cfg.bias_std
-    out.update(zip(BIAS_NAMES, bias.tolist(), strict=True))
+    bias = rng.normal(0.0, 1.0, size=len(cfg.OBS_NAMES)) * cfg.bias_std
+    out.update(zip(cfg.draw_order[_N_PHYSICS + 1 :], bias.tolist(), strict=True))
     return out
 
 
@@ -246,3 +294,130 @@ def parse_draw_option(name: str, value: Any) -> float | int:
     if name in OFFSETS:
         return check_range(key, value, *OFFSET_LIMITS)
     return check_range(key, value, -math.inf, math.inf)  # a bias: any finite value
+
+
+#: ``BatchSimulator.set_crawler`` value of each physics draw (``DRAW_ORDER[:8]``); offsets add to the nominal
+#: value, scales multiply it.
+PHYSICS_DRAWS = {"mass_scale": "mass", "inertia_scale": "inertia", "cg_forward_offset": "cg_forward",
+                 "cg_up_offset": "cg_up", "contact_k_scale": "k", "contact_b_scale": "b",
+                 "max_accel_scale": "max_accel", "max_speed_scale": "max_speed"}  # fmt: skip
+_NOMINAL_PHYSICS = np.array([NOMINAL[n] for n in DRAW_ORDER[:_N_PHYSICS]])
+
+
+class RandomizedTaskMixin:
+    """The per-crawler domain randomization of a batch-first task, the one implementation behind
+    ``CrawlerStepTask`` and ``TerrainTask`` (draws, their application to the physics, the latency queue, sensor
+    noise and bias, the ``rand_<name>`` infos).
+
+    The task calls ``_init_randomization`` in its ``__init__`` (after ``self.sim`` and ``self.num`` exist) and then
+    ``_draw_randomization`` per reset, ``_apply_draws`` + ``_reset_randomization`` on its reset rows,
+    ``_actuate`` on each step's actions and ``_sensor_errors`` on each raw observation. The per-crawler arrays
+    (``draws``, ``latency``, ``umax``, ``offset``, ``_queue``, ``_custom``) are attributes of the task, so its
+    state copies (``get_state``) carry them."""
+
+    #: The per-crawler arrays this mixin adds to the task's state (``TASK_STATE`` entries).
+    RANDOMIZATION_STATE = ("draws", "latency", "umax", "offset", "_queue", "_custom")
+
+    sim: Any
+    num: int
+
+    def _init_randomization(self, cfg: DomainRandomization, max_speed: float, components: Sequence[str],
+                            base_noise: np.ndarray) -> None:  # fmt: skip
+        """Set up for ``cfg``; ``components``: the noise name (``cfg.OBS_NAMES``) of each observation column;
+        ``base_noise``: each column's noise std from the env's older scalar arguments (``obs_noise``,
+        ``scan_noise``), to which the per-component std adds in quadrature."""
+        self.rand_config = cfg
+        self.randomized = cfg.enabled
+        self.rand_names = cfg.draw_order
+        self.rand_keys = tuple(f"rand_{name}" for name in self.rand_names)
+        # The draws of each crawler's episode (columns ``rand_names``), applied by ``_apply_draws``.
+        self.draws = np.tile(np.array([float(NOMINAL.get(n, 0.0)) for n in self.rand_names]), (self.num, 1))
+        self.latency = np.zeros(self.num, dtype=np.int64)
+        self.umax = np.full(self.num, max_speed)  # each crawler's own max speed [m/s]
+        self.offset = np.zeros((self.num, 2))  # BatchSimulator.body_offset, kept for the compiled read-outs
+        # Latency queue: column j holds the normalised action to apply j steps from now (room for any allowed
+        # latency, so that reset options and states fit every env of a config).
+        self._queue = np.zeros((self.num, LATENCY_LIMITS[1] + 1))
+        self._nominal = {v: float(self.sim.crawler_values(v)[0]) for v in PHYSICS_DRAWS.values()}
+        self._custom = np.zeros(self.num, dtype=bool)  # crawlers whose physics differs from the nominal
+        column = np.array([cfg.OBS_NAMES.index(n) for n in components], dtype=np.int64)
+        self._bias_cols = _N_PHYSICS + 1 + column  # the bias draw of each observation column
+        self.noise_std = np.sqrt(np.asarray(base_noise, dtype=float) ** 2 + cfg.noise_std[column] ** 2)
+        self.noisy = bool(self.noise_std.any())
+
+    def _draw_randomization(self, rng: np.random.Generator, options: Mapping[str, Any]) -> np.ndarray:
+        """One episode's draws (columns ``rand_names``) from ``rng``: ``draw_randomization`` if enabled (nothing
+        drawn otherwise); ``options`` (parsed) fix any of them (the draws happen all the same)."""
+        rand = draw_randomization(self.rand_config, rng) if self.randomized else NOMINAL
+        return np.array([float(options.get(n, rand.get(n, 0.0))) for n in self.rand_names])
+
+    def _apply_draws(self, ids: np.ndarray, draws: np.ndarray) -> None:
+        """Per-crawler physics (``BatchSimulator.set_crawler``), max speed, body offset and latency of ``draws``;
+        returns the rows whose physics changed (new values or back to nominal)."""
+        self.draws[ids] = draws
+        self.latency[ids] = draws[:, _N_PHYSICS].astype(np.int64)
+        physics = draws[:, :_N_PHYSICS]
+        odd = np.any(physics != _NOMINAL_PHYSICS, axis=1)
+        need = odd | self._custom[ids]  # a nominal crawler that stays nominal is left alone
+        if not need.any():
+            return ids[:0]
+        sel = ids[need]
+        overrides = {}
+        for j, name in enumerate(DRAW_ORDER[:_N_PHYSICS]):
+            nominal = self._nominal[PHYSICS_DRAWS[name]]
+            value = physics[need, j]
+            overrides[PHYSICS_DRAWS[name]] = nominal + value if name in OFFSETS else nominal * value
+        self.sim.set_crawler(idx=sel, **overrides)
+        self._custom[sel] = odd[need]
+        self.umax[sel] = self.sim.crawler_values("max_speed")[sel]
+        self.offset[sel] = self.sim.body_offset[sel]
+        return sel
+
+    def _reset_randomization(self, ids: np.ndarray) -> None:
+        """Empty the latency queue of crawlers ``ids`` (a new episode: nothing sent yet)."""
+        self._queue[ids] = 0.0
+
+    def _actuate(self, act: np.ndarray) -> np.ndarray:
+        """The (B,) normalised commands that reach the belts now, given the ones sent now (``act``): each lands
+        ``latency`` steps ahead in the queue, column 0 is applied (``act`` itself without any latency)."""
+        if self.latency.any():
+            q = self._queue
+            q[np.arange(self.num), self.latency] = act
+            applied = q[:, 0].copy()
+            q[:, :-1] = q[:, 1:]
+            q[:, -1] = 0.0
+            return applied
+        return act
+
+    def _add_noise(self, raw: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """Zero-mean Gaussian noise of ``noise_std`` per column, one standard normal per column from ``rngs[j]``
+        for row j."""
+        for j, rng in enumerate(rngs):
+            raw[j] += rng.normal(0.0, 1.0, size=raw.shape[1]) * self.noise_std
+
+    def _sensor_errors(self, raw: np.ndarray, rngs: Sequence[np.random.Generator] | None,
+                       ids: np.ndarray | None) -> None:  # fmt: skip
+        """Add the sensor noise (if ``noisy``: ``rngs[j]`` draws row j's) and the episode's bias (if enabled) to
+        the raw observations ``raw`` of crawlers ``ids`` (default all), in place."""
+        if self.noisy:
+            if rngs is None or len(rngs) != raw.shape[0]:
+                raise ValueError("observe: sensor noise needs one generator per returned observation")
+            self._add_noise(raw, rngs)
+        if self.randomized:
+            raw += self.draws[slice(None) if ids is None else ids][:, self._bias_cols]  # per-episode bias
+
+    def _randomization_values(self) -> dict[str, np.ndarray]:
+        """The (B,) draws by ``info`` key (``rand_<name>``) if enabled, else nothing (views: copy what you keep)."""
+        if not self.randomized:
+            return {}
+        out = {key: self.draws[:, k] for k, key in enumerate(self.rand_keys)}
+        out["rand_latency_steps"] = self.latency
+        return out
+
+    def _randomization_info(self, i: int) -> dict[str, Any]:
+        """Crawler ``i``'s draws by ``info`` key if enabled (the latency an int), else nothing."""
+        if not self.randomized:
+            return {}
+        info: dict[str, Any] = dict(zip(self.rand_keys, self.draws[i].tolist(), strict=True))
+        info["rand_latency_steps"] = int(self.latency[i])
+        return info

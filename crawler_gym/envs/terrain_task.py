@@ -24,8 +24,9 @@ from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams
 from ..physics import terrain as terrain_mod
 from ..physics.parameters import check_range
 from ..physics.simulator import climb_criterion
-from ..physics.terrain import CELL_WIDTH, S_AX, S_AZ, S_BX, S_BZ
-from .crawler_step import EnvConfigMixin, _range, coerce_dataclass
+from ..physics.terrain import CELL_WIDTH, S_AX, S_AZ, S_BX, S_BZ, Terrain
+from .crawler_step import CrawlerStepTask, EnvConfigMixin, _range, coerce_dataclass
+from .randomization import TERRAIN_OBS_NAMES, RandomizedTaskMixin, TerrainDomainRandomization, parse_draw_option
 
 KINDS = ("stairs", "course")
 #: Reward terms, in the order of ``TerrainTask.step``'s ``terms`` columns (those of ``CrawlerStep-v0``).
@@ -38,8 +39,9 @@ SCENARIO_KEYS = {
     "stairs": ("n_steps", "rise", "run", "start_gap", "level"),
     "course": ("course_seed", "difficulty", "goal_x", "level"),
 }
-#: Proprioceptive components (the step env's indices 0-5, then the CG height above the terrain under it).
-PROPRIO_NAMES = ("pitch", "pitch_rate", "v_forward", "v_up", "command", "belt_speed", "cg_height")
+#: Proprioceptive components (the step env's indices 0-5, then the CG height above the terrain under it), named as
+#: the step env names them; the scan's samples are all ``"height_scan"`` (``randomization.TERRAIN_OBS_NAMES``).
+PROPRIO_NAMES = TERRAIN_OBS_NAMES[:7]
 PROPRIO_LOW = np.array([-math.pi, -10.0, -2.0, -2.0, -1.0, -1.0, 0.0])
 PROPRIO_HIGH = np.array([math.pi, 10.0, 2.0, 2.0, 1.0, 1.0, 1.0])
 PROPRIO_NOISY = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0])
@@ -51,8 +53,10 @@ EDGE_SLOTS = 6
 #: Where the crawler's CG starts [m] and where the stairs' or course's first feature is measured from.
 START_X = 0.0
 STAIRS_N_LIMITS = (1, 20)
-RESET_OPTIONS = {"stairs": ("n_steps", "rise", "run", "start_gap", "level"),
-                 "course": ("course_seed", "difficulty", "level")}  # fmt: skip
+#: Every drawn name of the domain randomization (``rand_<name>`` infos; each also a reset option).
+DRAW_ORDER = TerrainDomainRandomization().draw_order
+RESET_OPTIONS = {"stairs": ("n_steps", "rise", "run", "start_gap", "level", *DRAW_ORDER),
+                 "course": ("course_seed", "difficulty", "level", *DRAW_ORDER)}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,8 @@ class TerrainTaskConfig(EnvConfigMixin):
     max_pitch_deg: float = 80.0
     max_backoff: float = 0.3
     params: CrawlerParams = field(default=DEFAULT_PARAMS)
+    # Domain randomization (randomization.py, the step env's): off by default.
+    randomization: TerrainDomainRandomization = field(default_factory=TerrainDomainRandomization)
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -135,6 +141,7 @@ class TerrainTaskConfig(EnvConfigMixin):
         if self.params is None:
             object.__setattr__(self, "params", DEFAULT_PARAMS)
         object.__setattr__(self, "params", coerce_dataclass(self.params, CrawlerParams, "params"))
+        object.__setattr__(self, "randomization", TerrainDomainRandomization.coerce(self.randomization))
 
     @property
     def obs_size(self) -> int:
@@ -164,7 +171,9 @@ def parse_options(options: Mapping[str, Any] | None, config: TerrainTaskConfig) 
     for key, value in options.items():
         if key not in allowed:
             raise ValueError(f"unknown reset option {key!r} for kind {config.kind!r}; allowed: {', '.join(allowed)}")
-        if key in ("n_steps", "level", "course_seed"):
+        if key in DRAW_ORDER:
+            out[key] = parse_draw_option(key, value)
+        elif key in ("n_steps", "level", "course_seed"):
             hi = {"n_steps": STAIRS_N_LIMITS[1], "level": config.n_levels - 1, "course_seed": 2**31 - 1}[key]
             lo = 1 if key == "n_steps" else 0
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
@@ -230,8 +239,18 @@ def _observe(state, belt, cmd, inv_umax, ground, scan, obs):
             obs[b, 7 + j] = scan[b, j] - z
 
 
-class TerrainTask:
-    """``num`` crawlers on their own terrains, batch-first; see the module docstring."""
+class TerrainTask(RandomizedTaskMixin):
+    """``num`` crawlers on their own terrains, batch-first; see the module docstring. The domain randomization is
+    ``RandomizedTaskMixin``'s (the step env's ``CrawlerStepTask`` uses the same code)."""
+
+    #: The ``BatchSimulator`` arrays of a crawler's dynamic state (those of ``CrawlerStepTask``: CG state, belt,
+    #: contact displacements and stick / slip states, the edge slots' corners and normals, status, time, the
+    #: per-crawler constants); its terrain is the ``terrains`` entry of ``get_state``.
+    SIM_STATE = CrawlerStepTask.SIM_STATE
+    #: The task's per-crawler bookkeeping: CG at the last step, CG x at the start, scenario, curriculum level,
+    #: goal, last action and command, the randomization's arrays, the body-frame outline of the climb criterion.
+    TASK_STATE = ("prev", "x_start", "scenario", "levels", "goal", "_act", "_cmd",
+                  *RandomizedTaskMixin.RANDOMIZATION_STATE, "_outline")  # fmt: skip
 
     def __init__(self, num: int, config: TerrainTaskConfig) -> None:
         self.num = int(num)
@@ -256,8 +275,11 @@ class TerrainTask:
         self._raw = np.zeros((self.num, c.obs_size))
         low, high = make_spaces(c)[0].low, make_spaces(c)[0].high
         self._low, self._high = low.astype(np.float64), high.astype(np.float64)
-        self._noise = np.concatenate([PROPRIO_NOISY * c.obs_noise, np.full(c.scan_points, c.scan_noise)])
-        self.noisy = bool(self._noise.any())
+        # Sensor noise std per column: the scalar obs_noise / scan_noise and the randomization's per-component std
+        # in quadrature (RandomizedTaskMixin: also the draws, the latency queue and the per-crawler physics).
+        base_noise = np.concatenate([PROPRIO_NOISY * c.obs_noise, np.full(c.scan_points, c.scan_noise)])
+        components = (*PROPRIO_NAMES, *("height_scan",) * c.scan_points)
+        self._init_randomization(c.randomization, self.max_speed, components, base_noise)
         # Front-most belt point ahead of the CG at rest on flat ground [m] (the stairs' start gap is measured from it).
         probe = BatchSimulator(1, c.params)
         probe.place(step_x=100.0, step_height=0.0)
@@ -265,10 +287,11 @@ class TerrainTask:
         self._outline = self.sim.climb_outline()
 
     # ------------------------------------------------------------------------------------------ scenario
-    def draw(self, rng: np.random.Generator, opts: Mapping[str, Any], level: int) -> np.ndarray:
-        """One episode's scenario row (``self.keys`` order) from ``rng``; the draws happen always, in the same
-        order, so options and the curriculum do not shift later draws. With the curriculum on, the level fixes the
-        rise (stairs) or the difficulty (course); options override both."""
+    def draw(self, rng: np.random.Generator, opts: Mapping[str, Any], level: int) -> tuple[np.ndarray, np.ndarray]:
+        """One episode's scenario row (``self.keys`` order) and randomization row (columns ``DRAW_ORDER``) from
+        ``rng``: the scenario, then (only if the randomization is enabled) ``draw_randomization``'s draws. The draws
+        happen always, in the same order, so options and the curriculum do not shift later draws. With the
+        curriculum on, the level fixes the rise (stairs) or the difficulty (course); options override both."""
         c = self.config
         level = int(opts.get("level", level))
         frac = float(c.level_value(level))
@@ -281,7 +304,7 @@ class TerrainTask:
                 rise = c.rise_range[0] + frac * (c.rise_range[1] - c.rise_range[0])
             n = opts.get("n_steps", n)
             rise, run, gap = opts.get("rise", rise), opts.get("run", run), opts.get("start_gap", gap)
-            return np.array([n, rise, run, gap, level], dtype=float)
+            return np.array([n, rise, run, gap, level], dtype=float), self._draw_randomization(rng, opts)
         seed = int(rng.integers(0, 2**31 - 1))
         d = rng.uniform(*c.difficulty_range)
         if c.curriculum:
@@ -289,19 +312,42 @@ class TerrainTask:
         elif c.difficulty is not None:
             d = c.difficulty
         seed, d = opts.get("course_seed", seed), opts.get("difficulty", d)
-        return np.array([seed, d, c.course_start + c.course_length, level], dtype=float)
+        row = np.array([seed, d, c.course_start + c.course_length, level], dtype=float)
+        return row, self._draw_randomization(rng, opts)
 
-    def build_terrain(self, row: np.ndarray) -> terrain_mod.Terrain:
+    def build_terrain(self, row: np.ndarray, front: float | None = None) -> terrain_mod.Terrain:
+        """The terrain of scenario ``row``; ``front``: the crawler's front-most belt point ahead of its CG at rest
+        [m] (the stairs' start gap is measured from it; default: the nominal crawler's)."""
         c = self.config
         if c.kind == "stairs":
             n, rise, run, gap = int(row[0]), float(row[1]), float(row[2]), float(row[3])
-            return terrain_mod.stairs(START_X + self.front + gap, n, rise, run)
+            return terrain_mod.stairs(START_X + (self.front if front is None else front) + gap, n, rise, run)
         return terrain_mod.procedural_course(int(row[0]), float(row[1]), c.course_length, start=c.course_start)
 
-    def reset(self, ids: np.ndarray, rows: np.ndarray) -> None:
-        """Start crawlers ``ids`` at rest on their new terrains (``rows``: ``draw`` results)."""
+    def _fronts(self, ids: np.ndarray) -> np.ndarray:
+        """(len(ids),) front-most belt point ahead of the CG at rest on flat ground [m]: ``self.front`` for nominal
+        crawlers, else the same read-out (the 256-point outline of ``outline_world``) at each one's own rest pose
+        and body offset (a CG offset moves the belt and tilts the rest pose)."""
+        front = np.full(len(ids), self.front)
+        odd = self._custom[ids]
+        if odd.any():
+            sel = ids[odd]
+            table = self.sim.orbit.table
+            body = table[:: max(1, (table.shape[0] - 1) // 256), :2][None] + self.offset[sel, None]
+            pitch = self.sim.rest_pose(sel)[:, 1:2]
+            front[odd] = (np.cos(pitch) * body[..., 0] - np.sin(pitch) * body[..., 1]).max(axis=1)
+        return front
+
+    def reset(self, ids: np.ndarray, rows: np.ndarray, draws: np.ndarray | None = None) -> None:
+        """Start crawlers ``ids`` at rest on their new terrains (``rows``, ``draws``: ``draw`` results; no
+        ``draws``: the crawlers keep their physics)."""
         ids = np.asarray(ids, dtype=int)
-        terrains = [self.build_terrain(r) for r in rows]
+        if draws is not None:
+            changed = self._apply_draws(ids, np.asarray(draws, dtype=float))
+            if len(changed):  # the climb criterion tests this crawler's own (shifted) belt outline
+                self._outline[changed] = self.sim.climb_outline()[changed]
+        fronts = self._fronts(ids)
+        terrains = [self.build_terrain(r, f) for r, f in zip(rows, fronts, strict=True)]
         self.sim.set_terrain(terrains, ids)
         self.sim.place(None, None, idx=ids, x0=START_X, keep_terrain=True)
         self.scenario[ids] = rows
@@ -310,7 +356,7 @@ class TerrainTask:
             self.terrains[int(i)] = t
         if self.config.kind == "stairs":
             n, rise, run, gap = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
-            self.goal[ids, 0] = START_X + self.front + gap + (n - 1) * run
+            self.goal[ids, 0] = START_X + fronts + gap + (n - 1) * run
             self.goal[ids, 1] = n * rise
         else:
             self.goal[ids, 0] = rows[:, 2]
@@ -318,6 +364,40 @@ class TerrainTask:
         self.prev[ids] = self.sim.state[ids, :2]
         self._act[ids] = 0.0
         self._cmd[ids] = 0.0
+        self._reset_randomization(ids)
+
+    # ---------------------------------------------------------------------------------------------- state
+    def get_state(self, ids: np.ndarray | None = None) -> dict[str, Any]:
+        """Copies of the per-crawler state of crawlers ``ids`` (default all), rows in that order: the arrays of
+        ``SIM_STATE`` (``"sim.<name>"``) and ``TASK_STATE`` (``CrawlerStepTask.get_state``'s code and layout), and
+        ``"terrains"``: the list of their ``Terrain`` objects (immutable: shared, not copied)."""
+        out: dict[str, Any] = CrawlerStepTask.get_state(self, ids)  # type: ignore[arg-type]  (same layout)
+        sel = range(self.num) if ids is None else np.asarray(ids, dtype=int).reshape(-1)
+        out["terrains"] = [self.terrains[int(i)] for i in sel]
+        return out
+
+    def set_state(self, state: Mapping[str, Any], ids: np.ndarray | None = None) -> None:
+        """Write a ``get_state`` result into crawlers ``ids`` (default all); a state of one row is broadcast. A
+        crawler whose terrain is not the state's gets it (``BatchSimulator.set_terrain``) and then the state's
+        contact slots (the edge contacts' corners, stick / slip states and displacements)."""
+        ids = np.arange(self.num) if ids is None else np.asarray(ids, dtype=int).reshape(-1)
+        ters = state.get("terrains") if isinstance(state, Mapping) else None
+        if (not isinstance(ters, (list, tuple)) or len(ters) not in (1, len(ids))
+                or not all(isinstance(t, Terrain) for t in ters)):  # fmt: skip
+            raise ValueError(f"state['task']['terrains'] must be a list of {len(ids)} (or 1) Terrain objects, "
+                             f"got {type(ters).__name__}")  # fmt: skip
+        ters = list(ters) * len(ids) if len(ters) == 1 else list(ters)
+        CrawlerStepTask.set_state(self, {k: v for k, v in state.items() if k != "terrains"}, ids)  # type: ignore[arg-type]
+        sim = self.sim
+        new = [j for j, i in enumerate(ids) if sim.terrains[int(i)] is not ters[j]]
+        if new:  # set_terrain frees the contact slots: restore them (already validated and written above)
+            rows = ids[new]
+            slots = {k: getattr(sim, k)[rows].copy() for k in ("xi", "contact", "edge_corner")}
+            sim.set_terrain([ters[j] for j in new], rows)
+            for k, v in slots.items():
+                getattr(sim, k)[rows] = v
+        for j, i in enumerate(ids):
+            self.terrains[int(i)] = ters[j]
 
     # -------------------------------------------------------------------------------------- observation
     def observe(self, rngs: Sequence[np.random.Generator] | None = None, ids: np.ndarray | None = None) -> np.ndarray:
@@ -328,11 +408,7 @@ class TerrainTask:
         terrain_heights(tb.segs, tb.nseg, tb.cells, tb.ncell, tb.x0, self._xs, self._h)
         _observe(sim.state, sim.belt, self._cmd, 1.0 / self.max_speed, self._h[:, 0], self._h[:, 1:], self._raw)
         raw = self._raw if ids is None else self._raw[ids]
-        if self.noisy:
-            if rngs is None or len(rngs) != raw.shape[0]:
-                raise ValueError("observe: sensor noise needs one generator per returned observation")
-            for j, rng in enumerate(rngs):
-                raw[j] += rng.normal(0.0, 1.0, size=raw.shape[1]) * self._noise
+        self._sensor_errors(raw, rngs, ids)  # noise (rngs[j] draws row j's) and the episode's bias
         return np.clip(raw, self._low, self._high).astype(np.float32)
 
     # ----------------------------------------------------------------------------------------------- step
@@ -342,7 +418,8 @@ class TerrainTask:
         sim, c = self.sim, self.config
         self._act[:] = act
         self._cmd[:] = self._act * self.max_speed
-        sim.belt[:, 2] = self._act * sim.crawler_values("max_speed")
+        # The latency queue; the command is a fraction of each crawler's own max speed (as in CrawlerStep-v0).
+        sim.belt[:, 2] = self._actuate(self._act) * self.umax
         sim.advance(c.frame_skip, check=False)  # a diverged crawler fails its episode instead of raising
         st = sim.state
         x, z, th = st[:, 0], st[:, 1], st[:, 2]
@@ -382,10 +459,12 @@ class TerrainTask:
         return terms.sum(axis=1), success | failed, success, terms, flags
 
     def episode_values(self) -> dict[str, np.ndarray]:
+        """The (B,) per-episode values by ``info`` key: the scenario and, if enabled, the randomization draws."""
         out = {key: self.scenario[:, k] for k, key in enumerate(self.keys)}
         for key in ("n_steps", "course_seed", "level"):
             if key in out:
                 out[key] = out[key].astype(np.int64)
+        out.update(self._randomization_values())
         return out
 
     def scenario_info(self, i: int) -> dict[str, Any]:
