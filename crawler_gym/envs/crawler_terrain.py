@@ -40,7 +40,11 @@ its batch of one and ``CrawlerTerrainVectorEnv`` its batch of ``num_envs`` (one 
 The scan samples are at horizontal distances ``scan_start + linspace(0, scan_length, scan_points)`` ahead of the
 CG (0.1-1.5 m by default), as legged-robot envs (legged_gym ``_get_heights``) sample the terrain around the
 robot; heights are the profile's (at a vertical face, the height beyond it). ``obs_noise`` adds Gaussian noise of
-that std to components 0-3, 5, 6 (in their units) and ``scan_noise`` to the scan, before clipping.
+that std to components 0-3, 5, 6 (in their units) and ``scan_noise`` to the scan, before clipping; the
+``randomization`` argument adds a standard deviation per component and a per-episode bias (see below). The
+components' names (``randomization.TERRAIN_OBS_NAMES``) are ``pitch``, ``pitch_rate``, ``forward_velocity``,
+``vertical_velocity``, ``belt_command``, ``belt_speed``, ``cg_height`` and ``height_scan`` (all scan samples). The
+command (index 4) is the last command the agent sent (with actuation latency the belt receives it later).
 
 ## Rewards
 
@@ -54,7 +58,8 @@ in ``info`` as ``reward_<term>``: ``forward`` = 10 per m of CG progress (the cou
 At rest on flat ground (each crawler's rest pose), CG at x = 0, belt stopped. Stairs: the first face lies
 ``start_gap`` (0.10-0.35 m) ahead of the belt's front-most point; courses start flat up to x = 1 m. Reset
 options: stairs ``n_steps``, ``rise``, ``run``, ``start_gap``, ``level``; course ``course_seed``, ``difficulty``,
-``level``. Unknown keys or values out of range raise ``ValueError``.
+``level``; both every randomization draw (``terrain_task.DRAW_ORDER``: ``mass_scale``, ..., ``latency_steps``,
+``obs_bias_<name>``). Unknown keys or values out of range raise ``ValueError``.
 
 ## Episode End
 
@@ -93,6 +98,8 @@ All keyword arguments are ``TerrainTaskConfig`` fields (one home of the defaults
 | reward weights     | as CrawlerStep| `forward_reward_weight`, `height_reward_weight`, `ctrl_cost_weight`, ... |
 | `max_pitch_deg`    | 80            | tipping threshold [deg]; `max_backoff` 0.3 m                             |
 | `params`           | DEFAULT_PARAMS| physics parameters                                                       |
+| `randomization`    | None (off)    | per-episode domain randomization: ``TerrainDomainRandomization``, a dict |
+|                    |               | of its fields, a ``DomainRandomization`` (converted) or None (below)     |
 
 ```python
 >>> import gymnasium as gym
@@ -101,9 +108,44 @@ All keyword arguments are ``TerrainTaskConfig`` fields (one home of the defaults
 >>> envs = gym.make_vec("crawler_gym:CrawlerTerrain-v0", num_envs=64, curriculum=True)
 ```
 
+## Domain randomization
+
+``randomization=`` is ``CrawlerStep-v0``'s (``crawler_gym.envs.randomization``, one implementation for all envs):
+at every reset, from the env's own generator after the level and the terrain, it draws the crawler's mass, pitch
+inertia, CG offset, contact k and b, motor max_accel and max_speed (``BatchSimulator.set_crawler``; each crawler
+rests in its own pose, the stairs' start gap is measured from its own belt front and the top-landing test uses
+its own belt outline), an actuation latency in whole control steps (the belt command stays 0 until the first
+action arrives) and a per-episode sensor bias, and it sets a sensor noise std per component. The height scan's
+noise model: one independent normal per sample and step (std ``obs_noise_std["height_scan"]``), plus one
+per-episode bias shared by all samples (``obs_bias_std["height_scan"]``, a mounting / calibration error). Off by
+default (both envs bitwise what they were, tested against a recording). Every draw is in ``info`` as
+``rand_<name>`` (vector env: arrays with masks) and ``reset(options={<name>: value})`` fixes it.
+``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` register issue 7's "everything together"
+ranges with the height scan's noise (``randomization.EVERYTHING_TOGETHER_TERRAIN``):
+
+```python
+>>> env = gym.make("crawler_gym:CrawlerStairsRandomized-v0")
+>>> obs, info = env.reset(seed=0, options={"mass_scale": 1.2, "latency_steps": 3})
+>>> info["rand_contact_k_scale"]  # drawn from 0.5-2
+```
+
+## Copies and states
+
+``copy.deepcopy`` and pickle copy an env mid-episode whole (physics, terrain, task bookkeeping, curriculum level,
+latency queue, generator, wrappers): the copy continues bitwise as the original would. For planning and
+model-predictive control without copying objects, ``env.unwrapped.get_state()`` returns the env's state
+(physics, belt, contact and edge-contact states, the terrain, the task's bookkeeping, the randomization's draws
+and latency queue, the curriculum, the generator) as a dict of copies (the immutable ``Terrain`` objects are
+shared) and ``set_state(state)`` restores it into any env of the same config, also one never reset;
+``CrawlerTerrainVectorEnv.get_state(indices)`` / ``set_state(state, indices)`` do the same per sub-env (one
+sub-env's state can be broadcast to all, to roll out candidates side by side).
+
 ## Version History
 
-* v0: Initial version.
+* v0: Initial version. Later, without changing the trajectories of ``CrawlerStairs-v0`` / ``CrawlerTerrain-v0``
+  (tested bitwise against a recording): ``randomization`` and the ``*Randomized-v0`` variants, the randomization
+  names as reset options, ``get_state`` / ``set_state``. The generator draws nothing more while the
+  randomization is off.
 """
 
 from __future__ import annotations
@@ -224,7 +266,8 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
     ``autoreset_mode`` SAME_STEP (default), NEXT_STEP or DISABLED with the same infos layout (``final_obs`` /
     ``final_info`` and masks); partial resets with ``reset(options={"reset_mask": mask})``; the time limit
     ``max_episode_steps``. With ``curriculum=True`` each sub-env's level moves on each of its resets after an
-    episode (autoresets included)."""
+    episode (autoresets included). With ``randomization`` each sub-env draws its own crawler at each reset from its
+    own generator (``rand_<name>`` info arrays with masks); ``get_state`` / ``set_state`` per sub-env."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
     REWARD_TERMS = REWARD_TERMS

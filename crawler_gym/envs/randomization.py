@@ -1,16 +1,27 @@
-"""Domain randomization of CrawlerStep: per-episode draws of the crawler's physics, its actuation latency and its
-sensor errors, in one home for the single and the vector env.
+"""Domain randomization: per-episode draws of the crawler's physics, its actuation latency and its sensor errors,
+in one home for every env (``CrawlerStep-v0`` and the terrain envs ``CrawlerStairs-v0`` / ``CrawlerTerrain-v0``,
+single and vector).
 
 ``DomainRandomization`` holds the ranges (every field "off" by default); ``draw_randomization(cfg, rng)`` is the
-pure function that draws one episode's values from a generator. ``CrawlerStepTask`` calls it at every reset of
+pure function that draws one episode's values from a generator. ``RandomizedTaskMixin`` is the one implementation
+of the rest (applying the draws to the physics, the latency queue, sensor noise and bias, the ``rand_<name>``
+infos), used by both batch-first tasks (``CrawlerStepTask``, ``TerrainTask``). The task draws at every reset of
 every crawler with that crawler's own generator (the single env's ``np_random``, sub-env ``i``'s generator in
 the vector env), so the draws of a seed are the same in both envs and do not depend on ``num_envs``.
 
+The two observations have their own component names: ``DomainRandomization`` names ``CrawlerStep-v0``'s
+(``OBS_NAMES``), ``TerrainDomainRandomization`` (same fields, ranges and draws) the terrain envs'
+(``TERRAIN_OBS_NAMES``: the step env's names for the shared components, ``cg_height`` above the terrain under the
+CG, and ``height_scan``). The terrain envs' ``randomization=`` converts a ``DomainRandomization`` (and the step
+env a ``TerrainDomainRandomization``) where the components exist; a non-zero std of a component the other
+observation lacks (``step_distance``, ``step_height``; ``height_scan``) is a ``ValueError`` naming it.
+
 ## What is drawn, in this order (``DRAW_ORDER``)
 
-After the scenario (step height, step friction, ground friction, start gap: see ``CrawlerStepEnv``), and only
-if the randomization is enabled (any field not at its default; "off" draws nothing, so ``CrawlerStep-v0`` is
-bitwise unchanged):
+After the scenario (step env: step height, step friction, ground friction, start gap, see ``CrawlerStepEnv``;
+terrain envs: the curriculum level, then the stairs or the course, see ``crawler_terrain.py``), and only if the
+randomization is enabled (any field not at its default; "off" draws nothing, so ``CrawlerStep-v0``,
+``CrawlerStairs-v0`` and ``CrawlerTerrain-v0`` are bitwise unchanged):
 
 | Name                | Draw                          | Applied as                                           |
 |---------------------|-------------------------------|------------------------------------------------------|
@@ -27,7 +38,12 @@ bitwise unchanged):
 
 Note 1: the action stays a fraction of the crawler's own max_speed; the observed belt speed (index 5) is
 normalised by the nominal 0.6 m/s (the sensor's constant), so it saturates at 1 above it.
-Note 2: nine draws, one per observation component in ``OBS_NAMES`` order (standard normals times the std).
+Note 2: one draw per observation name in ``OBS_NAMES`` order (standard normals times the std): nine for
+``CrawlerStep-v0``, eight for the terrain envs (``obs_bias_height_scan`` shifts every scan sample alike).
+
+A CG offset moves the belt relative to the CG (``BatchSimulator.body_offset``): the step env's front distance and
+climb pre-check, the stairs' start gap (measured from the belt's front-most point at the crawler's own rest pose)
+and the terrain envs' climb criterion (the shifted belt outline) all use the crawler's own belt.
 
 Every draw happens even where a range is degenerate ((1, 1), (0, 0)) or ``reset(options=...)`` fixes the
 value, so the generator advances alike and widening one range leaves the other draws of a seed unchanged. The
@@ -40,18 +56,30 @@ its own pose); ``info["rand_<name>"]`` reports every value of the episode.
   per component, in that component's unit (rad, rad/s, m/s, fraction of max speed, m). It adds in quadrature to
   the env's older scalar ``obs_noise`` (which applies to every component but the command).
 - ``obs_bias_std[name]``: the standard deviation of a per-episode constant bias of that component.
+- The terrain envs' height scan (``height_scan``, all ``scan_points`` samples): white noise, one independent
+  normal per sample and observation, of std ``obs_noise_std["height_scan"]`` [m] (legged_gym's
+  ``height_measurements`` noise, Gaussian here like the other components), in quadrature with the env's older
+  ``scan_noise``; and one per-episode bias for the whole scan, of std ``obs_bias_std["height_scan"]`` [m]: a
+  range sensor's or depth camera's mounting-height / calibration error shifts every reading alike (per-sample
+  biases would be a fixed distortion of the terrain's shape, which no such error makes). The CG-height reading
+  (``cg_height``) is a separate sensor with its own noise and bias. Not modelled: range-dependent noise, a
+  horizontal offset of the scan points, drop-outs.
 - Latency: a queue of whole control steps. With a latency of k steps the belt receives the agent's action k
   steps after it was sent; until the first action arrives (the first k steps of an episode) the belt command is
   0, so the crawler waits at rest where it was placed. The observation's command component (index 4) is the
   last command the agent sent, which the controller knows; the belt speed (index 5) shows what the belt does.
 
-## Ranges of the registered ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``)
+## Ranges of the registered ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``) and terrain variants
 
 Issue 7's "everything together" world: sensor noise std pitch 0.02 rad, pitch rate 0.1 rad/s, body velocities
 0.05 m/s, belt speed 2 % of max, step distance 0.01 m, step height 0.005 m, CG height 0.01 m; latency 0-3 steps
 (0-60 ms at 50 Hz); max_accel x0.7-1.3; mass and pitch inertia x0.8-1.2; contact k and b x0.5-2; friction as in
 ``CrawlerStep-v0`` (drawn per episode there already); CG offset +/- 1 cm forward and +/- 0.5 cm up (see
 ``EVERYTHING_TOGETHER`` for the reason); no bias, no max_speed change.
+
+``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` (``EVERYTHING_TOGETHER_TERRAIN``): the same
+physics and latency ranges and the same noise of the components both observations share (``cg_height`` 0.01 m
+above the terrain); the step env's range-sensor readings become the height scan's 0.01 m per sample.
 """
 
 from __future__ import annotations
@@ -340,6 +368,7 @@ class RandomizedTaskMixin:
         self._queue = np.zeros((self.num, LATENCY_LIMITS[1] + 1))
         self._nominal = {v: float(self.sim.crawler_values(v)[0]) for v in PHYSICS_DRAWS.values()}
         self._custom = np.zeros(self.num, dtype=bool)  # crawlers whose physics differs from the nominal
+        self._rows = np.arange(self.num)
         column = np.array([cfg.OBS_NAMES.index(n) for n in components], dtype=np.int64)
         self._bias_cols = _N_PHYSICS + 1 + column  # the bias draw of each observation column
         self.noise_std = np.sqrt(np.asarray(base_noise, dtype=float) ** 2 + cfg.noise_std[column] ** 2)
@@ -382,7 +411,7 @@ class RandomizedTaskMixin:
         ``latency`` steps ahead in the queue, column 0 is applied (``act`` itself without any latency)."""
         if self.latency.any():
             q = self._queue
-            q[np.arange(self.num), self.latency] = act
+            q[self._rows, self.latency] = act
             applied = q[:, 0].copy()
             q[:, :-1] = q[:, 1:]
             q[:, -1] = 0.0

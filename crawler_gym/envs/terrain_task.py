@@ -5,7 +5,9 @@
 or a seeded procedural course (``kind="course"``). Scenario draws, observation (proprioception plus a forward
 height scan), reward terms and episode ends are written once for the batch; the single env is its batch of one and
 the vector env its batch of ``num_envs``. The curriculum (``curriculum.py``) sets each crawler's level before its
-reset; the level picks the episode's difficulty.
+reset; the level picks the episode's difficulty. The domain randomization (``randomization=``) is the step env's
+code (``randomization.RandomizedTaskMixin``); ``get_state`` / ``set_state`` copy and restore crawlers with their
+terrains.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ SCENARIO_KEYS = {
     "stairs": ("n_steps", "rise", "run", "start_gap", "level"),
     "course": ("course_seed", "difficulty", "goal_x", "level"),
 }
+_INT_KEYS = ("n_steps", "course_seed", "level")  # the integer-valued scenario keys
 #: Proprioceptive components (the step env's indices 0-5, then the CG height above the terrain under it), named as
 #: the step env names them; the scan's samples are all ``"height_scan"`` (``randomization.TERRAIN_OBS_NAMES``).
 PROPRIO_NAMES = TERRAIN_OBS_NAMES[:7]
@@ -461,14 +464,18 @@ class TerrainTask(RandomizedTaskMixin):
     def episode_values(self) -> dict[str, np.ndarray]:
         """The (B,) per-episode values by ``info`` key: the scenario and, if enabled, the randomization draws."""
         out = {key: self.scenario[:, k] for k, key in enumerate(self.keys)}
-        for key in ("n_steps", "course_seed", "level"):
+        for key in _INT_KEYS:
             if key in out:
                 out[key] = out[key].astype(np.int64)
         out.update(self._randomization_values())
         return out
 
     def scenario_info(self, i: int) -> dict[str, Any]:
-        return {k: (int(v[i]) if v.dtype.kind == "i" else float(v[i])) for k, v in self.episode_values().items()}
+        """Crawler ``i``'s per-episode values as ``episode_values`` has them (ints for counts, seeds, levels)."""
+        info: dict[str, Any] = {k: (int(v) if k in _INT_KEYS else v)
+                                for k, v in zip(self.keys, self.scenario[i].tolist(), strict=True)}  # fmt: skip
+        info.update(self._randomization_info(i))
+        return info
 
     def step_info(self, i: int, success, terms, flags) -> dict[str, Any]:
         sim = self.sim
