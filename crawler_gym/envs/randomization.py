@@ -79,7 +79,8 @@ Issue 7's "everything together" world: sensor noise std pitch 0.02 rad, pitch ra
 
 ``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` (``EVERYTHING_TOGETHER_TERRAIN``): the same
 physics and latency ranges and the same noise of the components both observations share (``cg_height`` 0.01 m
-above the terrain); the step env's range-sensor readings become the height scan's 0.01 m per sample.
+above the terrain); the step env's range-sensor readings become the height scan's 0.01 m per sample; friction as
+in the plain terrain envs (their terrains' surfaces and the course's friction patches; issue 7: "friction as now").
 """
 
 from __future__ import annotations
@@ -380,7 +381,7 @@ class RandomizedTaskMixin:
         rand = draw_randomization(self.rand_config, rng) if self.randomized else NOMINAL
         return np.array([float(options.get(n, rand.get(n, 0.0))) for n in self.rand_names])
 
-    def _apply_draws(self, ids: np.ndarray, draws: np.ndarray) -> None:
+    def _apply_draws(self, ids: np.ndarray, draws: np.ndarray) -> np.ndarray:
         """Per-crawler physics (``BatchSimulator.set_crawler``), max speed, body offset and latency of ``draws``;
         returns the rows whose physics changed (new values or back to nominal)."""
         self.draws[ids] = draws
