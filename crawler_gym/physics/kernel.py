@@ -67,6 +67,12 @@ OK, NON_FINITE, IMPLAUSIBLE, EDGE_OVERFLOW = 0, 1, 2, 3
 O_FN, O_FT, O_NX, O_NZ, O_DEPTH, O_XI, O_X, O_Z = range(8)
 N_OUT = 8
 
+# Shoe culling (``_advance_one``): the shoes' reference positions are refreshed every SHOE_REFRESH substeps; a shoe
+# is culled when it lies above the window's highest vertex by more than its possible travel since plus CULL_MARGIN
+# [m] (far above the rounding of the positions, ~1e-13 m at 1 km). Open, measured: 20 (one env control step).
+SHOE_REFRESH = 20
+CULL_MARGIN = 1e-6
+
 # Contact states of ``contact``.
 FREE, STICK, SLIP = 0, 1, 2
 
@@ -186,25 +192,17 @@ def energy_cap(m: float, umax: float, g: float, step_height: float, z_ref: float
 
 
 @nb.njit(cache=True, inline="always")
-def _implicit(acc, coef: float, ux: float, uz: float, g2: float) -> None:
-    """Add ``coef g g^T`` to the implicit matrix, ``g = (ux, uz, g2)`` the generalised direction of a contact."""
-    acc[A_M00] += coef * ux * ux
-    acc[A_M01] += coef * ux * uz
-    acc[A_M02] += coef * ux * g2
-    acc[A_M11] += coef * uz * uz
-    acc[A_M12] += coef * uz * g2
-    acc[A_M22] += coef * g2 * g2
-
-
-@nb.njit(cache=True, inline="always")
-def _contact_force(
-    depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt, acc
-):
-    """Forces of one contact (Eqs. 5-7) on the crawler, accumulated with their implicit terms into ``acc``.
+def _contact_terms(
+    depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt,
+    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
+):  # fmt: skip
+    """Forces of one contact (Eqs. 5-7) on the crawler, added with their implicit terms to the accumulators.
 
     (nx, nz): terrain outward normal; (rx, rz): contact point relative to the CG; (pvx, pvz): velocity of the belt
-    material there; xi: tangential displacement so far (state FREE starts it at 0). Returns fn, ft, new xi, new
-    state."""
+    material there; xi: tangential displacement so far (state FREE starts it at 0). Accumulators: force (fx, fz),
+    torque tq, the implicit matrix m.. (``coef g g^T`` per direction ``g = (ux, uz, g2)``) and the predictor pr..;
+    scalars (registers, not memory), each updated in the same order as ever. Returns fn, ft, new xi, new state,
+    then the 12 accumulators."""
     inv_u = 1.0 / unit
     du = depth * inv_u
     sq = _pow(du, nexp - 1.0) if nexp != 1.5 else math.sqrt(du)
@@ -217,19 +215,24 @@ def _contact_force(
     if state == 0:
         xi = 0.0
     if fn <= 0.0:
-        return 0.0, 0.0, xi + vt * dt, 1
+        return 0.0, 0.0, xi + vt * dt, 1, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt
     kn = nexp * k * sq * inv_u  # stiffness [N/m]
     g2 = rx * nz - rz * nx
     ceff = cn + dt * kn
-    acc[A_FX] += fn * nx
-    acc[A_FZ] += fn * nz
-    acc[A_TQ] += fn * g2
-    _implicit(acc, ceff, nx, nz, g2)
+    fx += fn * nx
+    fz += fn * nz
+    tq += fn * g2
+    m00 += ceff * nx * nx
+    m01 += ceff * nx * nz
+    m02 += ceff * nx * g2
+    m11 += ceff * nz * nz
+    m12 += ceff * nz * g2
+    m22 += ceff * g2 * g2
     # Predictor: the spring at the end of the step sees the current closing speed.
     pr = -dt * kn * vn
-    acc[A_PX] += pr * nx
-    acc[A_PZ] += pr * nz
-    acc[A_PT] += pr * g2
+    prx += pr * nx
+    prz += pr * nz
+    prt += pr * g2
 
     axi = abs(xi)
     xu = axi * inv_u
@@ -252,21 +255,46 @@ def _contact_force(
         # Coulomb force could reverse the sliding within one step and pump energy.
         if fsgn * vt < 0.0:
             cs = mud * fc / max(abs(vt), 1e-4)
-            _implicit(acc, cs, ex, ez, g2)
+            m00 += cs * ex * ex
+            m01 += cs * ex * ez
+            m02 += cs * ex * g2
+            m11 += cs * ez * ez
+            m12 += cs * ez * g2
+            m22 += cs * g2 * g2
     else:
         kt = nexp * k * _pow(xu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
         ceff = ct + dt * kt
-        _implicit(acc, ceff, ex, ez, g2)
+        m00 += ceff * ex * ex
+        m01 += ceff * ex * ez
+        m02 += ceff * ex * g2
+        m11 += ceff * ez * ez
+        m12 += ceff * ez * g2
+        m22 += ceff * g2 * g2
         pr = -dt * kt * vt
-        acc[A_PX] += pr * ex
-        acc[A_PZ] += pr * ez
-        acc[A_PT] += pr * g2
+        prx += pr * ex
+        prz += pr * ez
+        prt += pr * g2
         xi_new = xi
         new_state = 1
-    acc[A_FX] += ft * ex
-    acc[A_FZ] += ft * ez
-    acc[A_TQ] += ft * g2
-    return fn, ft, xi_new + vt * dt, new_state
+    fx += ft * ex
+    fz += ft * ez
+    tq += ft * g2
+    return fn, ft, xi_new + vt * dt, new_state, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt
+
+
+@nb.njit(cache=True, inline="always")
+def _contact_force(
+    depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt, acc
+):
+    """``_contact_terms`` with the accumulators in the array ``acc`` (slots A_*). Returns fn, ft, new xi, new
+    state."""
+    (fn, ft, xi, st, acc[A_FX], acc[A_FZ], acc[A_TQ], acc[A_M00], acc[A_M01], acc[A_M02], acc[A_M11], acc[A_M12],
+     acc[A_M22], acc[A_PX], acc[A_PZ], acc[A_PT]) = _contact_terms(
+        depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt, acc[A_FX], acc[A_FZ],
+        acc[A_TQ], acc[A_M00], acc[A_M01], acc[A_M02], acc[A_M11], acc[A_M12], acc[A_M22], acc[A_PX], acc[A_PZ],
+        acc[A_PT],
+    )  # fmt: skip
+    return fn, ft, xi, st
 
 
 # Fast-math without no-NaN/no-inf (the finiteness check must survive) and without reassociation or FMA
@@ -284,7 +312,7 @@ warnings.filterwarnings(
 
 @nb.njit(cache=True, fastmath=_FAST, parallel=True)
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                 feats, cst, out, status, acc):  # fmt: skip
+                 feats, cst, out, status):  # fmt: skip
     if status[b] != 0:
         return
     cb = cst[b]
@@ -314,9 +342,28 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
     sg = segs[b]
     cr = cors[b]
+    # Culling: every SHOE_REFRESH substeps the shoes' body-frame positions are kept in ``ref``; until the next
+    # refresh a shoe is at most ``reach`` from there (the belt moves |u| <= umax; the tabulated orbit's chords are
+    # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
+    # window is free without interpolating its position (``point_query`` would return at its first test).
+    ref = np.empty((n_pts, 2))
+    reach = SHOE_REFRESH * umax * dt + CULL_MARGIN
 
     for it in range(n_sub):
         last = it == n_sub - 1
+        if it % SHOE_REFRESH == 0:
+            for i in range(n_pts):
+                si = phase + i * spacing
+                if si >= length:
+                    si -= length
+                ui = si * scale
+                j = int(ui)
+                if j >= m_tab:
+                    j = m_tab - 1
+                f = ui - j
+                g = 1.0 - f
+                ref[i, 0] = table[j, 0] * g + table[j + 1, 0] * f + ox
+                ref[i, 1] = table[j, 1] * g + table[j + 1, 1] * f + oz
         du = cmd - u
         if du > dumax:
             du = dumax
@@ -325,28 +372,31 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         u = min(max(u + du, -umax), umax)
         c = math.cos(th)
         s = math.sin(th)
-        for q in range(N_ACC):
-            acc[q] = 0.0
+        fx = fz = tq = m00 = m01 = m02 = m11 = m12 = m22 = prx = prz = prt = 0.0
         # The segments any belt point or corner can touch: one contiguous range (x is monotone along the profile).
         lo, hi = segment_window(cells[b], ncell[b], x0[b], nseg[b], sg, x - rmax - DEPTH_WINDOW,
                                 x + rmax + DEPTH_WINDOW)  # fmt: skip
         ztop = window_top(sg, lo, hi)
 
+        zcull = ztop + reach
         for i in range(n_pts):
-            si = phase + i * spacing
-            if si >= length:
-                si -= length
-            ui = si * scale
-            j = int(ui)
-            if j >= m_tab:
-                j = m_tab - 1
-            f = ui - j
-            g = 1.0 - f
-            lx = table[j, 0] * g + table[j + 1, 0] * f + ox
-            lz = table[j, 1] * g + table[j + 1, 1] * f + oz
-            rx = c * lx - s * lz
-            rz = s * lx + c * lz
-            depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, z + rz, sg, cr, lo, hi, ztop)
+            if z + (s * ref[i, 0] + c * ref[i, 1]) >= zcull:
+                depth = 0.0  # culled: free, as point_query would find
+            else:
+                si = phase + i * spacing
+                if si >= length:
+                    si -= length
+                ui = si * scale
+                j = int(ui)
+                if j >= m_tab:
+                    j = m_tab - 1
+                f = ui - j
+                g = 1.0 - f
+                lx = table[j, 0] * g + table[j + 1, 0] * f + ox
+                lz = table[j, 1] * g + table[j + 1, 1] * f + oz
+                rx = c * lx - s * lz
+                rz = s * lx + c * lz
+                depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, z + rz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
                 contact[b, i] = FREE
                 if last:
@@ -364,8 +414,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 xi *= cnrm[b, i, 0] * nx + cnrm[b, i, 1] * nz
             cnrm[b, i, 0] = nx
             cnrm[b, i, 1] = nz
-            fn, ft, xi, st = _contact_force(
-                depth, nx, nz, rx, rz, pvx, pvz, xi, contact[b, i], pexp, mus, mud, k, bd, nexp, unit, dt, acc,
+            fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
+                depth, nx, nz, rx, rz, pvx, pvz, xi, contact[b, i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )  # fmt: skip
             xis[b, i] = xi
             contact[b, i] = st
@@ -406,9 +457,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             pvx = vx - w * rz + u * (c * btx - s * btz)
             pvz = vz + w * rx + u * (s * btx + c * btz)
             mus, mud, pexp = corner_surface(cr, sg, cid, nx, nz)
-            fn, ft, xi, st = _contact_force(
-                depth, nx, nz, rx, rz, pvx, pvz, xis[b, ie], contact[b, ie], pexp, mus, mud,
-                k, bd, nexp, unit, dt, acc,
+            fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
+                depth, nx, nz, rx, rz, pvx, pvz, xis[b, ie], contact[b, ie], pexp, mus, mud, k, bd, nexp, unit, dt,
+                fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )  # fmt: skip
             xis[b, ie] = xi
             contact[b, ie] = st
@@ -423,15 +474,15 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                         out[b, n_pts + q, r] = 0.0
 
         # (M + dt D + dt^2 K) dv = dt (F + predictor), symmetric 3x3 solved by cofactors.
-        a00 = m + dt * acc[A_M00]
-        a01 = dt * acc[A_M01]
-        a02 = dt * acc[A_M02]
-        a11 = m + dt * acc[A_M11]
-        a12 = dt * acc[A_M12]
-        a22 = inertia + dt * acc[A_M22]
-        r0 = dt * (acc[A_FX] + m * cb[C_GX] + acc[A_PX])
-        r1 = dt * (acc[A_FZ] + m * cb[C_GZ] + acc[A_PZ])
-        r2 = dt * (acc[A_TQ] + acc[A_PT])
+        a00 = m + dt * m00
+        a01 = dt * m01
+        a02 = dt * m02
+        a11 = m + dt * m11
+        a12 = dt * m12
+        a22 = inertia + dt * m22
+        r0 = dt * (fx + m * cb[C_GX] + prx)
+        r1 = dt * (fz + m * cb[C_GZ] + prz)
+        r2 = dt * (tq + prt)
         c00 = a11 * a22 - a12 * a12
         c01 = a02 * a12 - a01 * a22
         c02 = a01 * a12 - a02 * a11
@@ -469,19 +520,17 @@ def advance_parallel(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, 
                      feats, cst, out, status):  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores."""
     for b in nb.prange(state.shape[0]):
-        acc = np.zeros(N_ACC)
         _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status, acc)  # fmt: skip
+                     feats, cst, out, status)  # fmt: skip
 
 
 @nb.njit(cache=True)
 def advance_serial(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                    feats, cst, out, status):  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps on one thread (no thread start-up cost for small batches)."""
-    acc = np.zeros(N_ACC)
     for b in range(state.shape[0]):
         _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status, acc)  # fmt: skip
+                     feats, cst, out, status)  # fmt: skip
 
 
 @nb.njit(cache=True)
@@ -491,10 +540,9 @@ def advance_record(n_rec, every, state, belt, xis, contact, cnrm, eslot, segs, n
     into ``rec[i]``; stops after a record with |pitch| > ``max_pitch`` or when the crawler diverges (its record
     is then not written). Returns the number of records written. (``simulate``'s loop, without Python per
     record.)"""
-    acc = np.zeros(N_ACC)
     for i in range(n_rec):
         _advance_one(0, every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status, acc)  # fmt: skip
+                     feats, cst, out, status)  # fmt: skip
         if status[0] != 0:
             return i
         for q in range(6):

@@ -598,7 +598,9 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
         bx = segs[s, S_BX]
         if ax <= px < bx:
             az = segs[s, S_AZ]
-            inside = pz < az + (px - ax) * (segs[s, S_BZ] - az) / (bx - ax)
+            rise = segs[s, S_BZ] - az
+            # A level segment's height is az exactly ((px - ax) * 0 / (bx - ax) = 0): no division on the hot path.
+            inside = pz < (az + (px - ax) * rise / (bx - ax) if rise != 0.0 else az)
             break
     if not inside:
         return 0.0, 0.0, 1.0, -1, 0.0, 0.0, 0.0
