@@ -347,6 +347,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
     # window is free without interpolating its position (``point_query`` would return at its first test).
     ref = np.empty((n_pts, 2))
+    # This substep's shoe kinematics, computed in one branch-light pass before the contact pass (independent
+    # iterations the processor overlaps): relative position (rx, rz), world height (inf: culled), belt tangent.
+    kin = np.empty((n_pts, 5))
     reach = SHOE_REFRESH * umax * dt + CULL_MARGIN
 
     for it in range(n_sub):
@@ -381,30 +384,41 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         zcull = ztop + reach
         for i in range(n_pts):
             if z + (s * ref[i, 0] + c * ref[i, 1]) >= zcull:
-                depth = 0.0  # culled: free, as point_query would find
+                kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
+                continue
+            si = phase + i * spacing
+            if si >= length:
+                si -= length
+            ui = si * scale
+            j = int(ui)
+            if j >= m_tab:
+                j = m_tab - 1
+            f = ui - j
+            g = 1.0 - f
+            lx = table[j, 0] * g + table[j + 1, 0] * f + ox
+            lz = table[j, 1] * g + table[j + 1, 1] * f + oz
+            rz = s * lx + c * lz
+            kin[i, 0] = c * lx - s * lz
+            kin[i, 1] = rz
+            kin[i, 2] = z + rz
+            kin[i, 3] = table[j, 2] * g + table[j + 1, 2] * f
+            kin[i, 4] = table[j, 3] * g + table[j + 1, 3] * f
+        for i in range(n_pts):
+            pz = kin[i, 2]
+            if pz >= ztop:
+                depth = 0.0
             else:
-                si = phase + i * spacing
-                if si >= length:
-                    si -= length
-                ui = si * scale
-                j = int(ui)
-                if j >= m_tab:
-                    j = m_tab - 1
-                f = ui - j
-                g = 1.0 - f
-                lx = table[j, 0] * g + table[j + 1, 0] * f + ox
-                lz = table[j, 1] * g + table[j + 1, 1] * f + oz
-                rx = c * lx - s * lz
-                rz = s * lx + c * lz
-                depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, z + rz, sg, cr, lo, hi, ztop)
+                rx = kin[i, 0]
+                rz = kin[i, 1]
+                depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, pz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
                 contact[b, i] = FREE
                 if last:
                     for q in range(N_OUT):
                         out[b, i, q] = 0.0
                 continue
-            ltx = table[j, 2] * g + table[j + 1, 2] * f
-            ltz = table[j, 3] * g + table[j + 1, 3] * f
+            ltx = kin[i, 3]
+            ltz = kin[i, 4]
             pvx = vx - w * rz + u * (c * ltx - s * ltz)
             pvz = vz + w * rx + u * (s * ltx + c * ltz)
             xi = xis[b, i]
@@ -421,7 +435,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             xis[b, i] = xi
             contact[b, i] = st
             if last:
-                _record(out, b, i, fn, ft, nx, nz, depth, xi, x + rx, z + rz)
+                _record(out, b, i, fn, ft, nx, nz, depth, xi, x + rx, pz)
 
         # Convex terrain corners (circles of their rounding radius) against the exact belt surface: one slot each
         # while they touch; a corner keeps its slot, and with it its tangential state, for as long as it touches.
