@@ -82,12 +82,13 @@ N_ACC = 12
 
 
 @nb.njit(cache=True, inline="always")
-def _pow(x: float, e: float) -> float:
+def _pow_r(x: float, r: float, e: float) -> float:
+    """``x**e`` given ``r = sqrt(x)`` (one square root serves the several powers of a contact)."""
     # Table 2's exponents are 0.5 and 1.5: sqrt is several times cheaper than a general pow.
     if e == 0.5:
-        return math.sqrt(x)
+        return r
     if e == 1.5:
-        return x * math.sqrt(x)
+        return x * r
     if e == 1.0:
         return x
     if e == 0.0:
@@ -205,8 +206,9 @@ def _contact_terms(
     then the 12 accumulators."""
     inv_u = 1.0 / unit
     du = depth * inv_u
-    sq = _pow(du, nexp - 1.0) if nexp != 1.5 else math.sqrt(du)
-    cn = bd * _pow(du, pexp) * inv_u  # damping [N s/m]
+    rd = math.sqrt(du)
+    sq = _pow_r(du, rd, nexp - 1.0) if nexp != 1.5 else rd
+    cn = bd * _pow_r(du, rd, pexp) * inv_u  # damping [N s/m]
     vn = pvx * nx + pvz * nz  # closing speed is -vn
     fel = k * du * sq
     fn = fel - cn * vn
@@ -236,9 +238,10 @@ def _contact_terms(
 
     axi = abs(xi)
     xu = axi * inv_u
+    rxu = math.sqrt(xu)
     sgn = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
-    ct = bd * _pow(xu, pexp) * inv_u
-    ft = -(sgn * k * _pow(xu, nexp) + ct * vt)
+    ct = bd * _pow_r(xu, rxu, pexp) * inv_u
+    ft = -(sgn * k * _pow_r(xu, rxu, nexp) + ct * vt)
     g2 = rx * ez - rz * ex
     # Coulomb bound on the whole normal force, damper included: with Table 2's law (relaxation time b / (n k) =
     # 0.9 s) the damper carries a real share of the load whenever the body moves.
@@ -262,7 +265,7 @@ def _contact_terms(
             m12 += cs * ez * g2
             m22 += cs * g2 * g2
     else:
-        kt = nexp * k * _pow(xu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
+        kt = nexp * k * _pow_r(xu, rxu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
         ceff = ct + dt * kt
         m00 += ceff * ex * ex
         m01 += ceff * ex * ez
