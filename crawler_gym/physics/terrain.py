@@ -603,10 +603,16 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
                 # A level segment's height is az exactly ((px - ax) * 0 / (bx - ax) = 0): no division.
                 if pz >= az:
                     return 0.0, 0.0, 1.0, -1, 0.0, 0.0, 0.0
-                # Its interior is strictly nearer than every other feature (they all lie beyond x = ax or x = bx)
-                # and no convex corner ends it: the general search below would find exactly this.
+                # Its interior is strictly nearer than every other feature (they all lie beyond x = ax or x = bx;
+                # the margin is far above the rounding of the squared distances compared below) and no convex corner
+                # ends it: the general search below would find exactly this (depth |pz - az|, normal (-0, 1)).
                 d = az - pz
-                if segs[s, S_CA] < 0.0 and segs[s, S_CB] < 0.0 and d * (1.0 + 1e-9) + 1e-9 < min(px - ax, bx - px):
+                if (
+                    segs[s, S_CA] < 0.0
+                    and segs[s, S_CB] < 0.0
+                    and segs[s, S_NZ] == 1.0
+                    and d * (1.0 + 1e-9) + 1e-9 < min(px - ax, bx - px)
+                ):
                     return d, segs[s, S_NX], segs[s, S_NZ], s, segs[s, S_MUS], segs[s, S_MUD], segs[s, S_P]
                 inside = True
             else:
