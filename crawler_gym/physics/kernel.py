@@ -154,23 +154,31 @@ def _belt_closest(qx: float, qz: float, feats):
             if dl < 1e-12:
                 continue
             ux, uz = dx / dl, dz / dl
+            d = abs(dl - r)
+            # The angle test (atan2) only where the arc would win: else neither candidate changes.
+            wins = d < best
+            wins_in = dl < r and r - dl < inside
+            if not (wins or wins_in):
+                continue
             off = (phi0 - math.atan2(uz, ux)) % (2.0 * math.pi)
             if off <= sweep + 1e-9:
-                d = abs(dl - r)
-                if d < best:
+                if wins:
                     best = d
                     bnx, bnz, bpx, bpz, btx, btz = ux, uz, cx + r * ux, cz + r * uz, uz, -ux
-                if dl < r and r - dl < inside:
+                if wins_in:
                     inside = r - dl
                     inx, inz, ipx, ipz, itx, itz = ux, uz, cx + r * ux, cz + r * uz, uz, -ux
-    # Outside the convex belt: the nearest feature; inside: the nearest supporting feature.
+    # Outside the convex belt: the nearest feature; inside: the nearest supporting feature. (Any one feature that
+    # puts q outside decides: the segments' cheap tests first, then the arcs' angle tests.)
     is_in = True
     for f in range(feats.shape[0]):
-        if feats[f, 0] == 0.0:
-            if (qx - feats[f, 1]) * feats[f, 5] + (qz - feats[f, 2]) * feats[f, 6] > 0.0:
-                is_in = False
-                break
-        else:
+        if feats[f, 0] == 0.0 and (qx - feats[f, 1]) * feats[f, 5] + (qz - feats[f, 2]) * feats[f, 6] > 0.0:
+            is_in = False
+            break
+    for f in range(feats.shape[0]):
+        if not is_in:
+            break
+        if feats[f, 0] != 0.0:
             dx, dz = qx - feats[f, 1], qz - feats[f, 2]
             ux, uz = dx, dz
             dl = math.sqrt(dx * dx + dz * dz)
