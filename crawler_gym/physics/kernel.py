@@ -362,11 +362,15 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     # This substep's shoe kinematics, computed in one branch-light pass before the contact pass (independent
     # iterations the processor overlaps): relative position (rx, rz), world height (inf: culled), belt tangent.
     kin = np.empty((n_pts, 5))
-    reach = SHOE_REFRESH * umax * dt + CULL_MARGIN
+    reach = math.inf
 
     for it in range(n_sub):
         last = it == n_sub - 1
         if it % SHOE_REFRESH == 0:
+            # The bound needs the phase in [0, length) (where the kernel keeps it; a phase written from outside is
+            # wrapped by the first substep, which the tabulated positions do not follow): else no culling until
+            # the next refresh.
+            reach = SHOE_REFRESH * umax * dt + CULL_MARGIN if 0.0 <= phase < length else math.inf
             for i in range(n_pts):
                 si = phase + i * spacing
                 if si >= length:
