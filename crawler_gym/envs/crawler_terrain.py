@@ -40,7 +40,11 @@ its batch of one and ``CrawlerTerrainVectorEnv`` its batch of ``num_envs`` (one 
 The scan samples are at horizontal distances ``scan_start + linspace(0, scan_length, scan_points)`` ahead of the
 CG (0.1-1.5 m by default), as legged-robot envs (legged_gym ``_get_heights``) sample the terrain around the
 robot; heights are the profile's (at a vertical face, the height beyond it). ``obs_noise`` adds Gaussian noise of
-that std to components 0-3, 5, 6 (in their units) and ``scan_noise`` to the scan, before clipping.
+that std to components 0-3, 5, 6 (in their units) and ``scan_noise`` to the scan, before clipping; the
+``randomization`` argument adds a standard deviation per component and a per-episode bias (see below). The
+components' names (``randomization.TERRAIN_OBS_NAMES``) are ``pitch``, ``pitch_rate``, ``forward_velocity``,
+``vertical_velocity``, ``belt_command``, ``belt_speed``, ``cg_height`` and ``height_scan`` (all scan samples). The
+command (index 4) is the last command the agent sent (with actuation latency the belt receives it later).
 
 ## Rewards
 
@@ -54,7 +58,8 @@ in ``info`` as ``reward_<term>``: ``forward`` = 10 per m of CG progress (the cou
 At rest on flat ground (each crawler's rest pose), CG at x = 0, belt stopped. Stairs: the first face lies
 ``start_gap`` (0.10-0.35 m) ahead of the belt's front-most point; courses start flat up to x = 1 m. Reset
 options: stairs ``n_steps``, ``rise``, ``run``, ``start_gap``, ``level``; course ``course_seed``, ``difficulty``,
-``level``. Unknown keys or values out of range raise ``ValueError``.
+``level``; both every randomization draw (``terrain_task.DRAW_ORDER``: ``mass_scale``, ..., ``latency_steps``,
+``obs_bias_<name>``). Unknown keys or values out of range raise ``ValueError``.
 
 ## Episode End
 
@@ -93,6 +98,8 @@ All keyword arguments are ``TerrainTaskConfig`` fields (one home of the defaults
 | reward weights     | as CrawlerStep| `forward_reward_weight`, `height_reward_weight`, `ctrl_cost_weight`, ... |
 | `max_pitch_deg`    | 80            | tipping threshold [deg]; `max_backoff` 0.3 m                             |
 | `params`           | DEFAULT_PARAMS| physics parameters                                                       |
+| `randomization`    | None (off)    | per-episode domain randomization: ``TerrainDomainRandomization``, a dict |
+|                    |               | of its fields, a ``DomainRandomization`` (converted) or None (below)     |
 
 ```python
 >>> import gymnasium as gym
@@ -101,14 +108,50 @@ All keyword arguments are ``TerrainTaskConfig`` fields (one home of the defaults
 >>> envs = gym.make_vec("crawler_gym:CrawlerTerrain-v0", num_envs=64, curriculum=True)
 ```
 
+## Domain randomization
+
+``randomization=`` is ``CrawlerStep-v0``'s (``crawler_gym.envs.randomization``, one implementation for all envs):
+at every reset, from the env's own generator after the level and the terrain, it draws the crawler's mass, pitch
+inertia, CG offset, contact k and b, motor max_accel and max_speed (``BatchSimulator.set_crawler``; each crawler
+rests in its own pose, the stairs' start gap is measured from its own belt front and the top-landing test uses
+its own belt outline), an actuation latency in whole control steps (the belt command stays 0 until the first
+action arrives) and a per-episode sensor bias, and it sets a sensor noise std per component. The height scan's
+noise model: one independent normal per sample and step (std ``obs_noise_std["height_scan"]``), plus one
+per-episode bias shared by all samples (``obs_bias_std["height_scan"]``, a mounting / calibration error). Off by
+default (both envs bitwise what they were, tested against a recording). Every draw is in ``info`` as
+``rand_<name>`` (vector env: arrays with masks) and ``reset(options={<name>: value})`` fixes it.
+``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` register issue 7's "everything together"
+ranges with the height scan's noise (``randomization.EVERYTHING_TOGETHER_TERRAIN``):
+
+```python
+>>> env = gym.make("crawler_gym:CrawlerStairsRandomized-v0")
+>>> obs, info = env.reset(seed=0, options={"mass_scale": 1.2, "latency_steps": 3})
+>>> info["rand_contact_k_scale"]  # drawn from 0.5-2
+```
+
+## Copies and states
+
+``copy.deepcopy`` and pickle copy an env mid-episode whole (physics, terrain, task bookkeeping, curriculum level,
+latency queue, generator, wrappers): the copy continues bitwise as the original would. For planning and
+model-predictive control without copying objects, ``env.unwrapped.get_state()`` returns the env's state
+(physics, belt, contact and edge-contact states, the terrain, the task's bookkeeping, the randomization's draws
+and latency queue, the curriculum, the generator) as a dict of copies (the immutable ``Terrain`` objects are
+shared) and ``set_state(state)`` restores it into any env of the same config, also one never reset;
+``CrawlerTerrainVectorEnv.get_state(indices)`` / ``set_state(state, indices)`` do the same per sub-env (one
+sub-env's state can be broadcast to all, to roll out candidates side by side).
+
 ## Version History
 
-* v0: Initial version.
+* v0: Initial version. Later, without changing the trajectories of ``CrawlerStairs-v0`` / ``CrawlerTerrain-v0``
+  (tested bitwise against a recording): ``randomization`` and the ``*Randomized-v0`` variants, the randomization
+  names as reset options, ``get_state`` / ``set_state``. The generator draws nothing more while the
+  randomization is off.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import copy
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -117,7 +160,7 @@ from gymnasium.vector import AutoresetMode
 
 from ..physics import BatchSimulator
 from .batched_vector_env import BatchedVectorEnv
-from .crawler_step import SingleEnvRenderMixin, check_action
+from .crawler_step import SingleEnvRenderMixin, check_action, check_state, generator_from_state, generator_state
 from .curriculum import initial_level, next_level
 from .terrain_task import FAIL_FLAGS, REWARD_TERMS, TerrainTask, TerrainTaskConfig, make_spaces, parse_options
 
@@ -163,8 +206,8 @@ class CrawlerTerrainEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
                 self._level = initial_level(self.np_random, c.max_init_level)
             elif self._stepped:
                 self._level = next_level(self._level, self._success, c.n_levels, self.np_random)
-        row = self.task.draw(self.np_random, opts, self._level or 0)
-        self.task.reset(np.zeros(1, dtype=int), row[None])
+        row, draws = self.task.draw(self.np_random, opts, self._level or 0)
+        self.task.reset(np.zeros(1, dtype=int), row[None], draws[None])
         self._level = int(row[-1]) if c.curriculum else None
         self._stepped, self._success = False, False
         obs = self.task.observe((self.np_random,) if self.task.noisy else None)[0]
@@ -188,6 +231,34 @@ class CrawlerTerrainEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
             self.render()
         return obs, float(reward[0]), bool(terminated[0]), False, info
 
+    # ---------------------------------------------------------------------------------------------- state
+    def get_state(self) -> dict[str, Any]:
+        """Everything the rest of the episode depends on, as copies, for planning / model-predictive control:
+        ``set_state`` of it (on this env or another one of the same config) continues bitwise as this env would.
+
+        Keys: ``"config"`` (the ``TerrainTaskConfig``), ``"task"`` (``TerrainTask.get_state``, one row: physics
+        state, belt, contact displacements and stick / slip states incl. the edge contacts' corners, the terrain,
+        scenario, curriculum level, goal, the randomization's draws and latency queue), ``"rng"`` (a list of one
+        bit-generator state: scenario, curriculum and randomization draws, sensor noise), ``"curriculum"`` (the
+        level and the last episode's outcome that the next reset moves it by) and ``"info"`` (the last info;
+        empty before the first reset). Wrappers keep their own state (e.g. ``TimeLimit``'s step count): to copy
+        a wrapped env whole, ``copy.deepcopy`` it (or pickle it)."""
+        return {"config": self.config, "task": self.task.get_state(), "rng": [generator_state(self.np_random)],
+                "curriculum": {"level": self._level, "stepped": self._stepped, "success": self._success},
+                "info": copy.deepcopy(self._last_info)}  # fmt: skip
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a ``get_state`` result (of this env's config); raises ``ValueError`` naming what does not fit."""
+        check_state(state, ("config", "task", "rng", "curriculum", "info"), self.config, 1)
+        cur = state["curriculum"]
+        if not isinstance(cur, Mapping) or sorted(cur) != ["level", "stepped", "success"]:
+            raise ValueError(f"state['curriculum'] must be a dict with the keys level, stepped, success, got {cur!r}")
+        self.task.set_state(state["task"])
+        self._np_random = generator_from_state(state["rng"][0])
+        self._level = None if cur["level"] is None else int(cur["level"])
+        self._stepped, self._success = bool(cur["stepped"]), bool(cur["success"])
+        self._last_info = copy.deepcopy(dict(state["info"]))
+
 
 class CrawlerTerrainVectorEnv(BatchedVectorEnv):
     """``num_envs`` crawlers on their own terrains, one physics batch, with ``CrawlerStepVectorEnv``'s conventions
@@ -195,7 +266,8 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
     ``autoreset_mode`` SAME_STEP (default), NEXT_STEP or DISABLED with the same infos layout (``final_obs`` /
     ``final_info`` and masks); partial resets with ``reset(options={"reset_mask": mask})``; the time limit
     ``max_episode_steps``. With ``curriculum=True`` each sub-env's level moves on each of its resets after an
-    episode (autoresets included)."""
+    episode (autoresets included). With ``randomization`` each sub-env draws its own crawler at each reset from its
+    own generator (``rand_<name>`` info arrays with masks); ``get_state`` / ``set_state`` per sub-env."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.SAME_STEP}
     REWARD_TERMS = REWARD_TERMS
@@ -250,10 +322,57 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
                 elif self._stepped[i]:
                     level = next_level(level, bool(self._success[i]), c.n_levels, rng)
             rows.append(task.draw(rng, o, level))
-        task.reset(ids, np.stack(rows))
+        task.reset(ids, np.stack([row for row, _ in rows]), np.stack([d for _, d in rows]))
         self._fresh[ids] = False
         self._stepped[ids] = False
         self._success[ids] = False
 
     def _render_frame(self, i: int) -> np.ndarray:
         return self._renderer.draw(self.task.sim, i)
+
+    # ---------------------------------------------------------------------------------------------- state
+    def _indices(self, indices: Sequence[int] | np.ndarray | None) -> np.ndarray:
+        ids = np.arange(self.num_envs) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
+        if len(ids) == 0 or ids.min() < 0 or ids.max() >= self.num_envs or len(set(ids.tolist())) != len(ids):
+            raise ValueError(f"indices must be distinct sub-env indices in [0, {self.num_envs - 1}], got {indices!r}")
+        return ids
+
+    def get_state(self, indices: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
+        """Copies of everything the rest of the episodes of sub-envs ``indices`` (default all) depend on, for
+        planning / model-predictive control: ``set_state`` continues them bitwise as they would have continued.
+
+        Keys (``CrawlerStepVectorEnv.get_state``'s, plus ``"curriculum"``): ``"config"``, ``"task"``
+        (``TerrainTask.get_state``, one row per index: physics, contact and edge-contact states, terrain,
+        scenario, level, randomization draws and latency queue), ``"rng"`` (each sub-env's bit-generator state,
+        None if not created yet), ``"steps"`` (steps into the episode, for the time limit), ``"ended"`` (episode
+        ended, awaiting a NEXT_STEP / manual reset), ``"obs"`` (the last returned observation) and
+        ``"curriculum"`` (per index: ``fresh``, no level yet; ``stepped`` / ``success``, what the next reset
+        moves the level by)."""
+        ids = self._indices(indices)
+        return {"config": self.config, "task": self.task.get_state(ids),
+                "rng": [generator_state(self._rngs[i]) for i in ids], "steps": self._steps[ids].copy(),
+                "ended": self._ended[ids].copy(), "obs": self._obs[ids].copy(),
+                "curriculum": {"fresh": self._fresh[ids].copy(), "stepped": self._stepped[ids].copy(),
+                               "success": self._success[ids].copy()}}  # fmt: skip
+
+    def set_state(self, state: Mapping[str, Any], indices: Sequence[int] | np.ndarray | None = None) -> None:
+        """Restore a ``get_state`` result into sub-envs ``indices`` (default all). A state of one sub-env is
+        broadcast to all ``indices`` (e.g. to roll out candidate action sequences from one state; their
+        generators then start alike)."""
+        ids = self._indices(indices)
+        keys = ("config", "task", "rng", "steps", "ended", "obs", "curriculum")
+        rows = len(state["rng"]) if isinstance(state, Mapping) and isinstance(state.get("rng"), list) else len(ids)
+        check_state(state, keys, self.config, rows if rows == 1 else len(ids))
+        if self._needs_reset and len(ids) != self.num_envs:
+            raise ValueError("set_state: before the first reset() the state must cover every sub-env")
+        cur = state["curriculum"]
+        if not isinstance(cur, Mapping) or sorted(cur) != ["fresh", "stepped", "success"]:
+            raise ValueError(f"state['curriculum'] must be a dict with the keys fresh, stepped, success, got {cur!r}")
+        self.task.set_state(state["task"], ids)
+        for j, i in enumerate(ids):
+            self._rngs[i] = generator_from_state(state["rng"][0 if rows == 1 else j])
+        self._steps[ids] = state["steps"]
+        self._ended[ids] = state["ended"]
+        self._obs[ids] = state["obs"]
+        self._fresh[ids], self._stepped[ids], self._success[ids] = cur["fresh"], cur["stepped"], cur["success"]
+        self._needs_reset = False
