@@ -1,6 +1,7 @@
 # PPO on CrawlerTerrain-v0 (5 m procedural courses: steps, slopes up to 30 deg, ditches, slippery patches).
 #   python -m training.train --config configs/ppo_terrain.yaml --out runs/ppo_terrain
-# The intended recipe; not yet trained into a shipped policy (issue 8's session had no CPU budget for it).
+# The shipped crawler_gym/models/ppo_crawler_terrain: this config, seed 0, its 8M-step checkpoint (21 min on a shared
+# 2-core machine; evaluation success 0.98-1.0 from 2M steps on, so the run was stopped there).
 # Values not commented are ppo.yaml's (the CrawlerStep-v0 recipe), kept for comparability.
 algo: PPO
 env_id: CrawlerTerrain-v0

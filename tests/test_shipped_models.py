@@ -51,6 +51,8 @@ def test_shipped_model_holds_its_height_on_the_gap_grid(name):
 #: are those of the first episodes of the shipped sweep (docs/figures/terrain_*).
 TERRAIN_GUARDS = {
     "ppo_crawler_stairs": ("stairs", 0.165, 20, 18, "100/100 (docs/figures/terrain_stairs_success_vs_rise.csv)"),
+    # Of course seeds 0-19 at difficulty 1 the shipped policy fails 1 and 18 (as both constant speeds do).
+    "ppo_crawler_terrain": ("course", 1.0, 20, 16, "18/20 (docs/figures/terrain_course_success_vs_difficulty.csv)"),
 }
 #: A value each terrain model must fail at (a guard that can fail): 0/100 for every policy measured.
 TERRAIN_TOO_HARD = {"stairs": 0.20, "course": None}

@@ -1,0 +1,51 @@
+algo: PPO
+env_id: CrawlerTerrain-v0
+env_kwargs:
+  curriculum: true
+  difficulty_range:
+  - 0.0
+  - 1.0
+max_episode_steps: 3000
+n_envs: 64
+seed: 0
+total_timesteps: 30000000
+policy: MlpPolicy
+policy_kwargs:
+  net_arch:
+    pi:
+    - 64
+    - 64
+    vf:
+    - 64
+    - 64
+  activation_fn: tanh
+frame_stack: null
+normalize:
+  norm_obs: true
+  norm_reward: true
+  clip_obs: 10.0
+eval:
+  n_envs: 64
+  n_eval_episodes: 256
+  eval_freq: 2000000
+  deterministic: true
+  seed: null
+  env_kwargs:
+    curriculum: false
+checkpoint:
+  save_freq: 2000000
+  save_replay_buffer: false
+progress_bar: false
+device: cpu
+torch_threads: 1
+verbose: 1
+n_steps: 256
+batch_size: 4096
+n_epochs: 5
+gamma: 0.998
+gae_lambda: 0.95
+learning_rate: lin_3.0e-4
+clip_range: 0.2
+ent_coef: 0.0
+vf_coef: 0.5
+max_grad_norm: 0.5
