@@ -77,6 +77,23 @@ def _init_callback(init: Path):
     return InitFrom()
 
 
+def chain_totals(init: str | Path | None) -> tuple[int, float]:
+    """Env steps and wall seconds of the policy a run started from (``--init``) and of everything that policy was
+    itself started from: each link's ``training_summary.json`` counts its own session, its ``recipe_summary.json``
+    names the link before it."""
+    steps, wall, seen = 0, 0.0, set()
+    while init:
+        link = Path(init)
+        if link in seen or not (link / "training_summary.json").is_file():
+            break
+        seen.add(link)
+        src = json.loads((link / "training_summary.json").read_text())
+        steps, wall = steps + int(src["num_timesteps"]), wall + float(src["wall_time_s"])
+        rec = link / "recipe_summary.json"
+        init = json.loads(rec.read_text()).get("init_from") if rec.is_file() else None
+    return steps, wall
+
+
 def cmd_train(args) -> None:
     from crawler_gym.training.config import load_config
     from crawler_gym.training.train import train
@@ -215,12 +232,9 @@ def cmd_aggregate(args) -> None:
     per_seed = []
     for g in grids:
         h50 = g["height_50"]
-        # A run started from another policy (--init) counts that policy's steps and wall time too.
-        init = Path(g["init_from"]) if g.get("init_from") else None
-        if init is not None and (init / "training_summary.json").is_file():
-            src = json.loads((init / "training_summary.json").read_text())
-            g = {**g, "num_timesteps": g["num_timesteps"] + src["num_timesteps"],
-                 "wall_time_s": g["wall_time_s"] + src["wall_time_s"]}
+        # A run started from another policy (--init) counts that policy's steps and wall time too, down its chain.
+        init_steps, init_wall = chain_totals(g.get("init_from"))
+        g = {**g, "num_timesteps": g["num_timesteps"] + init_steps, "wall_time_s": g["wall_time_s"] + init_wall}
         stack = f" + frame_stack {g['frame_stack']}" if g.get("frame_stack") else ""
         row = {"label": g["label"], "algo": (g["algo"] or "PPO") + stack,
                "seed": g["seed"], "init_from": g.get("init_from"), "num_timesteps": g["num_timesteps"],
@@ -244,7 +258,7 @@ def cmd_aggregate(args) -> None:
     result = {"per_run": per_seed, "aggregate": agg}
     out.with_suffix(".json").write_text(json.dumps(result, indent=1))
     hs = ("175.0", "180.0", "185.0", "190.0")
-    lines = ["| run | algorithm | seed | env steps (incl. init) | wall min (incl. init) | CPU min | "
+    lines = ["| run | algorithm | seed | env steps (incl. init) | wall min (incl. init) | CPU min (last stage) | "
              "50 % height (95 % CI) | "
              + " | ".join(f"{h} mm" for h in hs) + " |", "|---" * (7 + len(hs)) + "|"]
 
@@ -299,12 +313,9 @@ def cmd_curve(args) -> None:
     run = Path(args.run)
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     prog = json.loads((run / "checkpoints" / "progress.json").read_text())
-    off_steps, off_wall = 0, 0.0
     summ_path = run / "recipe_summary.json"
     init = json.loads(summ_path.read_text()).get("init_from") if summ_path.is_file() else None
-    if init:
-        src = json.loads((Path(init) / "training_summary.json").read_text())
-        off_steps, off_wall = int(src["num_timesteps"]), float(src["wall_time_s"])
+    off_steps, off_wall = chain_totals(init)
     heights = np.array([float(h) for h in args.heights.split(",")])
     points = []
     for steps, zip_path, vn_path in find_checkpoints(run):
