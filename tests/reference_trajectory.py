@@ -13,6 +13,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from _helpers import record_single_run, record_vector_run
 
 import crawler_gym  # noqa: F401  (registers CrawlerStep-v0)
 
@@ -23,33 +24,13 @@ REFERENCE = Path(__file__).parent / "data" / "crawler_step_v0_reference.npz"
 def record_single(obs_noise: float, steps: int = 400) -> dict[str, np.ndarray]:
     env = gym.make(ENV_ID, obs_noise=obs_noise, max_episode_steps=150)
     actions = np.random.default_rng(123).uniform(-0.2, 1.0, (steps, 1)).astype(np.float32)
-    obs, _ = env.reset(seed=42)
-    sim = env.unwrapped.sim
-    o, r, d, s = [obs], [], [], [sim.state[0].copy()]
-    for a in actions:
-        obs, reward, terminated, truncated, _ = env.step(a)
-        o.append(obs)
-        r.append(reward)
-        d.append(terminated or truncated)
-        s.append(sim.state[0].copy())
-        if terminated or truncated:
-            obs, _ = env.reset()
-            o.append(obs)
-    return {"obs": np.array(o), "reward": np.array(r), "done": np.array(d), "state": np.array(s)}
+    return record_single_run(env, actions, seed=42)
 
 
 def record_vector(obs_noise: float, steps: int = 120, num_envs: int = 8) -> dict[str, np.ndarray]:
     envs = gym.make_vec(ENV_ID, num_envs=num_envs, obs_noise=obs_noise, max_episode_steps=50)
     actions = np.random.default_rng(7).uniform(-0.2, 1.0, (steps, num_envs, 1)).astype(np.float32)
-    obs, _ = envs.reset(seed=3)
-    o, r, d, s = [obs], [], [], [envs.sim.state.copy()]
-    for a in actions:
-        obs, reward, terminated, truncated, _ = envs.step(a)
-        o.append(obs)
-        r.append(reward)
-        d.append(terminated | truncated)
-        s.append(envs.sim.state.copy())
-    return {"obs": np.array(o), "reward": np.array(r), "done": np.array(d), "state": np.array(s)}
+    return record_vector_run(envs, actions, seed=3)
 
 
 def record() -> dict[str, np.ndarray]:

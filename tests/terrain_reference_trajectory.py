@@ -14,6 +14,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from _helpers import record_single_run, record_vector_run
 
 import crawler_gym  # noqa: F401  (registers the envs)
 
@@ -26,34 +27,14 @@ def record_single(env_id: str, noisy: bool, steps: int = 300) -> dict[str, np.nd
     kw = {**NOISE, "curriculum": True, "max_init_level": 4} if noisy else {}
     env = gym.make(env_id, max_episode_steps=120, **kw)
     actions = np.random.default_rng(123).uniform(-0.2, 1.0, (steps, 1)).astype(np.float32)
-    obs, _ = env.reset(seed=42)
-    sim = env.unwrapped.sim
-    o, r, d, s = [obs], [], [], [sim.state[0].copy()]
-    for a in actions:
-        obs, reward, terminated, truncated, _ = env.step(a)
-        o.append(obs)
-        r.append(reward)
-        d.append(terminated or truncated)
-        s.append(sim.state[0].copy())
-        if terminated or truncated:
-            obs, _ = env.reset()
-            o.append(obs)
-    return {"obs": np.array(o), "reward": np.array(r), "done": np.array(d), "state": np.array(s)}
+    return record_single_run(env, actions, seed=42)
 
 
 def record_vector(env_id: str, noisy: bool, steps: int = 100, num_envs: int = 4) -> dict[str, np.ndarray]:
     kw = {**NOISE, "curriculum": True, "max_init_level": 4} if noisy else {}
     envs = gym.make_vec(env_id, num_envs=num_envs, max_episode_steps=40, **kw)
     actions = np.random.default_rng(7).uniform(-0.2, 1.0, (steps, num_envs, 1)).astype(np.float32)
-    obs, _ = envs.reset(seed=3)
-    o, r, d, s = [obs], [], [], [envs.unwrapped.sim.state.copy()]
-    for a in actions:
-        obs, reward, terminated, truncated, _ = envs.step(a)
-        o.append(obs)
-        r.append(reward)
-        d.append(terminated | truncated)
-        s.append(envs.unwrapped.sim.state.copy())
-    return {"obs": np.array(o), "reward": np.array(r), "done": np.array(d), "state": np.array(s)}
+    return record_vector_run(envs, actions, seed=3)
 
 
 def record() -> dict[str, np.ndarray]:

@@ -10,6 +10,8 @@ from dataclasses import replace
 import gymnasium as gym
 import numpy as np
 import pytest
+from _helpers import assert_vector_copies_continue_bitwise
+from _helpers import run_bytes as run
 from gymnasium.envs.registration import EnvSpec
 from gymnasium.vector import AutoresetMode
 
@@ -19,19 +21,6 @@ from crawler_gym.physics import DEFAULT_PARAMS, CrawlerParams
 from crawler_gym.physics.simulator import SLIP, STICK
 
 ENV_ID = "crawler_gym:CrawlerStep-v0"
-
-
-def run(env, actions, reset_on_end: bool = True) -> bytes:
-    """Bytes of everything a run shows: observations, rewards, flags, infos and the physics state."""
-    out = []
-    for a in actions:
-        obs, reward, terminated, truncated, info = env.step(a)
-        out += [obs.tobytes(), np.float64(reward).tobytes(), bytes([terminated, truncated]), repr(info).encode(),
-                env.unwrapped.sim.state.tobytes(), env.unwrapped.sim.contact.tobytes()]  # fmt: skip
-        if (terminated or truncated) and reset_on_end:
-            obs, info = env.reset()  # the reset draws from the copied generator
-            out += [obs.tobytes(), repr(info).encode()]
-    return b"".join(out)
 
 
 ACTIONS = np.random.default_rng(0).uniform(-0.2, 1.0, (160, 1)).astype(np.float32)
@@ -52,14 +41,7 @@ def test_single_env_copies_continue_mid_episode_bitwise(how):
 def test_vector_env_copies_continue_bitwise():
     envs = gym.make_vec(ENV_ID, num_envs=3, obs_noise=0.02, max_episode_steps=40)
     envs.reset(seed=1)
-    acts = np.random.default_rng(1).uniform(-0.2, 1.0, (100, 3, 1)).astype(np.float32)
-    for a in acts[:20]:
-        envs.step(a)
-    for copier in (copy.deepcopy, lambda e: pickle.loads(pickle.dumps(e))):
-        clone = copier(envs)
-        for a in acts:
-            x, y = clone.step(a), envs.step(a)
-            assert all(np.asarray(p).tobytes() == np.asarray(q).tobytes() for p, q in zip(x[:4], y[:4], strict=True))
+    assert_vector_copies_continue_bitwise(envs)
 
 
 def test_get_state_set_state_plans_from_a_state():

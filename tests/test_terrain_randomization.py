@@ -10,6 +10,22 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from _helpers import (
+    ZERO,
+    assert_matches_reference,
+    assert_nominal_crawler_again,
+    assert_obs_offset_by,
+    check_a_latency_of_k_steps_applies_the_action_k_steps_late,
+    check_draws_reproducible_and_in_range,
+    check_heavier_draw_gives_a_larger_static_normal_force_sum,
+    check_larger_inertia_pitches_slower,
+    check_motor_draws_set_the_belt_ramp_and_top_speed,
+    check_reset_options_fix_each_draw,
+    check_stiffer_contact_sinks_less_and_more_damping_settles_slower,
+    noise_diffs_at_rest,
+    rand_info,
+    record_vector_episodes,
+)
 from gymnasium.envs.registration import EnvSpec
 from terrain_reference_trajectory import REFERENCE, record
 
@@ -33,11 +49,6 @@ RAND_IDS = ("CrawlerStairsRandomized-v0", "CrawlerTerrainRandomized-v0")
 ON = {"mass_scale": (0.5, 2.0)}
 #: A stairs scenario with 0.3 m of flat ground ahead of the belt: settling and short drives stay on the ground.
 FLAT = {"n_steps": 3, "rise": 0.12, "run": 0.35, "start_gap": 0.3}
-ZERO = np.zeros(1, np.float32)
-
-
-def rand_info(info: dict) -> dict:
-    return {k: v for k, v in info.items() if k.startswith("rand_")}
 
 
 def settle(opts: dict, steps: int = 5, randomization=None, **kw) -> CrawlerTerrainEnv:
@@ -53,12 +64,7 @@ def settle(opts: dict, steps: int = 5, randomization=None, **kw) -> CrawlerTerra
 def test_default_terrain_envs_are_bitwise_the_recorded_reference():
     """Both terrain envs (single and vector, clean and noisy with the curriculum on, through resets) reproduce, bit
     for bit, the trajectories recorded from the code before their domain randomization existed."""
-    expected = np.load(REFERENCE)
-    got = record()
-    assert sorted(got) == sorted(expected.files)
-    for key in expected.files:
-        assert got[key].dtype == expected[key].dtype and got[key].shape == expected[key].shape, key
-        assert got[key].tobytes() == expected[key].tobytes(), (key, np.max(np.abs(got[key] - expected[key])))
+    assert_matches_reference(REFERENCE, record())
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -76,20 +82,9 @@ def test_off_has_no_draws_and_no_rand_infos(env_id):
 # ---------------------------------------------------------------------------------------------------- draws
 @pytest.mark.parametrize("env_id", RAND_IDS)
 def test_draws_are_reproducible_per_seed_and_reported(env_id):
-    a, b = gym.make(env_id), gym.make(env_id)
-    infos = [rand_info(a.reset(seed=s)[1]) for s in range(6)]
-    assert infos == [rand_info(b.reset(seed=s)[1]) for s in range(6)]
-    assert len({tuple(i.values()) for i in infos}) == 6
-    assert sorted(infos[0]) == sorted(f"rand_{n}" for n in DRAW_ORDER)
-    assert "rand_obs_bias_height_scan" in infos[0] and "rand_obs_bias_step_distance" not in infos[0]
     r = EVERYTHING_TOGETHER_TERRAIN
-    for info in (rand_info(a.reset(seed=s)[1]) for s in range(30)):
-        for name in ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale",
-                     "cg_forward_offset", "cg_up_offset"):  # fmt: skip
-            lo, hi = getattr(r, name)
-            assert lo <= info[f"rand_{name}"] <= hi
-        assert info["rand_max_speed_scale"] == 1.0 and isinstance(info["rand_latency_steps"], int)
-        assert 0 <= info["rand_latency_steps"] <= 3
+    a, infos, _ = check_draws_reproducible_and_in_range(env_id, r, DRAW_ORDER, 30)
+    assert "rand_obs_bias_height_scan" in infos[0] and "rand_obs_bias_step_distance" not in infos[0]
     # the draws are the pure function's, from the env's generator right after the scenario's draws
     rng = np.random.default_rng(123)
     _, info = a.reset(seed=123)
@@ -105,17 +100,9 @@ def test_draws_are_reproducible_per_seed_and_reported(env_id):
 
 def test_reset_options_fix_each_draw():
     env = gym.make("CrawlerStairsRandomized-v0")
-    _, free = env.reset(seed=9)
     fixed = {"mass_scale": 1.1, "latency_steps": 2, "cg_forward_offset": 0.004, "obs_bias_height_scan": 0.03}
-    _, info = env.reset(seed=9, options=fixed)
-    for name, value in fixed.items():
-        assert info[f"rand_{name}"] == value
-    for name in ("inertia_scale", "contact_k_scale", "max_accel_scale"):  # the others drawn as without options
-        assert info[f"rand_{name}"] == free[f"rand_{name}"]
+    info, free = check_reset_options_fix_each_draw(env, fixed)
     assert (info["rise"], info["run"]) == (free["rise"], free["run"])  # the scenario too
-    sim = env.unwrapped.sim
-    assert sim.crawler_values("mass")[0] == pytest.approx(27.5)
-    assert sim.crawler_values("cg_forward")[0] == pytest.approx(DEFAULT_PARAMS.geometry.cg_forward + 0.004)
 
 
 @pytest.mark.parametrize(
@@ -169,53 +156,19 @@ def test_randomizations_convert_between_the_envs_where_the_components_exist():
 
 # ------------------------------------------------------------------------------------- each reaches the physics
 def test_heavier_draw_gives_a_larger_static_normal_force_sum():
-    forces = {}
-    for scale in (0.8, 1.0, 1.2):
-        env = settle({"mass_scale": scale})
-        forces[scale] = env.sim.normal_forces[0].sum()
-        assert forces[scale] == pytest.approx(scale * 25.0 * 9.81, rel=1e-3)  # at rest: the weight
-    assert forces[0.8] < forces[1.0] < forces[1.2]
+    check_heavier_draw_gives_a_larger_static_normal_force_sum(settle)
 
 
 def test_stiffer_contact_sinks_less_and_more_damping_settles_slower():
-    z = {k: settle({"contact_k_scale": k}).sim.state[0, 1] for k in (0.5, 1.0, 2.0)}
-    assert z[0.5] < z[1.0] < z[2.0]  # CG height at rest: sinkage (m g / k)^(1/n) per point
-    sunk = {}
-    for b in (0.5, 1.0, 2.0):
-        env = settle({"contact_b_scale": b}, steps=0)
-        env.sim.state[0, 1] += 0.01  # lifted 1 cm: the belt sinks back at a rate the damper sets
-        for _ in range(25):
-            env.step(ZERO)
-        sunk[b] = env.sim.state[0, 1]
-    assert sunk[0.5] < sunk[1.0] < sunk[2.0]
-    env = settle({"contact_k_scale": 2.0, "contact_b_scale": 0.5}, steps=0)
-    assert env.sim.crawler_values("k")[0] == 2.0 * 11_000.0 and env.sim.crawler_values("b")[0] == 0.5 * 15_000.0
+    check_stiffer_contact_sinks_less_and_more_damping_settles_slower(settle)
 
 
 def test_larger_inertia_pitches_slower():
-    peak = {}
-    for scale in (0.5, 1.0, 2.0):
-        env = settle({"inertia_scale": scale}, steps=0)
-        rates = []
-        for _ in range(15):  # full speed from rest: the belt's traction pitches the body
-            env.step(np.ones(1, np.float32))
-            rates.append(abs(env.sim.state[0, 5]))
-        peak[scale] = max(rates)
-        assert env.sim.crawler_values("inertia")[0] == pytest.approx(scale * DEFAULT_PARAMS.geometry.pitch_inertia)
-    assert peak[0.5] > peak[1.0] > peak[2.0]
+    check_larger_inertia_pitches_slower(settle, DEFAULT_PARAMS.geometry.pitch_inertia)
 
 
 def test_motor_draws_set_the_belt_ramp_and_top_speed():
-    for scale in (0.7, 1.0, 1.3):
-        env = settle({"max_accel_scale": scale}, steps=0)
-        _, *_, info = env.step(np.ones(1, np.float32))
-        assert info["belt_speed"] == pytest.approx(1.5 * scale * 0.02, rel=1e-9)  # one 20 ms step of ramp
-    for scale in (0.8, 1.2):
-        env = settle({"max_speed_scale": scale, "start_gap": 1.0}, steps=0)
-        for _ in range(40):
-            obs, *_, info = env.step(np.ones(1, np.float32))
-        assert info["belt_speed"] == pytest.approx(0.6 * scale, rel=1e-9)  # full command = its own top speed
-        assert obs[4] == 1.0 and obs[5] == np.float32(min(scale, 1.0))  # sent command; speed / nominal 0.6
+    check_motor_draws_set_the_belt_ramp_and_top_speed(settle, {"start_gap": 1.0})  # 40 steps on flat ground
 
 
 def test_cg_offset_moves_the_cg_the_belt_the_start_gap_and_the_climb_outline():
@@ -249,21 +202,7 @@ def test_a_crawler_with_a_shifted_cg_still_succeeds_on_the_top_landing():
 
 @pytest.mark.parametrize("k", [0, 1, 3])
 def test_a_latency_of_k_steps_applies_the_action_k_steps_late(k):
-    env = settle({"latency_steps": k}, steps=0)
-    actions = np.random.default_rng(k).uniform(0.2, 1.0, (12, 1)).astype(np.float32)
-    applied, observed = [], []
-    for a in actions:
-        obs, *_ = env.step(a)
-        applied.append(env.sim.belt[0, 2])
-        observed.append(obs[4])
-    expected = [0.0] * k + [float(a[0]) * 0.6 for a in actions[: len(actions) - k]]
-    assert applied == pytest.approx(expected, abs=1e-12)  # until the first action arrives: command 0, at rest
-    assert observed == [np.float32(a[0]) for a in actions]  # the observation shows the command sent
-    if k:
-        env = settle({"latency_steps": k}, steps=0)
-        for _ in range(k):
-            _, *_, info = env.step(np.ones(1, np.float32))
-        assert info["belt_speed"] == 0.0  # the crawler waits at rest for the first k steps
+    check_a_latency_of_k_steps_applies_the_action_k_steps_late(settle, k)
 
 
 # ------------------------------------------------------------------------------------------ sensor noise, bias
@@ -271,13 +210,7 @@ def test_noise_std_per_component_is_measured_in_its_unit_and_the_scan_samples_ar
     std = {n: 0.004 * (j + 1) for j, n in enumerate(TERRAIN_OBS_NAMES)}  # 4 mm .. 32 mm, distinct per name
     clean = settle({}, steps=0)
     noisy = settle({}, steps=0, randomization={"obs_noise_std": std})
-    diffs = []
-    for _ in range(1200):  # at rest: no clip bound is near
-        oc, *_ = clean.step(ZERO)
-        on, *_ = noisy.step(ZERO)
-        diffs.append(on.astype(float) - oc.astype(float))
-    diffs = np.array(diffs)
-    assert np.array_equal(clean.sim.state, noisy.sim.state)  # noise never reaches the physics
+    diffs = noise_diffs_at_rest(clean, noisy)
     want = [std[n] for n in TERRAIN_OBS_NAMES[:7]] + [std["height_scan"]] * 16
     np.testing.assert_allclose(diffs.std(axis=0), want, rtol=0.08)
     assert np.all(np.abs(diffs.mean(axis=0)) < 0.15 * diffs.std(axis=0))  # zero mean, no bias configured
@@ -297,10 +230,7 @@ def test_bias_is_constant_within_an_episode_one_for_the_whole_scan_and_drawn_per
         bias = np.array([info[f"rand_obs_bias_{n}"] for n in names])
         assert all(info[f"rand_obs_bias_{n}"] != 0.0 for n in bias_std)
         assert sum(info[f"rand_obs_bias_{n}"] != 0.0 for n in TERRAIN_OBS_NAMES) == 3
-        for _ in range(30):
-            on, *_ = noisy.step(np.full(1, 0.3, np.float32))
-            oc, *_ = clean.step(np.full(1, 0.3, np.float32))
-            np.testing.assert_allclose(on.astype(float) - oc.astype(float), bias, atol=2e-7)  # float32 rounding
+        assert_obs_offset_by(noisy, clean, bias)
         seen.append(bias)
     assert len({tuple(b) for b in seen}) == 3
 
@@ -359,14 +289,7 @@ def test_vector_equals_single_per_seed_with_randomization(env_id):
     actions = np.random.default_rng(4).uniform(0.0, 1.0, (steps, n, 1)).astype(np.float32)
     kw = {"curriculum": True, "max_init_level": 5}
     envs = gym.make_vec(env_id, num_envs=n, max_episode_steps=30, **kw)
-    obs, info = envs.reset(seed=seed)
-    v_obs, v_rew, v_done, v_info = [obs], [], [], [info]
-    for t in range(steps):
-        o, r, te, tr, infos = envs.step(actions[t])
-        v_obs.append(np.array([infos["final_obs"][i] if (te | tr)[i] else o[i] for i in range(n)]))
-        v_rew.append(r)
-        v_done.append(te | tr)
-        v_info.append(infos)
+    v_obs, v_rew, v_done, v_info = record_vector_episodes(envs, actions, seed)
     assert np.array(v_done).sum() >= n
     for i in range(n):
         env = gym.make(env_id, max_episode_steps=30, **kw)
@@ -411,9 +334,7 @@ def test_nominal_crawler_after_a_randomized_episode_is_the_nominal_one_again():
     assert info["rand_mass_scale"] == 1.0
     ref = CrawlerTerrainEnv()
     ref.reset(seed=0)
-    for name in ("mass", "inertia", "cg_forward", "cg_up", "k", "b", "max_speed", "max_accel"):
-        assert env.sim.crawler_values(name)[0] == ref.sim.crawler_values(name)[0], name
-    assert np.array_equal(env.sim.body_offset, ref.sim.body_offset) and env.sim.state[0, 2] == ref.sim.state[0, 2]
+    assert_nominal_crawler_again(env, ref)
     np.testing.assert_array_equal(env.task.terrains[0].vertices, ref.task.terrains[0].vertices)  # the same gap
     np.testing.assert_array_equal(env.task._outline, ref.task._outline)
     for a in np.random.default_rng(0).uniform(0.0, 1.0, (40, 1)).astype(np.float32):

@@ -10,6 +10,8 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
+from _helpers import assert_vector_copies_continue_bitwise
+from _helpers import run_bytes as run
 from gymnasium.vector import AutoresetMode
 
 import crawler_gym  # noqa: F401  (registers the envs)
@@ -20,20 +22,6 @@ RAND_IDS = ("CrawlerStairsRandomized-v0", "CrawlerTerrainRandomized-v0")
 #: Curriculum on (levels move on every reset), extra scalar noise: every generator draw and level is exercised.
 KW = {"curriculum": True, "max_init_level": 5, "scan_noise": 0.01}
 ACTIONS = np.random.default_rng(0).uniform(-0.1, 1.0, (160, 1)).astype(np.float32)
-
-
-def run(env, actions, reset_on_end: bool = True) -> bytes:
-    """Bytes of everything a run shows: observations, rewards, flags, infos, the physics and contact state."""
-    out = []
-    sim = env.unwrapped.sim
-    for a in actions:
-        obs, reward, terminated, truncated, info = env.step(a)
-        out += [obs.tobytes(), np.float64(reward).tobytes(), bytes([terminated, truncated]), repr(info).encode(),
-                sim.state.tobytes(), sim.contact.tobytes(), sim.edge_corner.tobytes(), sim.xi.tobytes()]  # fmt: skip
-        if (terminated or truncated) and reset_on_end:
-            obs, info = env.reset()  # the reset draws (level, scenario, randomization) from the copied generator
-            out += [obs.tobytes(), repr(info).encode()]
-    return b"".join(out)
 
 
 def on_the_edge(env) -> CrawlerTerrainEnv:
@@ -152,11 +140,4 @@ def test_vector_get_state_set_state_per_sub_env_and_broadcast(env_id):
 def test_vector_env_copies_continue_bitwise():
     envs = gym.make_vec("CrawlerStairsRandomized-v0", num_envs=3, max_episode_steps=40, **KW)
     envs.reset(seed=1)
-    acts = np.random.default_rng(1).uniform(-0.2, 1.0, (100, 3, 1)).astype(np.float32)
-    for a in acts[:20]:
-        envs.step(a)
-    for copier in (copy.deepcopy, lambda e: pickle.loads(pickle.dumps(e))):
-        clone = copier(envs)
-        for a in acts:
-            x, y = clone.step(a), envs.step(a)
-            assert all(np.asarray(p).tobytes() == np.asarray(q).tobytes() for p, q in zip(x[:4], y[:4], strict=True))
+    assert_vector_copies_continue_bitwise(envs)

@@ -18,14 +18,18 @@ same conventions, implemented here once:
   ``gymnasium.vector.SyncVectorEnv`` builds from the single env's infos in the same mode.
 - Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
 
+- States: ``get_state(indices)`` / ``set_state(state, indices)`` copy and restore sub-envs (task rows,
+  generators, step counts, pending ends, last observations), a one-row state broadcast to many sub-envs.
+
 A subclass builds its config and task and implements the hooks ``_parse_options`` (one sub-env's reset options),
 ``_reset_scenarios`` (draw and apply new scenarios of some sub-envs) and ``_render_frame``; ``_on_seed`` and
-``_after_task_step`` are optional.
+``_after_task_step`` are optional, and so are ``_EXTRA_STATE_KEYS`` with ``_extra_state`` /
+``_check_extra_state`` / ``_set_extra_state`` for per-sub-env state of its own (the terrain env's curriculum).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -34,7 +38,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..physics import BatchSimulator
-from .crawler_step import check_action
+from .crawler_step import check_action, check_state, generator_from_state, generator_state
 
 
 class BatchedVectorEnv(VectorEnv):
@@ -48,6 +52,8 @@ class BatchedVectorEnv(VectorEnv):
     FAIL_FLAGS: Sequence[str] = ()
     #: Whether ``render()`` without a render mode warns (as the single env does).
     _WARN_NO_RENDER_MODE = False
+    #: ``get_state`` keys of the subclass's own per-sub-env state, beyond the shared ones (``_extra_state``).
+    _EXTRA_STATE_KEYS: tuple[str, ...] = ()
 
     @staticmethod
     def _check_num_envs(num_envs: int) -> None:
@@ -126,6 +132,18 @@ class BatchedVectorEnv(VectorEnv):
 
     def _after_task_step(self, live: np.ndarray, success: np.ndarray) -> None:
         """Called after each task step with the sub-envs that stepped (``live``) and the task's success flags."""
+
+    def _extra_state(self, ids: np.ndarray) -> dict[str, Any]:
+        """Copies of the subclass's own state of sub-envs ``ids``, one entry per ``_EXTRA_STATE_KEYS`` key."""
+        return {}
+
+    def _check_extra_state(self, state: Mapping[str, Any]) -> None:
+        """One-line ``ValueError`` unless the ``_EXTRA_STATE_KEYS`` entries of ``state`` fit; called by
+        ``set_state`` before it writes anything, so that a bad state leaves the env as it was."""
+
+    def _set_extra_state(self, state: Mapping[str, Any], ids: np.ndarray) -> None:
+        """Write the (checked) ``_EXTRA_STATE_KEYS`` entries of ``state`` into sub-envs ``ids`` (a one-row state
+        broadcast to all of them)."""
 
     # ------------------------------------------------------------------------------------------ properties
     @property
@@ -298,6 +316,50 @@ class BatchedVectorEnv(VectorEnv):
                 if not key.startswith("_"):
                     infos[key][~mask] = 0
         return infos
+
+    # ---------------------------------------------------------------------------------------------- state
+    def _indices(self, indices: Sequence[int] | np.ndarray | None) -> np.ndarray:
+        ids = np.arange(self.num_envs) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
+        if len(ids) == 0 or ids.min() < 0 or ids.max() >= self.num_envs or len(set(ids.tolist())) != len(ids):
+            raise ValueError(f"indices must be distinct sub-env indices in [0, {self.num_envs - 1}], got {indices!r}")
+        return ids
+
+    def get_state(self, indices: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
+        """Copies of everything the rest of the episodes of sub-envs ``indices`` (default all) depend on, for
+        planning / model-predictive control: ``set_state`` continues them bitwise as they would have continued.
+
+        Keys: ``"config"``, ``"task"`` (the task's ``get_state``, one row per index: ``CrawlerStepTask.get_state``
+        / ``TerrainTask.get_state``, physics state, belt, contact displacements and stick / slip states, the task's
+        bookkeeping), ``"rng"`` (each sub-env's bit-generator state, None if not created yet), ``"steps"`` (steps
+        into the episode, for the time limit), ``"ended"`` (episode ended, awaiting a NEXT_STEP / manual reset),
+        ``"obs"`` (the last returned observation), and the subclass's ``_EXTRA_STATE_KEYS`` (the terrain env's
+        ``"curriculum"``). The rows (task, steps, ended, obs) have the single env's ``get_state`` layout for its
+        ``"task"``."""
+        ids = self._indices(indices)
+        return {"config": self.config, "task": self.task.get_state(ids),
+                "rng": [generator_state(self._rngs[i]) for i in ids], "steps": self._steps[ids].copy(),
+                "ended": self._ended[ids].copy(), "obs": self._obs[ids].copy(),
+                **self._extra_state(ids)}  # fmt: skip
+
+    def set_state(self, state: Mapping[str, Any], indices: Sequence[int] | np.ndarray | None = None) -> None:
+        """Restore a ``get_state`` result into sub-envs ``indices`` (default all). A state of one sub-env is
+        broadcast to all ``indices`` (e.g. to roll out candidate action sequences from one state; their
+        generators then start alike)."""
+        ids = self._indices(indices)
+        keys = ("config", "task", "rng", "steps", "ended", "obs", *self._EXTRA_STATE_KEYS)
+        rows = len(state["rng"]) if isinstance(state, Mapping) and isinstance(state.get("rng"), list) else len(ids)
+        check_state(state, keys, self.config, rows if rows == 1 else len(ids))
+        if self._needs_reset and len(ids) != self.num_envs:
+            raise ValueError("set_state: before the first reset() the state must cover every sub-env")
+        self._check_extra_state(state)
+        self.task.set_state(state["task"], ids)
+        for j, i in enumerate(ids):
+            self._rngs[i] = generator_from_state(state["rng"][0 if rows == 1 else j])
+        self._steps[ids] = state["steps"]
+        self._ended[ids] = state["ended"]
+        self._obs[ids] = state["obs"]
+        self._set_extra_state(state, ids)
+        self._needs_reset = False
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()

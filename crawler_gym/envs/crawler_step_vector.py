@@ -66,9 +66,6 @@ from .crawler_step import (
     REWARD_TERMS,
     CrawlerStepConfig,
     CrawlerStepTask,
-    check_state,
-    generator_from_state,
-    generator_state,
     make_spaces,
     parse_options,
 )
@@ -118,46 +115,6 @@ class CrawlerStepVectorEnv(BatchedVectorEnv):
 
     def _render_frame(self, i: int) -> np.ndarray:
         return self._renderer.render(self.task.sim, i)
-
-    # ---------------------------------------------------------------------------------------------- state
-    def _indices(self, indices: Sequence[int] | np.ndarray | None) -> np.ndarray:
-        ids = np.arange(self.num_envs) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
-        if len(ids) == 0 or ids.min() < 0 or ids.max() >= self.num_envs or len(set(ids.tolist())) != len(ids):
-            raise ValueError(f"indices must be distinct sub-env indices in [0, {self.num_envs - 1}], got {indices!r}")
-        return ids
-
-    def get_state(self, indices: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
-        """Copies of everything the rest of the episodes of sub-envs ``indices`` (default all) depend on, for
-        planning / model-predictive control: ``set_state`` continues them bitwise as they would have continued.
-
-        Keys: ``"config"``, ``"task"`` (``CrawlerStepTask.get_state``: physics state, belt, contact
-        displacements and stick / slip states, step and friction, the task's bookkeeping; one row per index),
-        ``"rng"`` (each sub-env's bit-generator state, None if not created yet), ``"steps"`` (steps into the
-        episode, for the time limit), ``"ended"`` (episode ended, awaiting a NEXT_STEP / manual reset) and
-        ``"obs"`` (the last returned observation). The rows (task, steps, ended, obs) have the single env's
-        ``get_state`` layout for its ``"task"``."""
-        ids = self._indices(indices)
-        return {"config": self.config, "task": self.task.get_state(ids),
-                "rng": [generator_state(self._rngs[i]) for i in ids], "steps": self._steps[ids].copy(),
-                "ended": self._ended[ids].copy(), "obs": self._obs[ids].copy()}  # fmt: skip
-
-    def set_state(self, state: dict[str, Any], indices: Sequence[int] | np.ndarray | None = None) -> None:
-        """Restore a ``get_state`` result into sub-envs ``indices`` (default all). A state of one sub-env is
-        broadcast to all ``indices`` (e.g. to roll out candidate action sequences from one state; their
-        generators then start alike)."""
-        ids = self._indices(indices)
-        keys = ("config", "task", "rng", "steps", "ended", "obs")
-        rows = len(state["rng"]) if isinstance(state, dict) and isinstance(state.get("rng"), list) else len(ids)
-        check_state(state, keys, self.config, rows if rows == 1 else len(ids))
-        if self._needs_reset and len(ids) != self.num_envs:
-            raise ValueError("set_state: before the first reset() the state must cover every sub-env")
-        self.task.set_state(state["task"], ids)
-        for j, i in enumerate(ids):
-            self._rngs[i] = generator_from_state(state["rng"][0 if rows == 1 else j])
-        self._steps[ids] = state["steps"]
-        self._ended[ids] = state["ended"]
-        self._obs[ids] = state["obs"]
-        self._needs_reset = False
 
     def __repr__(self) -> str:
         spec_id = self.spec.id if getattr(self, "spec", None) is not None else "CrawlerStep"

@@ -331,48 +331,20 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
         return self._renderer.draw(self.task.sim, i)
 
     # ---------------------------------------------------------------------------------------------- state
-    def _indices(self, indices: Sequence[int] | np.ndarray | None) -> np.ndarray:
-        ids = np.arange(self.num_envs) if indices is None else np.asarray(indices, dtype=int).reshape(-1)
-        if len(ids) == 0 or ids.min() < 0 or ids.max() >= self.num_envs or len(set(ids.tolist())) != len(ids):
-            raise ValueError(f"indices must be distinct sub-env indices in [0, {self.num_envs - 1}], got {indices!r}")
-        return ids
+    # get_state / set_state are BatchedVectorEnv's; this env adds its curriculum bookkeeping.
+    _EXTRA_STATE_KEYS = ("curriculum",)
 
-    def get_state(self, indices: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
-        """Copies of everything the rest of the episodes of sub-envs ``indices`` (default all) depend on, for
-        planning / model-predictive control: ``set_state`` continues them bitwise as they would have continued.
-
-        Keys (``CrawlerStepVectorEnv.get_state``'s, plus ``"curriculum"``): ``"config"``, ``"task"``
-        (``TerrainTask.get_state``, one row per index: physics, contact and edge-contact states, terrain,
-        scenario, level, randomization draws and latency queue), ``"rng"`` (each sub-env's bit-generator state,
-        None if not created yet), ``"steps"`` (steps into the episode, for the time limit), ``"ended"`` (episode
-        ended, awaiting a NEXT_STEP / manual reset), ``"obs"`` (the last returned observation) and
-        ``"curriculum"`` (per index: ``fresh``, no level yet; ``stepped`` / ``success``, what the next reset
-        moves the level by)."""
-        ids = self._indices(indices)
-        return {"config": self.config, "task": self.task.get_state(ids),
-                "rng": [generator_state(self._rngs[i]) for i in ids], "steps": self._steps[ids].copy(),
-                "ended": self._ended[ids].copy(), "obs": self._obs[ids].copy(),
-                "curriculum": {"fresh": self._fresh[ids].copy(), "stepped": self._stepped[ids].copy(),
+    def _extra_state(self, ids: np.ndarray) -> dict[str, Any]:
+        """``"curriculum"``: per index ``fresh`` (no level yet), ``stepped`` / ``success`` (what the next reset
+        moves the level by); the level itself is in the task's rows."""
+        return {"curriculum": {"fresh": self._fresh[ids].copy(), "stepped": self._stepped[ids].copy(),
                                "success": self._success[ids].copy()}}  # fmt: skip
 
-    def set_state(self, state: Mapping[str, Any], indices: Sequence[int] | np.ndarray | None = None) -> None:
-        """Restore a ``get_state`` result into sub-envs ``indices`` (default all). A state of one sub-env is
-        broadcast to all ``indices`` (e.g. to roll out candidate action sequences from one state; their
-        generators then start alike)."""
-        ids = self._indices(indices)
-        keys = ("config", "task", "rng", "steps", "ended", "obs", "curriculum")
-        rows = len(state["rng"]) if isinstance(state, Mapping) and isinstance(state.get("rng"), list) else len(ids)
-        check_state(state, keys, self.config, rows if rows == 1 else len(ids))
-        if self._needs_reset and len(ids) != self.num_envs:
-            raise ValueError("set_state: before the first reset() the state must cover every sub-env")
+    def _check_extra_state(self, state: Mapping[str, Any]) -> None:
         cur = state["curriculum"]
         if not isinstance(cur, Mapping) or sorted(cur) != ["fresh", "stepped", "success"]:
             raise ValueError(f"state['curriculum'] must be a dict with the keys fresh, stepped, success, got {cur!r}")
-        self.task.set_state(state["task"], ids)
-        for j, i in enumerate(ids):
-            self._rngs[i] = generator_from_state(state["rng"][0 if rows == 1 else j])
-        self._steps[ids] = state["steps"]
-        self._ended[ids] = state["ended"]
-        self._obs[ids] = state["obs"]
+
+    def _set_extra_state(self, state: Mapping[str, Any], ids: np.ndarray) -> None:
+        cur = state["curriculum"]
         self._fresh[ids], self._stepped[ids], self._success[ids] = cur["fresh"], cur["stepped"], cur["success"]
-        self._needs_reset = False

@@ -98,6 +98,29 @@ def _pow_r(x: float, r: float, e: float) -> float:
 
 
 @nb.njit(cache=True, inline="always")
+def _orbit_row(si: float, length: float, scale: float, m_tab: int):
+    """The orbit table's row ``j`` and linear weights ``(f, g = 1 - f)`` at arc position ``si`` in [0, 2 length)
+    (a shoe's belt phase plus its offset along the belt, wrapped once). One home for the lookup that the kernel's
+    culling refresh, its shoe kinematics and ``contact_depths`` share; inlined, so the same operations in the
+    same order as written out (bitwise unchanged)."""
+    if si >= length:
+        si -= length
+    ui = si * scale
+    j = int(ui)
+    if j >= m_tab:  # si just below length can round to ui == m_tab, past the last row
+        j = m_tab - 1
+    f = ui - j
+    return j, f, 1.0 - f
+
+
+@nb.njit(cache=True, inline="always")
+def _orbit_point(table, j: int, f: float, g: float, ox: float, oz: float):
+    """Body-frame belt point of orbit row ``j`` with weights ``(f, g)`` (``_orbit_row``), shifted by the body
+    offset ``(ox, oz)``."""
+    return table[j, 0] * g + table[j + 1, 0] * f + ox, table[j, 1] * g + table[j + 1, 1] * f + oz
+
+
+@nb.njit(cache=True, inline="always")
 def _record(out, b: int, i: int, fn, ft, nx, nz, depth, xi, px, pz) -> None:
     """Contact ``i`` of crawler ``b`` into the output channels (last substep of a call)."""
     out[b, i, O_FN] = fn
@@ -202,6 +225,15 @@ def energy_cap(m: float, umax: float, g: float, step_height: float, z_ref: float
 
 
 @nb.njit(cache=True, inline="always")
+def _add_outer(coef, ux, uz, ug, m00, m01, m02, m11, m12, m22):
+    """The implicit matrix's six distinct entries (symmetric 3x3) plus ``coef u u^T`` for a contact direction
+    ``u = (ux, uz, ug)`` (force x, force z, torque arm). Each entry is ``m + coef * a * b`` evaluated left to
+    right, as the accumulating statements it replaces were, and inlined: results are bitwise the same."""
+    return (m00 + coef * ux * ux, m01 + coef * ux * uz, m02 + coef * ux * ug, m11 + coef * uz * uz,
+            m12 + coef * uz * ug, m22 + coef * ug * ug)  # fmt: skip
+
+
+@nb.njit(cache=True, inline="always")
 def _contact_terms(
     depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt,
     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
@@ -233,12 +265,7 @@ def _contact_terms(
     fx += fn * nx
     fz += fn * nz
     tq += fn * g2
-    m00 += ceff * nx * nx
-    m01 += ceff * nx * nz
-    m02 += ceff * nx * g2
-    m11 += ceff * nz * nz
-    m12 += ceff * nz * g2
-    m22 += ceff * g2 * g2
+    m00, m01, m02, m11, m12, m22 = _add_outer(ceff, nx, nz, g2, m00, m01, m02, m11, m12, m22)
     # Predictor: the spring at the end of the step sees the current closing speed.
     pr = -dt * kn * vn
     prx += pr * nx
@@ -267,21 +294,11 @@ def _contact_terms(
         # Coulomb force could reverse the sliding within one step and pump energy.
         if fsgn * vt < 0.0:
             cs = mud * fc / max(abs(vt), 1e-4)
-            m00 += cs * ex * ex
-            m01 += cs * ex * ez
-            m02 += cs * ex * g2
-            m11 += cs * ez * ez
-            m12 += cs * ez * g2
-            m22 += cs * g2 * g2
+            m00, m01, m02, m11, m12, m22 = _add_outer(cs, ex, ez, g2, m00, m01, m02, m11, m12, m22)
     else:
         kt = nexp * k * _pow_r(xu, rxu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
         ceff = ct + dt * kt
-        m00 += ceff * ex * ex
-        m01 += ceff * ex * ez
-        m02 += ceff * ex * g2
-        m11 += ceff * ez * ez
-        m12 += ceff * ez * g2
-        m22 += ceff * g2 * g2
+        m00, m01, m02, m11, m12, m22 = _add_outer(ceff, ex, ez, g2, m00, m01, m02, m11, m12, m22)
         pr = -dt * kt * vt
         prx += pr * ex
         prz += pr * ez
@@ -372,17 +389,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             # the next refresh.
             reach = SHOE_REFRESH * umax * dt + CULL_MARGIN if 0.0 <= phase < length else math.inf
             for i in range(n_pts):
-                si = phase + i * spacing
-                if si >= length:
-                    si -= length
-                ui = si * scale
-                j = int(ui)
-                if j >= m_tab:
-                    j = m_tab - 1
-                f = ui - j
-                g = 1.0 - f
-                ref[i, 0] = table[j, 0] * g + table[j + 1, 0] * f + ox
-                ref[i, 1] = table[j, 1] * g + table[j + 1, 1] * f + oz
+                j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
+                ref[i, 0], ref[i, 1] = _orbit_point(table, j, f, g, ox, oz)
         du = cmd - u
         if du > dumax:
             du = dumax
@@ -402,17 +410,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             if z + (s * ref[i, 0] + c * ref[i, 1]) >= zcull:
                 kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
                 continue
-            si = phase + i * spacing
-            if si >= length:
-                si -= length
-            ui = si * scale
-            j = int(ui)
-            if j >= m_tab:
-                j = m_tab - 1
-            f = ui - j
-            g = 1.0 - f
-            lx = table[j, 0] * g + table[j + 1, 0] * f + ox
-            lz = table[j, 1] * g + table[j + 1, 1] * f + oz
+            j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
+            lx, lz = _orbit_point(table, j, f, g, ox, oz)
             rz = s * lx + c * lz
             kin[i, 0] = c * lx - s * lz
             kin[i, 1] = rz
@@ -605,16 +604,8 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
                                 x + rmax + DEPTH_WINDOW)  # fmt: skip
         ztop = window_top(sg, lo, hi)
         for i in range(n_pts):
-            si = belt[b, 0] + i * spacing
-            if si >= length:
-                si -= length
-            ui = si * scale
-            j = int(ui)
-            if j >= m_tab:
-                j = m_tab - 1
-            f = ui - j
-            lx = table[j, 0] * (1.0 - f) + table[j + 1, 0] * f + cb[C_OX]
-            lz = table[j, 1] * (1.0 - f) + table[j + 1, 1] * f + cb[C_OZ]
+            j, f, g = _orbit_row(belt[b, 0] + i * spacing, length, scale, m_tab)
+            lx, lz = _orbit_point(table, j, f, g, cb[C_OX], cb[C_OZ])
             depth[b, i] = point_query(x + c * lx - s * lz, z + s * lx + c * lz, sg, cr, lo, hi, ztop)[0]
         for q in range(n_edge):
             depth[b, n_pts + q] = 0.0
