@@ -8,6 +8,9 @@ multi-seed aggregates and learning curves.
     # success on the 26 start gaps 0.10-0.35 m (1 cm apart) x step heights, at the paper's friction:
     python benchmarks/recipes.py grid --run /work/runs/ppo_tall_s0 [--model model.zip] --out docs/results/x.json \\
         [--heights 0.175:0.195:0.0025] [--env-id CrawlerStep-v0] [--env-kwargs JSON]
+    # model selection: the best checkpoint of one seed's runs on a validation set (random gaps, not the grid's):
+    python benchmarks/recipes.py select --run /work/runs/a_s0 [--run /work/runs/a_more_s0] --out /work/runs/a_sel_s0
+        [--heights 0.185,0.19,0.195] [--gaps 32] [--seed 20261213]
     # per-seed tables, IQM with 95 % stratified bootstrap intervals, learning curves (PNG):
     python benchmarks/recipes.py aggregate --grid docs/results/a.json ... --out docs/results/seeds
 
@@ -191,6 +194,66 @@ def cmd_grid(args) -> None:
     for r in out["rows"]:
         print(f"  {r['step_height_m'] * 1e3:6.1f} mm  {100 * r['success_rate']:5.1f} %  "
               f"[{100 * r['ci_low']:.0f}-{100 * r['ci_high']:.0f}]  {r['outcomes']}")  # fmt: skip
+
+
+# ------------------------------------------------------------------------------------------------------ select
+def _checkpoint_policy(cfg: dict, zip_path: Path, vn_path: Path):
+    from crawler_gym.policies import SB3Policy
+    from crawler_gym.training.config import algo_class
+
+    model = algo_class(cfg.get("algo") or "PPO").load(str(zip_path), device="cpu")
+    with open(vn_path, "rb") as fh:
+        vn = pickle.load(fh)
+    vn.training = False
+    return SB3Policy(model, vn, frame_stack=cfg.get("frame_stack"))
+
+
+def validation_gaps(n: int, seed: int) -> np.ndarray:
+    """``n`` start gaps drawn uniformly from the grid's range [0.10, 0.35] m: the same distribution as the test grid,
+    other gaps (a float draw misses the grid's 1 cm points), so choosing a checkpoint on them does not choose it on
+    the test grid."""
+    return np.random.default_rng(seed).uniform(GRID_GAPS[0], GRID_GAPS[-1], n)
+
+
+def cmd_select(args) -> None:
+    """Model selection on a validation set: every checkpoint of the given runs (one seed's chain of stages) on
+    ``--heights`` x ``--gaps`` random start gaps at the paper's friction; the best (most successes; the later one on
+    a tie) is copied into ``--out`` as a run folder (model, statistics, config, a recipe summary whose steps and
+    wall time are those of that checkpoint) for ``grid`` to measure on the test grid."""
+    from crawler_gym.evaluation.runner import Scenario, run_episodes
+    from crawler_gym.training.train import find_checkpoints
+
+    heights = [float(h) for h in args.heights.split(",")]
+    gaps = validation_gaps(args.gaps, args.seed)
+    scen = [Scenario(h, PAPER_STEP_FRICTION, PAPER_GROUND_FRICTION, float(g)) for h in heights for g in gaps]
+    scores, best = [], None
+    for run in (Path(r) for r in args.run):
+        cfg = yaml.safe_load((run / "config.yaml").read_text())
+        summ = json.loads((run / "recipe_summary.json").read_text())
+        prog = json.loads((run / "checkpoints" / "progress.json").read_text())
+        for steps, zip_path, vn_path in find_checkpoints(run):
+            pol = _checkpoint_policy(cfg, zip_path, vn_path)
+            k = int(run_episodes(pol, scen, num_envs=len(scen), seed=args.seed)["success"].sum())
+            rec = prog.get(str(steps))
+            wall = rec["wall_time_s"] if isinstance(rec, dict) else rec
+            row = {"run": str(run), "steps": steps, "wall_time_s": wall, "successes": k, "episodes": len(scen)}
+            scores.append(row)
+            print(f"  {run.name} {steps:>9d} steps: {k}/{len(scen)}", flush=True)
+            if best is None or k >= best[0]["successes"]:
+                best = (row, zip_path, vn_path, cfg, summ)
+    assert best is not None, "no checkpoints in the given runs"
+    row, zip_path, vn_path, cfg, summ = best
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "model.zip").write_bytes(zip_path.read_bytes())
+    (out / "vecnormalize.pkl").write_bytes(vn_path.read_bytes())
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    sel = {"num_timesteps": row["steps"], "wall_time_s": row["wall_time_s"], "init_from": summ.get("init_from"),
+           "config_file": summ.get("config_file"), "process_cpu_s": None, "selected_from": row,
+           "validation": {"heights_m": heights, "gaps_m": gaps.tolist(), "seed": args.seed,
+                          "rule": "most successes, the later checkpoint on a tie"}, "scores": scores}  # fmt: skip
+    (out / "recipe_summary.json").write_text(json.dumps(sel, indent=1))
+    print(f"selected {row['run']} at {row['steps']} steps ({row['successes']}/{row['episodes']}) -> {out}")
 
 
 # --------------------------------------------------------------------------------------------------- aggregate
@@ -480,6 +543,12 @@ def main(argv=None) -> None:
     g.add_argument("--env-id", default="CrawlerStep-v0")
     g.add_argument("--env-kwargs")
     g.add_argument("--repeats", type=int, default=1, help="runs of the gap grid (randomized envs: other draws)")
+    sl = sub.add_parser("select", help="the best checkpoint of a seed's runs on a validation set")
+    sl.add_argument("--run", action="append", required=True)
+    sl.add_argument("--out", required=True)
+    sl.add_argument("--heights", default="0.185,0.19,0.195")
+    sl.add_argument("--gaps", type=int, default=32)
+    sl.add_argument("--seed", type=int, default=20261213)
     a = sub.add_parser("aggregate")
     a.add_argument("--grid", nargs="+", required=True)
     a.add_argument("--out", required=True)
@@ -502,7 +571,8 @@ def main(argv=None) -> None:
     r.add_argument("--worlds", default="all")
     r.add_argument("--reference-from", help="robustness.json of an earlier run: reuse its references")
     args = ap.parse_args(argv)
-    {"robust": cmd_robust, "train": cmd_train, "grid": cmd_grid, "aggregate": cmd_aggregate, "curve": cmd_curve,
+    {"robust": cmd_robust, "train": cmd_train, "grid": cmd_grid, "select": cmd_select, "aggregate": cmd_aggregate,
+     "curve": cmd_curve,
      "plot-curves": cmd_plot_curves}[args.cmd](args)
 
 
