@@ -20,7 +20,7 @@ PAPER_STEP, PAPER_GROUND = (1.44, 1.2), (0.6, 0.5)
 #: model folder -> (env id the model is evaluated on, step height [m], least successes of the 26 gaps, measured).
 GUARDS = {
     "ppo_crawler_step": ("CrawlerStep-v0", 0.175, 24, "26/26 (docs/results/grid/shipped_ppo_crawler_step.json)"),
-    "ppo_crawler_step_tall": ("CrawlerStep-v0", 0.1825, 23, "26/26 (docs/results/grid/ppo_tall_stage2_s2.json)"),
+    "ppo_crawler_step_tall": ("CrawlerStep-v0", 0.185, 23, "26/26 (docs/results/grid/ppo_tall_stage3csel_s1.json)"),
     # The robust policy on the nominal world (deterministic); its randomized-world results are in docs/results.
     "crawler_step_robust": ("CrawlerStep-v0", 0.1725, 24, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
 }

@@ -2,8 +2,8 @@ algo: PPO
 env_id: CrawlerStep-v0
 env_kwargs:
   step_height_range:
-  - 0.15
-  - 0.21
+  - 0.17
+  - 0.2
   step_mu_d_range:
   - 1.0
   - 1.4
@@ -13,10 +13,11 @@ env_kwargs:
   start_gap_range:
   - 0.1
   - 0.35
+  failure_penalty: 0.0
 max_episode_steps: 1000
 n_envs: 64
-seed: 2
-total_timesteps: 200000000
+seed: 1
+total_timesteps: 8000000
 policy: MlpPolicy
 policy_kwargs:
   net_arch:
