@@ -382,17 +382,7 @@ def cmd_curve(args) -> None:
     heights = np.array([float(h) for h in args.heights.split(",")])
     points = []
     for steps, zip_path, vn_path in find_checkpoints(run):
-        from stable_baselines3 import PPO
-
-        from crawler_gym.policies import SB3Policy
-        from crawler_gym.training.config import algo_class
-
-        model = (algo_class(cfg.get("algo", "PPO")) if cfg.get("algo") else PPO).load(str(zip_path), device="cpu")
-        with open(vn_path, "rb") as fh:
-            vn = pickle.load(fh)
-        vn.training = False
-        pol = SB3Policy(model, vn, frame_stack=cfg.get("frame_stack"))
-        g = grid_eval(pol, heights)
+        g = grid_eval(_checkpoint_policy(cfg, zip_path, vn_path), heights)
         rec = prog.get(str(steps))
         wall = rec["wall_time_s"] if isinstance(rec, dict) else rec
         points.append({"steps": off_steps + steps, "wall_s": off_wall + wall,
@@ -425,7 +415,7 @@ def cmd_plot_curves(args) -> None:
             axes[0].plot([p["steps"] / 1e6 for p in pts], y, label=f"{c['label']} {h} mm", **kw)
             axes[1].plot([p["wall_s"] / 60 for p in pts], y, **kw)
     axes[0].set_xlabel("env steps [M]")
-    axes[1].set_xlabel("wall time [min] (2 cores shared with 5 other jobs; nice 19)")
+    axes[1].set_xlabel("wall time [min] (2 cores shared with other jobs, nice 19)")
     axes[1].axvline(15, color="grey", lw=0.8)
     axes[1].axhline(80, color="grey", lw=0.8)
     axes[0].axhline(80, color="grey", lw=0.8)
