@@ -51,8 +51,11 @@ def single_runner(env_id: str, steps: int, seed: int = 0) -> tuple[Callable[[], 
     return run, float(unwrapped.dt), substeps
 
 
-def vector_runner(num_envs: int, steps: int, seed: int = 0) -> tuple[Callable[[], float], float, int]:
-    envs = gym.make_vec(ENV_ID, num_envs=num_envs)
+def vector_runner(num_envs: int, steps: int, seed: int = 0,
+                  env_id: str = ENV_ID) -> tuple[Callable[[], float], float, int]:  # fmt: skip
+    """A timed run of ``steps`` random steps of ``gym.make_vec(env_id, num_envs)`` (it autoresets itself); returns
+    (run -> seconds, control period [s], substeps per step)."""
+    envs = gym.make_vec(env_id, num_envs=num_envs)
     envs.reset(seed=seed)
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, num_envs, 1)).astype(np.float32)
 

@@ -13,35 +13,16 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from collections.abc import Callable
-
-import gymnasium as gym
-import numpy as np
 
 import crawler_gym  # noqa: F401  (registers the ids)
 
 try:  # run as a script from the repository root or as a module
-    from bench_env import single_runner
+    from bench_env import single_runner, vector_runner
 except ImportError:  # pragma: no cover
-    from benchmarks.bench_env import single_runner
+    from benchmarks.bench_env import single_runner, vector_runner
 
 IDS = ("CrawlerStep-v0", "CrawlerStairs-v0", "CrawlerTerrain-v0")
-
-
-def vector_runner(env_id: str, num_envs: int, steps: int, seed: int = 0) -> tuple[Callable[[], float], float]:
-    envs = gym.make_vec(env_id, num_envs=num_envs)
-    envs.reset(seed=seed)
-    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, num_envs, 1)).astype(np.float32)
-
-    def run() -> float:
-        t0 = time.perf_counter()
-        for a in actions:
-            envs.step(a)  # autoresets itself
-        return time.perf_counter() - t0
-
-    run()
-    return run, float(envs.unwrapped.dt)
 
 
 def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
@@ -56,7 +37,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
         run, dt, _ = single_runner(env_id, args.single_steps)
         rows[f"{env_id} gym.make"] = (run, dt, args.single_steps)
         for n in args.vec_sizes:
-            run, dt = vector_runner(env_id, n, args.vec_steps)
+            run, dt, _ = vector_runner(n, args.vec_steps, env_id=env_id)
             rows[f"{env_id} make_vec({n})"] = (run, dt, args.vec_steps * n)
     try:
         run, dt, _ = single_runner("Hopper-v5", args.single_steps)

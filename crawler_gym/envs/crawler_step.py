@@ -681,13 +681,23 @@ class CrawlerStepTask(RandomizedTaskMixin):
 
 
 class SingleEnvRenderMixin:
-    """``render`` / ``close`` / pickling of a single crawler env (``CrawlerStepEnv``, ``CrawlerTerrainEnv``): the
-    renderer (pygame, GL) is built on the first ``render()`` and left out of pickle / deepcopy copies, which carry
-    the whole env (mid-episode too). Needs ``render_mode``, ``width``, ``height``, ``metadata``, ``task`` and
-    ``_last_info``."""
+    """``sim`` / ``dt`` / ``render`` / ``close`` / pickling of a single crawler env (``CrawlerStepEnv``,
+    ``CrawlerTerrainEnv``): the renderer (pygame, GL) is built on the first ``render()`` and left out of pickle /
+    deepcopy copies, which carry the whole env (mid-episode too). Needs ``render_mode``, ``width``, ``height``,
+    ``metadata``, ``task``, ``config`` and ``_last_info``."""
 
     #: What ``render()`` without a render mode warns.
     _NO_RENDER_MODE_WARNING = "You are calling render method without specifying any render mode."
+
+    @property
+    def sim(self) -> BatchSimulator:
+        """The underlying ``BatchSimulator(1)``."""
+        return self.task.sim
+
+    @property
+    def dt(self) -> float:
+        """Simulated seconds per step (``frame_skip * params.dt``), as gymnasium's MuJoCo envs define it."""
+        return self.config.control_dt
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()
@@ -733,16 +743,6 @@ class CrawlerStepEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
         self.width, self.height = int(width), int(height)
         self._renderer = None
         self._last_info: dict[str, Any] = {}
-
-    @property
-    def sim(self) -> BatchSimulator:
-        """The underlying ``BatchSimulator(1)``."""
-        return self.task.sim
-
-    @property
-    def dt(self) -> float:
-        """Simulated seconds per step (``frame_skip * params.dt``), as gymnasium's MuJoCo envs define it."""
-        return self.config.control_dt
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

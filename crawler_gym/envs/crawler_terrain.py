@@ -158,7 +158,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from ..physics import BatchSimulator
 from .batched_vector_env import BatchedVectorEnv
 from .crawler_step import SingleEnvRenderMixin, check_action, check_state, generator_from_state, generator_state
 from .curriculum import initial_level, next_level
@@ -188,14 +187,6 @@ class CrawlerTerrainEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
         self._level: int | None = None
         self._stepped = False
         self._success = False
-
-    @property
-    def sim(self) -> BatchSimulator:
-        return self.task.sim
-
-    @property
-    def dt(self) -> float:
-        return self.config.control_dt
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
