@@ -29,8 +29,21 @@ VECNORMALIZE_FILE = "vecnormalize.pkl"
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 
+#: Shipped model names that are gone, with where their policy went (one home per model: none is shipped twice).
+RENAMED_MODELS = {"ppo_crawler_step_tall": "ppo_crawler_step"}
+
+
 def shipped_model(name: str = "ppo_crawler_step") -> Path:
-    """Path of the shipped model ``name`` (``crawler_gym/models/<name>/model.zip``); it may not exist."""
+    """Path of the shipped model ``name`` (``crawler_gym/models/<name>/model.zip``); it may not exist.
+
+    Raises:
+        ValueError: ``name`` is a removed name (``RENAMED_MODELS``); the message names the model that replaced it.
+    """
+    if name in RENAMED_MODELS:
+        # An error, not a silent alias: the old default's name now means another policy, so a caller of the old
+        # tall name should learn that it is now the default rather than keep a name that no folder carries.
+        raise ValueError(f"shipped model {name!r} is now the default {RENAMED_MODELS[name]!r}: "
+                         f"use shipped_model({RENAMED_MODELS[name]!r})")  # fmt: skip
     return MODELS_DIR / name / "model.zip"
 
 

@@ -17,18 +17,20 @@ from crawler_gym.policies import MODELS_DIR, load_policy
 GAPS = np.round(np.arange(0.10, 0.35 + 1e-9, 0.01), 4)
 PAPER_STEP, PAPER_GROUND = (1.44, 1.2), (0.6, 0.5)
 
-#: model folder -> (env id the model is evaluated on, step height [m], least successes of the 26 gaps, measured).
-GUARDS = {
-    "ppo_crawler_step": ("CrawlerStep-v0", 0.175, 24, "26/26 (docs/results/grid/shipped_ppo_crawler_step.json)"),
-    "ppo_crawler_step_tall": ("CrawlerStep-v0", 0.185, 23, "26/26 (docs/results/grid/ppo_tall_stage3csel_s1.json)"),
+#: (model folder, env id the model is evaluated on, step height [m], least successes of the 26 gaps, measured).
+GUARDS = [
+    # The default (the three-stage tall recipe): the height near its goal, and a low step, because two policies of
+    # the same recipe (stage-2 seed 2, stage-3 seed 0) wait in front of a 100 mm step until the time limit.
+    ("ppo_crawler_step", "CrawlerStep-v0", 0.185, 23, "26/26 (docs/results/grid/ppo_crawler_step_default.json)"),
+    ("ppo_crawler_step", "CrawlerStep-v0", 0.10, 24, "26/26 (docs/results/grid/ppo_crawler_step_default.json)"),
     # The robust policy on the nominal world (deterministic); its randomized-world results are in docs/results.
-    "crawler_step_robust": ("CrawlerStep-v0", 0.1725, 24, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
-}
+    ("crawler_step_robust", "CrawlerStep-v0", 0.1725, 24, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
+]
 
 
-@pytest.mark.parametrize("name", sorted(GUARDS))
-def test_shipped_model_holds_its_height_on_the_gap_grid(name):
-    env_id, height, least, measured = GUARDS[name]
+@pytest.mark.parametrize(("name", "env_id", "height", "least", "measured"), GUARDS,
+                         ids=[f"{g[0]}-{g[2] * 1e3:g}mm" for g in GUARDS])  # fmt: skip
+def test_shipped_model_holds_its_height_on_the_gap_grid(name, env_id, height, least, measured):
     folder = MODELS_DIR / name
     for f in ("model.zip", "vecnormalize.pkl", "config.yaml", "training_summary.json"):
         assert (folder / f).is_file() and (folder / f).stat().st_size < 2_000_000, f
@@ -74,3 +76,17 @@ def test_shipped_terrain_model_holds_its_value(name):
     if TERRAIN_TOO_HARD[kind] is not None:
         (row,) = run_sweep(kind, pol, [TERRAIN_TOO_HARD[kind]], 8, seed=0)
         assert row["successes"] == 0, row
+
+
+def test_each_policy_is_shipped_once_and_the_old_tall_name_says_where_it_went():
+    import hashlib
+
+    from crawler_gym.policies import RENAMED_MODELS, shipped_model
+
+    digests = {d.name: hashlib.sha256((d / "model.zip").read_bytes()).hexdigest() for d in MODELS_DIR.iterdir()
+               if (d / "model.zip").is_file()}  # fmt: skip
+    assert len(set(digests.values())) == len(digests), digests  # no model shipped under two names
+    for old, new in RENAMED_MODELS.items():
+        assert old not in digests and new in digests
+        with pytest.raises(ValueError, match=f"'{old}' is now the default '{new}'"):
+            shipped_model(old)

@@ -156,15 +156,34 @@ def test_config_validation(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------ the shipped policy
+#: The recipe of the shipped default, stage by stage (configs/ppo_tall_stage*.yaml; README "Results"): stage 1,
+#: stage 2 from its checkpoint, then stage 3 run three times in a row (8M steps each), each from the previous result.
+SHIPPED_STAGES = ["ppo_tall_stage1.yaml", "ppo_tall_stage2.yaml"] + ["ppo_tall_stage3.yaml"] * 3
+
+
 def test_shipped_policy_files():
-    for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "training_summary.json"):
+    for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "training_summary.json", "evaluation_summary.json"):
         assert (SHIPPED / name).is_file(), name
         assert (SHIPPED / name).stat().st_size < 2_000_000
     js = json.loads((SHIPPED / "training_summary.json").read_text())
-    assert js["wall_time_s"] <= 40 * 60 and js["num_timesteps"] > 0
+    stages = js["stages"]
+    assert [Path(st["config"]).name for st in stages] == SHIPPED_STAGES
+    # The summary's totals are its stages' sums (steps exactly, wall time to rounding): no stage left out.
+    assert js["num_timesteps"] == sum(st["num_timesteps"] for st in stages) > 0
+    assert js["wall_time_s"] == pytest.approx(sum(st["wall_time_s"] for st in stages), abs=5.0)
+    assert js["wall_time_s"] <= 70 * 60  # README: "35M steps, 66 min" on this shared 2-core machine
+    # The shipped config is exactly the last stage's committed config, at the seed the summary names.
     cfg = yaml.safe_load((SHIPPED / "config.yaml").read_text())
-    committed = train.load_config(ROOT / "configs" / "ppo.yaml")
-    assert cfg["seed"] == committed["seed"] and cfg["env_kwargs"] == committed["env_kwargs"]
+    committed = train.load_config(ROOT / stages[-1]["config"], {"seed": js["seed"]})
+    assert cfg == committed
+    assert cfg["env_kwargs"]["failure_penalty"] == 0.0 and js["env_id"] == cfg["env_id"] == "CrawlerStep-v0"
+    for st in stages[:-1]:  # every earlier stage's config still loads (the recipe can be rerun)
+        train.load_config(ROOT / st["config"])
+    ev = json.loads((SHIPPED / "evaluation_summary.json").read_text())
+    # What `crawler-gym all` and `benchmarks/recipes.py grid` wrote for this very model (README "default policy").
+    assert set(ev["crawler_gym_all"]["policies"]) == {"baseline", "ppo_crawler_step"}
+    assert ev["gap_grid"]["run"] == "crawler_gym/models/ppo_crawler_step"
+    assert ev["gap_grid"]["num_timesteps"] == js["num_timesteps"]
 
 
 def test_shipped_policy_beats_the_baseline_above_the_static_limit():

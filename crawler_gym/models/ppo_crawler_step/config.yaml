@@ -1,8 +1,9 @@
+algo: PPO
 env_id: CrawlerStep-v0
 env_kwargs:
   step_height_range:
-  - 0.12
-  - 0.19
+  - 0.17
+  - 0.2
   step_mu_d_range:
   - 1.0
   - 1.4
@@ -12,10 +13,11 @@ env_kwargs:
   start_gap_range:
   - 0.1
   - 0.35
+  failure_penalty: 0.0
 max_episode_steps: 1000
 n_envs: 64
-seed: 0
-total_timesteps: 45000000
+seed: 1
+total_timesteps: 8000000
 policy: MlpPolicy
 policy_kwargs:
   net_arch:
@@ -26,20 +28,21 @@ policy_kwargs:
     - 64
     - 64
   activation_fn: tanh
+frame_stack: null
 normalize:
   norm_obs: true
   norm_reward: true
   clip_obs: 10.0
 eval:
-  n_envs: 64
-  n_eval_episodes: 256
-  eval_freq: 2000000
+  n_envs: 128
+  n_eval_episodes: 128
+  eval_freq: 1000000
   deterministic: true
   seed: null
   env_kwargs:
     step_height_range:
-    - 0.165
-    - 0.18
+    - 0.175
+    - 0.195
     step_mu_d_range:
     - 1.2
     - 1.2
@@ -47,8 +50,9 @@ eval:
     - 0.5
     - 0.5
 checkpoint:
-  save_freq: 2000000
-progress_bar: true
+  save_freq: 1000000
+  save_replay_buffer: false
+progress_bar: false
 device: cpu
 torch_threads: 1
 verbose: 1
@@ -57,7 +61,7 @@ batch_size: 4096
 n_epochs: 5
 gamma: 0.995
 gae_lambda: 0.95
-learning_rate: lin_3.0e-4
+learning_rate: 0.00018
 clip_range: 0.2
 ent_coef: 0.0
 vf_coef: 0.5
