@@ -217,7 +217,8 @@ def validation_gaps(n: int, seed: int) -> np.ndarray:
 
 def cmd_select(args) -> None:
     """Model selection on a validation set: every checkpoint of the given runs (one seed's chain of stages) on
-    ``--heights`` x ``--gaps`` random start gaps at the paper's friction; the best (most successes; the later one on
+    ``--heights`` x ``--gaps`` random start gaps at the paper's friction on ``--env-id`` (a randomized env draws its
+    worlds from ``--seed`` too, not from the grid's evaluation seed 0); the best (most successes; the later one on
     a tie) is copied into ``--out`` as a run folder (model, statistics, config, a recipe summary whose steps and
     wall time are those of that checkpoint) for ``grid`` to measure on the test grid."""
     from crawler_gym.evaluation.runner import Scenario, run_episodes
@@ -233,7 +234,8 @@ def cmd_select(args) -> None:
         prog = json.loads((run / "checkpoints" / "progress.json").read_text())
         for steps, zip_path, vn_path in find_checkpoints(run):
             pol = _checkpoint_policy(cfg, zip_path, vn_path)
-            k = int(run_episodes(pol, scen, num_envs=len(scen), seed=args.seed)["success"].sum())
+            res = run_episodes(pol, scen, num_envs=len(scen), env_id=args.env_id, seed=args.seed)
+            k = int(res["success"].sum())
             rec = prog.get(str(steps))
             wall = rec["wall_time_s"] if isinstance(rec, dict) else rec
             row = {"run": str(run), "steps": steps, "wall_time_s": wall, "successes": k, "episodes": len(scen)}
@@ -250,7 +252,7 @@ def cmd_select(args) -> None:
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     sel = {"num_timesteps": row["steps"], "wall_time_s": row["wall_time_s"], "init_from": summ.get("init_from"),
            "config_file": summ.get("config_file"), "process_cpu_s": None, "selected_from": row,
-           "validation": {"heights_m": heights, "gaps_m": gaps.tolist(), "seed": args.seed,
+           "validation": {"heights_m": heights, "gaps_m": gaps.tolist(), "seed": args.seed, "env_id": args.env_id,
                           "rule": "most successes, the later checkpoint on a tie"}, "scores": scores}  # fmt: skip
     (out / "recipe_summary.json").write_text(json.dumps(sel, indent=1))
     print(f"selected {row['run']} at {row['steps']} steps ({row['successes']}/{row['episodes']}) -> {out}")
@@ -539,6 +541,7 @@ def main(argv=None) -> None:
     sl.add_argument("--heights", default="0.185,0.19,0.195")
     sl.add_argument("--gaps", type=int, default=32)
     sl.add_argument("--seed", type=int, default=20261213)
+    sl.add_argument("--env-id", default="CrawlerStep-v0", help="the env the validation episodes run on")
     a = sub.add_parser("aggregate")
     a.add_argument("--grid", nargs="+", required=True)
     a.add_argument("--out", required=True)
