@@ -176,7 +176,7 @@ def test_bad_reset_options_raise(options, match):
         ({"obs_noise": -1.0}, "obs_noise must be in"),
         ({"render_mode": "ansi"}, "render_mode must be None or one of"),
         ({"params": "paper"}, "params must be a CrawlerParams"),
-        ({"frame_skipp": 10}, r"CrawlerStepEnv got an unknown argument 'frame_skipp'; allowed: frame_skip, "),
+        ({"frame_skipp": 10}, r"CrawlerStepEnv got an unknown argument 'frame_skipp'; allowed: (\w+, )*frame_skip, "),
     ],
 )
 def test_bad_constructor_arguments_raise(kwargs, match):

@@ -277,7 +277,8 @@ class EnvConfigMixin:
     def from_kwargs(cls, kwargs: Mapping[str, Any], owner: str | None = None):
         """The config of an env's keyword arguments; an unknown name is a one-line ``ValueError`` naming it and
         the allowed ones (instead of ``TypeError``)."""
-        allowed = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+        # Sorted: the fields come from several bases (EpisodeRules first), so their order says nothing.
+        allowed = sorted(f.name for f in fields(cls))  # type: ignore[arg-type]
         for key in kwargs:
             if key not in allowed:
                 raise UnknownArgumentError(
@@ -297,7 +298,32 @@ class EnvConfigMixin:
 
 
 @dataclass(frozen=True)
-class CrawlerStepConfig(EnvConfigMixin):
+class EpisodeRules:
+    """The reward weights and episode ends every crawler task shares (``CrawlerStepConfig``, ``TerrainTaskConfig``):
+    the one home of their defaults and allowed ranges. The reward terms are ``REWARD_TERMS`` weighted by the fields
+    ``REWARD_WEIGHTS`` names; an episode fails when the pitch passes ``max_pitch_deg`` (the tip-over rule) or when
+    its CG backs off more than ``max_backoff`` [m] behind its start."""
+
+    forward_reward_weight: float = 10.0
+    height_reward_weight: float = 10.0
+    ctrl_cost_weight: float = 0.01
+    success_reward: float = 10.0
+    # Subtracted once when an episode fails; 0 in the stage-3 recipes (configs/ppo_tall_stage3.yaml), so that a
+    # tipped attempt earns what a wait in front of the step earns.
+    failure_penalty: float = 10.0
+    max_pitch_deg: float = 80.0
+    max_backoff: float = 0.3
+
+    def _check_episode_rules(self) -> None:
+        """Validate (and coerce to float) the fields above; called by the subclasses' ``__post_init__``."""
+        for name in REWARD_WEIGHTS:
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 1e6))
+        object.__setattr__(self, "max_pitch_deg", check_range("max_pitch_deg", self.max_pitch_deg, 1.0, 180.0))
+        object.__setattr__(self, "max_backoff", check_range("max_backoff", self.max_backoff, 0.0, 10.0))
+
+
+@dataclass(frozen=True)
+class CrawlerStepConfig(EpisodeRules, EnvConfigMixin):
     """The validated constructor arguments shared by the single and the vector env (see the module docstring).
 
     The one home of their defaults: both envs take these fields as keyword arguments (``CrawlerStepEnv(**kw)``,
@@ -309,13 +335,6 @@ class CrawlerStepConfig(EnvConfigMixin):
     step_mu_d_range: tuple[float, float] = (1.0, 1.4)
     ground_mu_d_range: tuple[float, float] = (0.4, 0.6)
     start_gap_range: tuple[float, float] = (0.10, 0.35)
-    forward_reward_weight: float = 10.0
-    height_reward_weight: float = 10.0
-    ctrl_cost_weight: float = 0.01
-    success_reward: float = 10.0
-    failure_penalty: float = 10.0
-    max_pitch_deg: float = 80.0
-    max_backoff: float = 0.3
     obs_noise: float = 0.0
     params: CrawlerParams = field(default=DEFAULT_PARAMS)
     randomization: DomainRandomization = field(default_factory=DomainRandomization)
@@ -335,10 +354,7 @@ class CrawlerStepConfig(EnvConfigMixin):
             ("start_gap_range", START_GAP_LIMITS),
         ):
             object.__setattr__(self, name, _range(name, getattr(self, name), limits))
-        for name in REWARD_WEIGHTS:
-            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 1e6))
-        object.__setattr__(self, "max_pitch_deg", check_range("max_pitch_deg", self.max_pitch_deg, 1.0, 180.0))
-        object.__setattr__(self, "max_backoff", check_range("max_backoff", self.max_backoff, 0.0, 10.0))
+        self._check_episode_rules()
         object.__setattr__(self, "obs_noise", check_range("obs_noise", self.obs_noise, 0.0, 10.0))
         if self.params is None:
             object.__setattr__(self, "params", DEFAULT_PARAMS)

@@ -27,14 +27,20 @@ from ..physics import terrain as terrain_mod
 from ..physics.parameters import check_range
 from ..physics.simulator import climb_criterion
 from ..physics.terrain import CELL_WIDTH, S_AX, S_AZ, S_BX, S_BZ, Terrain
-from .crawler_step import CrawlerStepTask, EnvConfigMixin, _range, coerce_dataclass
+from .crawler_step import (
+    REWARD_TERMS,
+    REWARD_WEIGHTS,
+    CrawlerStepTask,
+    EnvConfigMixin,
+    EpisodeRules,
+    _range,
+    coerce_dataclass,
+)
 from .randomization import TERRAIN_OBS_NAMES, RandomizedTaskMixin, TerrainDomainRandomization, parse_draw_option
 
 KINDS = ("stairs", "course")
-#: Reward terms, in the order of ``TerrainTask.step``'s ``terms`` columns (those of ``CrawlerStep-v0``).
-REWARD_TERMS = ("forward", "height", "ctrl", "success", "failure")
-REWARD_WEIGHTS = ("forward_reward_weight", "height_reward_weight", "ctrl_cost_weight", "success_reward",
-                  "failure_penalty")  # fmt: skip
+# The reward terms, their weights and the episode ends are the step env's (REWARD_TERMS, REWARD_WEIGHTS and
+# EpisodeRules' fields, imported from crawler_step).
 FAIL_FLAGS = ("tipped", "backed_off", "diverged")
 #: Per-episode values (reset ``info`` and every step's ``info``), by kind. ``level``: the curriculum level.
 SCENARIO_KEYS = {
@@ -63,7 +69,7 @@ RESET_OPTIONS = {"stairs": ("n_steps", "rise", "run", "start_gap", "level", *DRA
 
 
 @dataclass(frozen=True)
-class TerrainTaskConfig(EnvConfigMixin):
+class TerrainTaskConfig(EpisodeRules, EnvConfigMixin):
     """The validated constructor arguments of the terrain envs (one home of their defaults; see the Arguments table
     of ``crawler_terrain.py``). ``kind`` selects the task; the other kind's fields are ignored."""
 
@@ -89,15 +95,8 @@ class TerrainTaskConfig(EnvConfigMixin):
     scan_length: float = 1.4
     scan_noise: float = 0.0
     obs_noise: float = 0.0
-    # Rewards and episode ends (the step env's rules: 80 deg tip-over, 0.3 m back-off).
-    forward_reward_weight: float = 10.0
-    height_reward_weight: float = 10.0
-    ctrl_cost_weight: float = 0.01
-    success_reward: float = 10.0
-    failure_penalty: float = 10.0
-    max_pitch_deg: float = 80.0
-    max_backoff: float = 0.3
     params: CrawlerParams = field(default=DEFAULT_PARAMS)
+    # Rewards and episode ends: EpisodeRules' fields (the step env's rules: 80 deg tip-over, 0.3 m back-off).
     # Domain randomization (randomization.py, the step env's): off by default.
     randomization: TerrainDomainRandomization = field(default_factory=TerrainDomainRandomization)
 
@@ -137,10 +136,7 @@ class TerrainTaskConfig(EnvConfigMixin):
             object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 10.0))
         if not isinstance(self.curriculum, (bool, np.bool_)):
             raise ValueError(f"curriculum must be a bool, got {self.curriculum!r}")
-        for name in REWARD_WEIGHTS:
-            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0, 1e6))
-        object.__setattr__(self, "max_pitch_deg", check_range("max_pitch_deg", self.max_pitch_deg, 1.0, 180.0))
-        object.__setattr__(self, "max_backoff", check_range("max_backoff", self.max_backoff, 0.0, 10.0))
+        self._check_episode_rules()
         if self.params is None:
             object.__setattr__(self, "params", DEFAULT_PARAMS)
         object.__setattr__(self, "params", coerce_dataclass(self.params, CrawlerParams, "params"))
