@@ -60,19 +60,47 @@ def _budget_callback(minutes: float, t0: float):
 
 
 def _init_callback(init: Path):
-    """Loads a trained policy's weights (and optimizer state) and VecNormalize statistics at the start of learn()."""
+    """Loads a trained policy's weights (and optimizer state) and VecNormalize statistics at the start of learn().
+
+    A policy trained without observation history can start a run with ``frame_stack`` k: each network's first layer
+    gets the trained weights on the newest frame (``VecFrameStack`` puts it last) and zeros on the k - 1 older ones,
+    so the new policy acts exactly as the old one until training gives the history weight; the optimizer starts
+    fresh (its moments have the old shapes). ``VecNormalize`` normalizes each frame before stacking, so its
+    statistics carry over as they are."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class InitFrom(BaseCallback):
         def _on_training_start(self) -> None:
             zip_path = init / "model.zip" if init.is_dir() else init
-            self.model.set_parameters(str(zip_path), exact_match=True, device=self.model.device)
+            n_new = int(np.prod(self.model.observation_space.shape))
+            src_model = type(self.model).load(str(zip_path), device=self.model.device)
+            n_old = int(np.prod(src_model.observation_space.shape))
+            if n_new == n_old:
+                self.model.set_parameters(str(zip_path), exact_match=True, device=self.model.device)
+                what = "weights, optimizer"
+            elif n_new % n_old == 0:
+                state = self.model.policy.state_dict()
+                for key, value in src_model.policy.state_dict().items():
+                    if state[key].shape == value.shape:
+                        state[key] = value.clone()
+                    elif value.ndim == 2 and state[key].shape == (value.shape[0], n_new) and value.shape[1] == n_old:
+                        w = state[key].new_zeros(state[key].shape)
+                        w[:, -n_old:] = value  # the newest frame
+                        state[key] = w
+                    else:
+                        raise ValueError(f"--init {zip_path}: parameter {key} has shape {tuple(value.shape)}, the "
+                                         f"new policy's is {tuple(state[key].shape)}")  # fmt: skip
+                self.model.policy.load_state_dict(state)
+                what = f"weights onto the newest of {n_new // n_old} frames, a fresh optimizer"
+            else:
+                raise ValueError(f"--init {zip_path}: its observation has {n_old} values, the new policy's {n_new} "
+                                 "(neither equal nor a frame stack of it)")  # fmt: skip
             with open(zip_path.parent / "vecnormalize.pkl", "rb") as fh:
                 src = pickle.load(fh)
             vn = self.model.get_vec_normalize_env()
             vn.obs_rms = src.obs_rms
             vn.ret_rms = src.ret_rms
-            print(f"initialised from {zip_path} (weights, optimizer, VecNormalize statistics)", flush=True)
+            print(f"initialised from {zip_path} ({what}, VecNormalize statistics)", flush=True)
 
         def _on_step(self) -> bool:
             return True
