@@ -59,42 +59,45 @@ def _budget_callback(minutes: float, t0: float):
     return WallClockBudget()
 
 
-def _init_callback(init: Path):
-    """Loads a trained policy's weights (and optimizer state) and VecNormalize statistics at the start of learn().
+def load_weights(model, zip_path: Path) -> str:
+    """Load the weights of the SB3 model saved at ``zip_path`` into ``model`` (same algorithm); returns what was
+    loaded. Same observation size: weights and optimizer state, exactly. A ``model`` on a k-frame stack of the
+    saved model's observation: the first layer of each network gets the saved weights on the newest frame
+    (``VecFrameStack`` puts it last) and zeros on the k - 1 older ones, the rest is copied, the optimizer starts
+    fresh; the new policy then acts (and values) exactly as the saved one. Anything else: ValueError."""
+    n_new = int(np.prod(model.observation_space.shape))
+    src_model = type(model).load(str(zip_path), device=model.device)
+    n_old = int(np.prod(src_model.observation_space.shape))
+    if n_new == n_old:
+        model.set_parameters(str(zip_path), exact_match=True, device=model.device)
+        return "weights, optimizer"
+    if n_new % n_old:
+        raise ValueError(f"--init {zip_path}: its observation has {n_old} values, the new policy's {n_new} "
+                         "(neither equal nor a frame stack of it)")  # fmt: skip
+    state = model.policy.state_dict()
+    for key, value in src_model.policy.state_dict().items():
+        if state[key].shape == value.shape:
+            state[key] = value.clone()
+        elif value.ndim == 2 and tuple(state[key].shape) == (value.shape[0], n_new) and value.shape[1] == n_old:
+            w = state[key].new_zeros(state[key].shape)
+            w[:, -n_old:] = value  # the newest frame
+            state[key] = w
+        else:
+            raise ValueError(f"--init {zip_path}: parameter {key} has shape {tuple(value.shape)}, the new "
+                             f"policy's {tuple(state[key].shape)}")  # fmt: skip
+    model.policy.load_state_dict(state)
+    return f"weights onto the newest of {n_new // n_old} frames, a fresh optimizer"
 
-    A policy trained without observation history can start a run with ``frame_stack`` k: each network's first layer
-    gets the trained weights on the newest frame (``VecFrameStack`` puts it last) and zeros on the k - 1 older ones,
-    so the new policy acts exactly as the old one until training gives the history weight; the optimizer starts
-    fresh (its moments have the old shapes). ``VecNormalize`` normalizes each frame before stacking, so its
-    statistics carry over as they are."""
+
+def _init_callback(init: Path):
+    """Loads a trained policy's weights (``load_weights``) and VecNormalize statistics at the start of learn().
+    ``VecNormalize`` normalizes each frame before any ``VecFrameStack``, so its statistics carry over as they are."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class InitFrom(BaseCallback):
         def _on_training_start(self) -> None:
             zip_path = init / "model.zip" if init.is_dir() else init
-            n_new = int(np.prod(self.model.observation_space.shape))
-            src_model = type(self.model).load(str(zip_path), device=self.model.device)
-            n_old = int(np.prod(src_model.observation_space.shape))
-            if n_new == n_old:
-                self.model.set_parameters(str(zip_path), exact_match=True, device=self.model.device)
-                what = "weights, optimizer"
-            elif n_new % n_old == 0:
-                state = self.model.policy.state_dict()
-                for key, value in src_model.policy.state_dict().items():
-                    if state[key].shape == value.shape:
-                        state[key] = value.clone()
-                    elif value.ndim == 2 and state[key].shape == (value.shape[0], n_new) and value.shape[1] == n_old:
-                        w = state[key].new_zeros(state[key].shape)
-                        w[:, -n_old:] = value  # the newest frame
-                        state[key] = w
-                    else:
-                        raise ValueError(f"--init {zip_path}: parameter {key} has shape {tuple(value.shape)}, the "
-                                         f"new policy's is {tuple(state[key].shape)}")  # fmt: skip
-                self.model.policy.load_state_dict(state)
-                what = f"weights onto the newest of {n_new // n_old} frames, a fresh optimizer"
-            else:
-                raise ValueError(f"--init {zip_path}: its observation has {n_old} values, the new policy's {n_new} "
-                                 "(neither equal nor a frame stack of it)")  # fmt: skip
+            what = load_weights(self.model, zip_path)
             with open(zip_path.parent / "vecnormalize.pkl", "rb") as fh:
                 src = pickle.load(fh)
             vn = self.model.get_vec_normalize_env()
