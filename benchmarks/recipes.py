@@ -477,6 +477,80 @@ def robustness_worlds():
                                            "(CrawlerStepRandomized-v0)", {"randomization": EVERYTHING_TOGETHER})]
 
 
+# ------------------------------------------------------------------------------------------------- attribution
+def cmd_attribution(args) -> None:
+    """Which randomization draws a policy fails on: ``--episodes`` episodes on ``--env-id`` (a randomized env) at
+    one step height, random start gaps in the grid's range, the paper's friction; success per quartile of every
+    drawn parameter (and per value of the latency), as JSON and a Markdown table."""
+    import gymnasium as gym
+
+    import crawler_gym  # noqa: F401  (registers the env ids)
+    from crawler_gym.evaluation.runner import _outcome
+    from crawler_gym.evaluation.statistics import wilson_interval
+
+    policy, _ = load_run_policy(Path(args.run), args.model)
+    batch, n_batches = 256, -(-args.episodes // 256)
+    env = gym.make_vec(args.env_id, num_envs=batch)
+    rows: list[dict] = []
+    try:
+        for b in range(n_batches):
+            gaps = np.random.default_rng(args.seed + b).uniform(GRID_GAPS[0], GRID_GAPS[-1], batch)
+            opts = [{"step_height": args.height, "start_gap": float(g), "step_friction": PAPER_STEP_FRICTION,
+                     "ground_friction": PAPER_GROUND_FRICTION} for g in gaps]  # fmt: skip
+            obs, info = env.reset(seed=args.seed + b * batch, options=opts)
+            draws = {k[len("rand_"):]: np.asarray(v, dtype=float) for k, v in info.items() if k.startswith("rand_")}
+            if not draws:
+                raise SystemExit(f"--env-id {args.env_id} draws no randomization (no rand_* infos)")
+            active, outcome = np.ones(batch, dtype=bool), np.empty(batch, dtype=object)
+            state, starts = None, np.ones(batch, dtype=bool)
+            while active.any():
+                act, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
+                starts = np.zeros(batch, dtype=bool)
+                obs, _, term, trunc, infos = env.step(np.asarray(act, dtype=np.float32).reshape(batch, 1))
+                ended = (term | trunc) & active
+                for j in np.flatnonzero(ended):
+                    outcome[j] = _outcome(infos["final_info"], j)
+                active &= ~ended
+            rows += [{**{k: float(v[j]) for k, v in draws.items()}, "start_gap": float(gaps[j]), "outcome": outcome[j]}
+                     for j in range(batch)]  # fmt: skip
+    finally:
+        env.close()
+    rows = rows[: args.episodes]
+    succ = np.array([r["outcome"] == "success" for r in rows])
+    table = []
+    for name in (k for k in rows[0] if k != "outcome"):
+        v = np.array([r[name] for r in rows])
+        if np.ptp(v) == 0:
+            continue
+        if np.all(v == np.round(v)) and len(np.unique(v)) <= 8:  # integer draws (latency): one bin per value
+            bins = [(float(u), float(u), v == u) for u in np.unique(v)]
+        else:
+            q = np.quantile(v, [0.0, 0.25, 0.5, 0.75, 1.0])
+            idx = np.clip(np.searchsorted(q[1:-1], v, side="right"), 0, 3)
+            bins = [(float(q[i]), float(q[i + 1]), idx == i) for i in range(4)]
+        for lo, hi, m in bins:
+            k = int(succ[m].sum())
+            ci = wilson_interval(k, int(m.sum()))
+            table.append({"parameter": name, "low": lo, "high": hi, "episodes": int(m.sum()), "successes": k,
+                          "success_rate": k / int(m.sum()), "ci_low": ci[0], "ci_high": ci[1]})  # fmt: skip
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    total = {"episodes": len(rows), "successes": int(succ.sum()), "success_rate": float(succ.mean()),
+             "outcomes": {o: sum(r["outcome"] == o for r in rows) for o in sorted({r["outcome"] for r in rows})}}
+    doc = {"run": args.run, "env_id": args.env_id, "step_height_m": args.height, "seed": args.seed, "total": total,
+           "bins": table, "episodes": rows}  # fmt: skip
+    out.with_suffix(".json").write_text(json.dumps(doc, indent=1))
+    lines = [f"{args.run} on {args.env_id} at {args.height * 1e3:.1f} mm: {100 * total['success_rate']:.1f} % of "
+             f"{total['episodes']} episodes {total['outcomes']}", "",
+             "| parameter | bin | episodes | success [95 % CI] |", "|---|---|---|---|"]  # fmt: skip
+    for t in table:
+        b = f"{t['low']:.4g}" if t["low"] == t["high"] else f"{t['low']:.4g} - {t['high']:.4g}"
+        lines.append(f"| {t['parameter']} | {b} | {t['episodes']} | {100 * t['success_rate']:.0f} % "
+                     f"[{100 * t['ci_low']:.0f}, {100 * t['ci_high']:.0f}] |")  # fmt: skip
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def cmd_robust(args) -> None:
     """The robustness suite (crawler_gym.evaluation.robustness.run_suite) for several policies, the constant-speed
     reference searched once per distinct physics (over the gap grid, seed 0: those worlds are deterministic for a
@@ -594,9 +668,17 @@ def main(argv=None) -> None:
     r.add_argument("--seeds", default="0,1")
     r.add_argument("--worlds", default="all")
     r.add_argument("--reference-from", help="robustness.json of an earlier run: reuse its references")
+    at = sub.add_parser("attribution", help="success per quartile of every randomization draw, one height")
+    at.add_argument("--run", required=True)
+    at.add_argument("--model", default="model.zip")
+    at.add_argument("--out", required=True, help="output path without suffix (.json and .md are written)")
+    at.add_argument("--height", type=float, default=0.175)
+    at.add_argument("--episodes", type=int, default=512)
+    at.add_argument("--env-id", default="CrawlerStepRandomized-v0")
+    at.add_argument("--seed", type=int, default=777)
     args = ap.parse_args(argv)
-    {"robust": cmd_robust, "train": cmd_train, "grid": cmd_grid, "select": cmd_select, "aggregate": cmd_aggregate,
-     "curve": cmd_curve,
+    {"attribution": cmd_attribution, "robust": cmd_robust, "train": cmd_train, "grid": cmd_grid, "select": cmd_select,
+     "aggregate": cmd_aggregate, "curve": cmd_curve,
      "plot-curves": cmd_plot_curves}[args.cmd](args)
 
 
