@@ -59,20 +59,51 @@ def _budget_callback(minutes: float, t0: float):
     return WallClockBudget()
 
 
+def load_weights(model, zip_path: Path) -> str:
+    """Load the weights of the SB3 model saved at ``zip_path`` into ``model`` (same algorithm); returns what was
+    loaded. Same observation size: weights and optimizer state, exactly. A ``model`` on a k-frame stack of the
+    saved model's observation: the first layer of each network gets the saved weights on the newest frame
+    (``VecFrameStack`` puts it last) and zeros on the k - 1 older ones, the rest is copied, the optimizer starts
+    fresh; the new policy then acts (and values) exactly as the saved one. Anything else: ValueError."""
+    n_new = int(np.prod(model.observation_space.shape))
+    src_model = type(model).load(str(zip_path), device=model.device)
+    n_old = int(np.prod(src_model.observation_space.shape))
+    if n_new == n_old:
+        model.set_parameters(str(zip_path), exact_match=True, device=model.device)
+        return "weights, optimizer"
+    if n_new % n_old:
+        raise ValueError(f"--init {zip_path}: its observation has {n_old} values, the new policy's {n_new} "
+                         "(neither equal nor a frame stack of it)")  # fmt: skip
+    state = model.policy.state_dict()
+    for key, value in src_model.policy.state_dict().items():
+        if state[key].shape == value.shape:
+            state[key] = value.clone()
+        elif value.ndim == 2 and tuple(state[key].shape) == (value.shape[0], n_new) and value.shape[1] == n_old:
+            w = state[key].new_zeros(state[key].shape)
+            w[:, -n_old:] = value  # the newest frame
+            state[key] = w
+        else:
+            raise ValueError(f"--init {zip_path}: parameter {key} has shape {tuple(value.shape)}, the new "
+                             f"policy's {tuple(state[key].shape)}")  # fmt: skip
+    model.policy.load_state_dict(state)
+    return f"weights onto the newest of {n_new // n_old} frames, a fresh optimizer"
+
+
 def _init_callback(init: Path):
-    """Loads a trained policy's weights (and optimizer state) and VecNormalize statistics at the start of learn()."""
+    """Loads a trained policy's weights (``load_weights``) and VecNormalize statistics at the start of learn().
+    ``VecNormalize`` normalizes each frame before any ``VecFrameStack``, so its statistics carry over as they are."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class InitFrom(BaseCallback):
         def _on_training_start(self) -> None:
             zip_path = init / "model.zip" if init.is_dir() else init
-            self.model.set_parameters(str(zip_path), exact_match=True, device=self.model.device)
+            what = load_weights(self.model, zip_path)
             with open(zip_path.parent / "vecnormalize.pkl", "rb") as fh:
                 src = pickle.load(fh)
             vn = self.model.get_vec_normalize_env()
             vn.obs_rms = src.obs_rms
             vn.ret_rms = src.ret_rms
-            print(f"initialised from {zip_path} (weights, optimizer, VecNormalize statistics)", flush=True)
+            print(f"initialised from {zip_path} ({what}, VecNormalize statistics)", flush=True)
 
         def _on_step(self) -> bool:
             return True
@@ -217,7 +248,8 @@ def validation_gaps(n: int, seed: int) -> np.ndarray:
 
 def cmd_select(args) -> None:
     """Model selection on a validation set: every checkpoint of the given runs (one seed's chain of stages) on
-    ``--heights`` x ``--gaps`` random start gaps at the paper's friction; the best (most successes; the later one on
+    ``--heights`` x ``--gaps`` random start gaps at the paper's friction on ``--env-id`` (a randomized env draws its
+    worlds from ``--seed`` too, not from the grid's evaluation seed 0); the best (most successes; the later one on
     a tie) is copied into ``--out`` as a run folder (model, statistics, config, a recipe summary whose steps and
     wall time are those of that checkpoint) for ``grid`` to measure on the test grid."""
     from crawler_gym.evaluation.runner import Scenario, run_episodes
@@ -233,7 +265,8 @@ def cmd_select(args) -> None:
         prog = json.loads((run / "checkpoints" / "progress.json").read_text())
         for steps, zip_path, vn_path in find_checkpoints(run):
             pol = _checkpoint_policy(cfg, zip_path, vn_path)
-            k = int(run_episodes(pol, scen, num_envs=len(scen), seed=args.seed)["success"].sum())
+            res = run_episodes(pol, scen, num_envs=len(scen), env_id=args.env_id, seed=args.seed)
+            k = int(res["success"].sum())
             rec = prog.get(str(steps))
             wall = rec["wall_time_s"] if isinstance(rec, dict) else rec
             row = {"run": str(run), "steps": steps, "wall_time_s": wall, "successes": k, "episodes": len(scen)}
@@ -250,7 +283,7 @@ def cmd_select(args) -> None:
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     sel = {"num_timesteps": row["steps"], "wall_time_s": row["wall_time_s"], "init_from": summ.get("init_from"),
            "config_file": summ.get("config_file"), "process_cpu_s": None, "selected_from": row,
-           "validation": {"heights_m": heights, "gaps_m": gaps.tolist(), "seed": args.seed,
+           "validation": {"heights_m": heights, "gaps_m": gaps.tolist(), "seed": args.seed, "env_id": args.env_id,
                           "rule": "most successes, the later checkpoint on a tie"}, "scores": scores}  # fmt: skip
     (out / "recipe_summary.json").write_text(json.dumps(sel, indent=1))
     print(f"selected {row['run']} at {row['steps']} steps ({row['successes']}/{row['episodes']}) -> {out}")
@@ -444,6 +477,80 @@ def robustness_worlds():
                                            "(CrawlerStepRandomized-v0)", {"randomization": EVERYTHING_TOGETHER})]
 
 
+# ------------------------------------------------------------------------------------------------- attribution
+def cmd_attribution(args) -> None:
+    """Which randomization draws a policy fails on: ``--episodes`` episodes on ``--env-id`` (a randomized env) at
+    one step height, random start gaps in the grid's range, the paper's friction; success per quartile of every
+    drawn parameter (and per value of the latency), as JSON and a Markdown table."""
+    import gymnasium as gym
+
+    import crawler_gym  # noqa: F401  (registers the env ids)
+    from crawler_gym.evaluation.runner import _outcome
+    from crawler_gym.evaluation.statistics import wilson_interval
+
+    policy, _ = load_run_policy(Path(args.run), args.model)
+    batch, n_batches = 256, -(-args.episodes // 256)
+    env = gym.make_vec(args.env_id, num_envs=batch)
+    rows: list[dict] = []
+    try:
+        for b in range(n_batches):
+            gaps = np.random.default_rng(args.seed + b).uniform(GRID_GAPS[0], GRID_GAPS[-1], batch)
+            opts = [{"step_height": args.height, "start_gap": float(g), "step_friction": PAPER_STEP_FRICTION,
+                     "ground_friction": PAPER_GROUND_FRICTION} for g in gaps]  # fmt: skip
+            obs, info = env.reset(seed=args.seed + b * batch, options=opts)
+            draws = {k[len("rand_"):]: np.asarray(v, dtype=float) for k, v in info.items() if k.startswith("rand_")}
+            if not draws:
+                raise SystemExit(f"--env-id {args.env_id} draws no randomization (no rand_* infos)")
+            active, outcome = np.ones(batch, dtype=bool), np.empty(batch, dtype=object)
+            state, starts = None, np.ones(batch, dtype=bool)
+            while active.any():
+                act, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
+                starts = np.zeros(batch, dtype=bool)
+                obs, _, term, trunc, infos = env.step(np.asarray(act, dtype=np.float32).reshape(batch, 1))
+                ended = (term | trunc) & active
+                for j in np.flatnonzero(ended):
+                    outcome[j] = _outcome(infos["final_info"], j)
+                active &= ~ended
+            rows += [{**{k: float(v[j]) for k, v in draws.items()}, "start_gap": float(gaps[j]), "outcome": outcome[j]}
+                     for j in range(batch)]  # fmt: skip
+    finally:
+        env.close()
+    rows = rows[: args.episodes]
+    succ = np.array([r["outcome"] == "success" for r in rows])
+    table = []
+    for name in (k for k in rows[0] if k != "outcome"):
+        v = np.array([r[name] for r in rows])
+        if np.ptp(v) == 0:
+            continue
+        if np.all(v == np.round(v)) and len(np.unique(v)) <= 8:  # integer draws (latency): one bin per value
+            bins = [(float(u), float(u), v == u) for u in np.unique(v)]
+        else:
+            q = np.quantile(v, [0.0, 0.25, 0.5, 0.75, 1.0])
+            idx = np.clip(np.searchsorted(q[1:-1], v, side="right"), 0, 3)
+            bins = [(float(q[i]), float(q[i + 1]), idx == i) for i in range(4)]
+        for lo, hi, m in bins:
+            k = int(succ[m].sum())
+            ci = wilson_interval(k, int(m.sum()))
+            table.append({"parameter": name, "low": lo, "high": hi, "episodes": int(m.sum()), "successes": k,
+                          "success_rate": k / int(m.sum()), "ci_low": ci[0], "ci_high": ci[1]})  # fmt: skip
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    total = {"episodes": len(rows), "successes": int(succ.sum()), "success_rate": float(succ.mean()),
+             "outcomes": {o: sum(r["outcome"] == o for r in rows) for o in sorted({r["outcome"] for r in rows})}}
+    doc = {"run": args.run, "env_id": args.env_id, "step_height_m": args.height, "seed": args.seed, "total": total,
+           "bins": table, "episodes": rows}  # fmt: skip
+    out.with_suffix(".json").write_text(json.dumps(doc, indent=1))
+    lines = [f"{args.run} on {args.env_id} at {args.height * 1e3:.1f} mm: {100 * total['success_rate']:.1f} % of "
+             f"{total['episodes']} episodes {total['outcomes']}", "",
+             "| parameter | bin | episodes | success [95 % CI] |", "|---|---|---|---|"]  # fmt: skip
+    for t in table:
+        b = f"{t['low']:.4g}" if t["low"] == t["high"] else f"{t['low']:.4g} - {t['high']:.4g}"
+        lines.append(f"| {t['parameter']} | {b} | {t['episodes']} | {100 * t['success_rate']:.0f} % "
+                     f"[{100 * t['ci_low']:.0f}, {100 * t['ci_high']:.0f}] |")  # fmt: skip
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def cmd_robust(args) -> None:
     """The robustness suite (crawler_gym.evaluation.robustness.run_suite) for several policies, the constant-speed
     reference searched once per distinct physics (over the gap grid, seed 0: those worlds are deterministic for a
@@ -539,6 +646,7 @@ def main(argv=None) -> None:
     sl.add_argument("--heights", default="0.185,0.19,0.195")
     sl.add_argument("--gaps", type=int, default=32)
     sl.add_argument("--seed", type=int, default=20261213)
+    sl.add_argument("--env-id", default="CrawlerStep-v0", help="the env the validation episodes run on")
     a = sub.add_parser("aggregate")
     a.add_argument("--grid", nargs="+", required=True)
     a.add_argument("--out", required=True)
@@ -560,9 +668,17 @@ def main(argv=None) -> None:
     r.add_argument("--seeds", default="0,1")
     r.add_argument("--worlds", default="all")
     r.add_argument("--reference-from", help="robustness.json of an earlier run: reuse its references")
+    at = sub.add_parser("attribution", help="success per quartile of every randomization draw, one height")
+    at.add_argument("--run", required=True)
+    at.add_argument("--model", default="model.zip")
+    at.add_argument("--out", required=True, help="output path without suffix (.json and .md are written)")
+    at.add_argument("--height", type=float, default=0.175)
+    at.add_argument("--episodes", type=int, default=512)
+    at.add_argument("--env-id", default="CrawlerStepRandomized-v0")
+    at.add_argument("--seed", type=int, default=777)
     args = ap.parse_args(argv)
-    {"robust": cmd_robust, "train": cmd_train, "grid": cmd_grid, "select": cmd_select, "aggregate": cmd_aggregate,
-     "curve": cmd_curve,
+    {"attribution": cmd_attribution, "robust": cmd_robust, "train": cmd_train, "grid": cmd_grid, "select": cmd_select,
+     "aggregate": cmd_aggregate, "curve": cmd_curve,
      "plot-curves": cmd_plot_curves}[args.cmd](args)
 
 
