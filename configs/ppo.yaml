@@ -1,4 +1,5 @@
-# PPO on CrawlerStep-v0: the config of the shipped policy (crawler_gym/models/ppo_crawler_step).
+# PPO on CrawlerStep-v0: the quick recipe (the shipped default until issue 7's three-stage recipe,
+# configs/ppo_tall_stage1-3.yaml, replaced it: 50 % height 177.9 mm here, 192.5 mm there, on the 26-gap grid).
 #   python -m training.train --config configs/ppo.yaml --out runs/ppo_main
 # Budget: <= 40 min wall time on 2 CPU cores (~24k env steps/s with the evaluations, so 45M steps take ~32 min).
 algo: PPO

@@ -14,5 +14,5 @@ env_kwargs:
   # 170-200 mm: the policies already climb <= 185 mm; above 200 mm nothing found climbs (single-gap profiles 197.5).
   step_height_range: [0.17, 0.20]
 # A step budget, not a wall-clock one (the seeds run side by side with other jobs on 2 cores). Each seed then ran
-# this config once more from its own result (16M steps of stage 3; the shipped ppo_crawler_step_tall: seed 1, 24M).
+# this config once more from its own result (16M steps of stage 3; the shipped default ppo_crawler_step: seed 1, 24M).
 total_timesteps: 8000000
