@@ -465,16 +465,20 @@ def cmd_plot_curves(args) -> None:
 
 #: Worlds whose physics and commands are the nominal ones for a constant-speed crawler: it ignores the observation
 #: (sensor noise) and a 60 ms delay only postpones its start, so their reference is the nominal world's.
-SAME_REFERENCE_AS_NONE = ("obs_noise_0.01", "obs_noise_0.03", "delay_60ms")
+SAME_REFERENCE_AS_NONE = ("obs_noise_0.01", "obs_noise_0.03", "latency_60ms", "rand_sensor_noise", "rand_latency")
 
 
 def robustness_worlds():
-    """The suite's worlds plus the randomized one (the CrawlerStepRandomized-v0 ranges on CrawlerStep-v0)."""
-    from crawler_gym.envs.randomization import EVERYTHING_TOGETHER
-    from crawler_gym.evaluation.robustness import Perturbation, default_suite
+    """The suite's worlds (``crawler_gym.evaluation.robustness.default_suite``; its ``all_together`` is
+    CrawlerStepRandomized-v0's ranges on CrawlerStep-v0)."""
+    from crawler_gym.evaluation.robustness import default_suite
 
-    return [*default_suite(), Perturbation("randomized_all", "every issue-7 range drawn per episode "
-                                           "(CrawlerStepRandomized-v0)", {"randomization": EVERYTHING_TOGETHER})]
+    return default_suite()
+
+
+def _world_json(w) -> str:
+    """A world's definition as canonical JSON (to tell whether an earlier run's reference is for the same world)."""
+    return json.dumps(w.to_dict(), sort_keys=True, default=str)
 
 
 # ------------------------------------------------------------------------------------------------- attribution
@@ -559,17 +563,17 @@ def cmd_robust(args) -> None:
     from crawler_gym.evaluation.robustness import (
         REFERENCE_COLUMNS,
         ROBUSTNESS_COLUMNS,
+        _has_random_draws,
         constant_speed_reference,
         run_suite,
+        select,
     )
     from crawler_gym.evaluation.runner import NamedPolicy
     from crawler_gym.evaluation.sweeps import write_csv
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    worlds = robustness_worlds()
-    if args.worlds != "all":
-        worlds = [w for w in worlds if w.name in args.worlds.split(",")]
+    worlds = select(robustness_worlds(), args.worlds)  # an unknown name: ValueError naming it and the known ones
     heights = [float(h) for h in args.heights.split(",")]
     seeds = [int(x) for x in args.seeds.split(",")]
     policies = []
@@ -580,13 +584,21 @@ def cmd_robust(args) -> None:
     t0 = time.perf_counter()
     refs: dict[str, dict] = {}
     if args.reference_from:
-        refs = json.loads(Path(args.reference_from).read_text())["reference_by_world"]
+        # Reuse an earlier run's reference only for a world defined exactly as now (a name can change meaning).
+        earlier = json.loads(Path(args.reference_from).read_text())
+        defined = {d.get("name"): json.dumps(d, sort_keys=True, default=str) for d in earlier.get("worlds", [])}
+        for w in worlds:
+            if w.name in earlier["reference_by_world"] and defined.get(w.name) == _world_json(w):
+                refs[w.name] = earlier["reference_by_world"][w.name]
+            elif w.name in earlier["reference_by_world"]:
+                print(f"reference {w.name}: defined differently in {args.reference_from}, measured again", flush=True)
     speeds = np.round(np.arange(0.1, 0.6 + 1e-9, 0.05), 4)
     for w in worlds:
         if w.name in refs or w.name in SAME_REFERENCE_AS_NONE:
             continue
         t1 = time.perf_counter()
-        ref_seeds = seeds if w.name == "randomized_all" else seeds[:1]
+        # A constant speed meets other physics with each seed only in a world that draws its physics or latency.
+        ref_seeds = seeds if _has_random_draws(w) else seeds[:1]
         per = constant_speed_reference(w, speeds, GRID_GAPS, ref_seeds)
         climbed = {v: h for v, h in per.items() if h is not None}
         best = max(climbed, key=lambda v: (climbed[v], -v)) if climbed else None
@@ -610,8 +622,7 @@ def cmd_robust(args) -> None:
     plot_robustness(rows, out / "robustness.png", f"success under perturbations ({len(GRID_GAPS)} gaps x "
                     f"{len(seeds)} seeds a cell; Wilson 95 % CI)")  # fmt: skip
     (out / "robustness.json").write_text(json.dumps({
-        "worlds": [w.to_dict() if w.name != "randomized_all" else {"name": w.name, "description": w.description}
-                   for w in worlds],
+        "worlds": [json.loads(_world_json(w)) for w in worlds],
         "policies": {p.label: p.source for p in policies}, "heights_m": heights, "gaps_m": GRID_GAPS.tolist(),
         "seeds": seeds, "table": [{k: r[k] for k in ROBUSTNESS_COLUMNS} for r in rows],
         "reference_by_world": refs, "wall_time_s": time.perf_counter() - t0}, indent=1, default=str))
