@@ -8,3 +8,6 @@
 #       --minutes 70 --init /work/runs/ppo_tall_stage3csel_s1
 base: ppo_robust_stage3.yaml
 frame_stack: 4
+# Measured (seed 0, from /work/runs/ppo_tall_stage3csel_s1, 2 cores shared): the training eval success (randomized
+# world, 165-180 mm, 128 episodes) fell from 61 % at 1M steps to 49 % at 12M, while configs/ppo_robust_stage3.yaml
+# from the same policy rose from 70 % to 75 % at 17M; stopped at 12M steps. Not the shipped recipe.
