@@ -74,6 +74,9 @@ N_OUT = 8
 SHOE_REFRESH = 20
 CULL_MARGIN = 1e-6
 
+# Unsigned offsets into the flat orbit table (rows of 4: x, z, tx, tz).
+U1, U2, U3, U4, U5, U6, U7 = (np.uint64(v) for v in range(1, 8))
+
 # Contact states of ``contact``.
 FREE, STICK, SLIP = 0, 1, 2
 
@@ -376,6 +379,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
     # window is free without interpolating its position (``point_query`` would return at its first test).
     ref = np.empty((n_pts, 2))
+    tf = table.reshape(table.size)  # (x, z, tx, tz) rows, flat (a view)
     # This substep's shoe kinematics, computed in one branch-light pass before the contact pass (independent
     # iterations the processor overlaps): relative position (rx, rz), world height (inf: culled), belt tangent.
     kin = np.empty((n_pts, 5))
@@ -411,13 +415,16 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
                 continue
             j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
-            lx, lz = _orbit_point(table, j, f, g, ox, oz)
+            # Rows j, j + 1 of the flat table: an unsigned offset (no negative-index wrap), constant row stride.
+            o = nb.uint64(j) * U4
+            lx = tf[o] * g + tf[o + U4] * f + ox
+            lz = tf[o + U1] * g + tf[o + U5] * f + oz
             rz = s * lx + c * lz
             kin[i, 0] = c * lx - s * lz
             kin[i, 1] = rz
             kin[i, 2] = z + rz
-            kin[i, 3] = table[j, 2] * g + table[j + 1, 2] * f
-            kin[i, 4] = table[j, 3] * g + table[j + 1, 3] * f
+            kin[i, 3] = tf[o + U2] * g + tf[o + U6] * f
+            kin[i, 4] = tf[o + U3] * g + tf[o + U7] * f
         for i in range(n_pts):
             pz = kin[i, 2]
             if pz >= ztop:
