@@ -374,6 +374,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
     sg = segs[b]
     cr = cors[b]
+    xb = xis[b]  # this crawler's rows (views): cheaper addressing in the shoe loops
+    ctb = contact[b]
+    cnb = cnrm[b]
     # Culling: every SHOE_REFRESH substeps the shoes' body-frame positions are kept in ``ref``; until the next
     # refresh a shoe is at most ``reach`` from there (the belt moves |u| <= umax; the tabulated orbit's chords are
     # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
@@ -434,7 +437,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 rz = kin[i, 1]
                 depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, pz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
-                contact[b, i] = FREE
+                ctb[i] = FREE
                 if last:
                     for q in range(N_OUT):
                         out[b, i, q] = 0.0
@@ -443,19 +446,19 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             ltz = kin[i, 4]
             pvx = vx - w * rz + u * (c * ltx - s * ltz)
             pvz = vz + w * rx + u * (s * ltx + c * ltz)
-            xi = xis[b, i]
-            if contact[b, i] != FREE and sg[_seg, S_XIP] != 0.0:
+            xi = xb[i]
+            if ctb[i] != FREE and sg[_seg, S_XIP] != 0.0:
                 # The tangential spring is anchored in the terrain: where the surface under the point turns, keep its
                 # projection on the new tangent (a flat face: factor exactly 1; a sudden 90 deg turn: reset to 0).
-                xi *= cnrm[b, i, 0] * nx + cnrm[b, i, 1] * nz
-            cnrm[b, i, 0] = nx
-            cnrm[b, i, 1] = nz
+                xi *= cnb[i, 0] * nx + cnb[i, 1] * nz
+            cnb[i, 0] = nx
+            cnb[i, 1] = nz
             fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
-                depth, nx, nz, rx, rz, pvx, pvz, xi, contact[b, i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                depth, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
                 fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )  # fmt: skip
-            xis[b, i] = xi
-            contact[b, i] = st
+            xb[i] = xi
+            ctb[i] = st
             if last:
                 _record(out, b, i, fn, ft, nx, nz, depth, xi, x + rx, pz)
 
@@ -494,17 +497,17 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             pvz = vz + w * rx + u * (s * btx + c * btz)
             mus, mud, pexp = corner_surface(cr, sg, cid, nx, nz)
             fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
-                depth, nx, nz, rx, rz, pvx, pvz, xis[b, ie], contact[b, ie], pexp, mus, mud, k, bd, nexp, unit, dt,
+                depth, nx, nz, rx, rz, pvx, pvz, xb[ie], ctb[ie], pexp, mus, mud, k, bd, nexp, unit, dt,
                 fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )  # fmt: skip
-            xis[b, ie] = xi
-            contact[b, ie] = st
+            xb[ie] = xi
+            ctb[ie] = st
             if last:
                 _record(out, b, ie, fn, ft, nx, nz, depth, xi, x + rx, z + rz)
         for q in range(n_edge):
             if not (used >> q) & 1:
                 eslot[b, q] = -1
-                contact[b, n_pts + q] = FREE
+                ctb[n_pts + q] = FREE
                 if last:
                     for r in range(N_OUT):
                         out[b, n_pts + q, r] = 0.0
