@@ -488,68 +488,99 @@ def pack_terrains(terrains: Sequence[Terrain], min_segments: int = 0, min_corner
 def pack_steps(step_x: np.ndarray, step_height: np.ndarray, ground: np.ndarray, step: np.ndarray, law: ContactLaw,
                corner_radius: float, smooth_corners: bool = True) -> TerrainBatch:  # fmt: skip
     """``pack_terrains`` of ``step_up(x, h, ground=..., step=...)`` per entry (``flat(ground)`` where h = 0), built
-    vectorised for the resets of the step task (bitwise the same arrays; ~100x faster than the builders).
+    compiled for the resets of the step task (bitwise the same arrays; ~1000x faster than the builders).
 
     ``ground``, ``step``: (K, 2) friction pairs (mu_s, mu_d), already validated."""
-    sx = np.asarray(step_x, dtype=float)
-    sh = np.asarray(step_height, dtype=float)
-    k = len(sx)
+    sx = np.ascontiguousarray(step_x, dtype=float).reshape(-1)
+    sh = np.ascontiguousarray(step_height, dtype=float).reshape(-1)
+    segs, corners, ncell, x0, cells, zrange = _pack_steps(
+        sx, sh, np.ascontiguousarray(ground, dtype=float), np.ascontiguousarray(step, dtype=float),
+        float(law.p_ground), float(law.p_wall), float(corner_radius), bool(smooth_corners), _BISECTOR[0], _BISECTOR[1],
+    )  # fmt: skip
     up = sh > 0.0
-    fl = ~up
+    return TerrainBatch(segs=segs, nseg=np.where(up, 5, 3).astype(np.int64), corners=corners, ncor=up.astype(np.int64),
+                        cells=cells, ncell=ncell, x0=x0, zrange=zrange)  # fmt: skip
+
+
+# The bisector of the step edge's 90 deg corner (face normal (-1, 0), top normal (0, 1)), normalized as
+# ``_corner_rows`` does it (NumPy's hypot).
+_BISECTOR = np.array([-1.0, 1.0])
+_BISECTOR /= np.hypot(*_BISECTOR)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _pack_steps(sx, sh, ground, step, p_ground, p_wall, corner_radius, smooth, bis_x, bis_z):
+    """The arrays of ``pack_steps``: per entry the extended profile's vertices, step (x - 1 - EXT, 0), (x - 1, 0),
+    (x, 0), (x, h), (x + 1, h), (x + 1 + EXT, h); flat (-1 - EXT, 0), (-1, 0), (1, 0), (1 + EXT, 0), exactly as the
+    builders write them, and each value computed by the same operations as the builders (bitwise the same)."""
+    k = sx.shape[0]
     segs = np.zeros((k, 5, SEG_COLS))
-    segs[..., S_CA] = segs[..., S_CB] = -1.0
-    segs[..., S_XIP] = 1.0 if smooth_corners else 0.0
-    # Vertices of the extended profile: step (x - 1 - EXT, 0), (x - 1, 0), (x, 0), (x, h), (x + 1, h), (x + 1 + EXT,
-    # h); flat (-1 - EXT, 0), (-1, 0), (1, 0), (1 + EXT, 0) (exactly as the builders write them).
-    xa, xe = sx - 1.0, sx + 1.0
-    vx = np.stack([xa - EXTENSION, xa, sx, sx, xe, xe + EXTENSION], axis=1)
-    vz = np.stack([0 * sh, 0 * sh, 0 * sh, sh, sh, sh], axis=1)
-    vx[fl, :4] = (-1.0 - EXTENSION, -1.0, 1.0, 1.0 + EXTENSION)
-    vz[fl] = 0.0
-    nseg = np.where(up, 5, 3)
-    ax, az, bx, bz = vx[:, :-1], vz[:, :-1], vx[:, 1:], vz[:, 1:]
-    ln = np.hypot(bx - ax, bz - az)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tx, tz = (bx - ax) / ln, (bz - az) / ln
-    cols = [ax, az, bx, bz, tx, tz, -tz, tx, ln]
-    for c, v in zip((S_AX, S_AZ, S_BX, S_BZ, S_TX, S_TZ, S_NX, S_NZ, S_LEN), cols, strict=True):
-        segs[..., c] = v
-    # Surfaces: ground, ground, face (wall), top, top for a step; ground thrice for flat ground.
-    for j, (fr, p) in enumerate([(ground, law.p_ground), (ground, law.p_ground), (step, law.p_wall),
-                                 (step, law.p_ground), (step, law.p_ground)]):  # fmt: skip
-        segs[:, j, S_MUS], segs[:, j, S_MUD], segs[:, j, S_P] = fr[:, 0], fr[:, 1], p
-    segs[fl, :3, S_MUS], segs[fl, :3, S_MUD], segs[fl, :3, S_P] = ground[fl, 0:1], ground[fl, 1:2], law.p_ground
-    segs[fl, 3:] = 0.0
-    # The step edge: the 90 deg convex corner between face (segment 2) and top (segment 3), as ``_corner_rows``.
-    phi = math.atan2(1.0, 0.0)
-    half = math.tan(0.5 * phi)
-    bis = np.array([-1.0, 1.0])
-    bis /= np.hypot(*bis)
-    rho = np.minimum(corner_radius, 0.5 * np.minimum(ln[:, 2], ln[:, 3]) / half)
-    centre = np.stack([sx, sh], axis=1) - bis[None] * (rho / math.cos(0.5 * phi))[:, None]
     corners = np.zeros((k, 1, COR_COLS))
-    corners[:, 0, K_CX], corners[:, 0, K_CZ], corners[:, 0, K_R] = centre[:, 0], centre[:, 1], rho
-    corners[:, 0, K_VX], corners[:, 0, K_VZ] = sx, sh
-    corners[:, 0, [K_NAX, K_NAZ, K_NBX, K_NBZ]] = (-1.0, 0.0, -0.0, 1.0)
-    corners[:, 0, K_PHI] = phi
-    corners[:, 0, K_SMK] = CORNER_BAND * 4.0 * rho * (1.0 - math.cos(0.5 * phi)) if smooth_corners else -1.0
-    corners[:, 0, K_SA], corners[:, 0, K_SB] = 2.0, 3.0
-    corners[fl] = 0.0
-    segs[up, 2, S_CB] = 0.0
-    segs[up, 3, S_CA] = 0.0
-    ncor = up.astype(np.int64)
-    x0 = np.where(up, xa, -1.0)
-    last = np.where(up, xe, 1.0)
-    ncell = (np.ceil((last - x0) / CELL_WIDTH)).astype(np.int64) + 1
-    m = int(ncell.max())
-    starts = x0[:, None] + CELL_WIDTH * np.arange(m)[None]
-    ends = np.where(np.arange(5)[None] < nseg[:, None], bx, np.inf)  # the padding rows never count
-    cells = (ends[:, :, None] < starts[:, None, :]).sum(axis=1)  # searchsorted(bx, start, "left") per row
-    cells = np.minimum(cells, (nseg - 1)[:, None])
-    cells[np.arange(m)[None] >= ncell[:, None]] = 0
-    zrange = np.stack([np.zeros(k), np.maximum(sh, 0.0)], axis=1)
-    return TerrainBatch(segs=segs, nseg=nseg.astype(np.int64), corners=corners, ncor=ncor, cells=cells.astype(np.int64),
-                        ncell=ncell, x0=x0, zrange=zrange)  # fmt: skip
+    ncell = np.empty(k, np.int64)
+    x0 = np.empty(k)
+    zrange = np.zeros((k, 2))
+    vx = np.empty(6)
+    vz = np.empty(6)
+    phi = RIGHT_ANGLE
+    half = math.tan(0.5 * phi)
+    cphi = math.cos(0.5 * phi)
+    for e in range(k):
+        x, h = sx[e], sh[e]
+        up = h > 0.0
+        xa, xe = x - 1.0, x + 1.0
+        if up:
+            vx[0], vx[1], vx[2], vx[3], vx[4], vx[5] = xa - EXTENSION, xa, x, x, xe, xe + EXTENSION
+            vz[0], vz[1], vz[2], vz[3], vz[4], vz[5] = 0 * h, 0 * h, 0 * h, h, h, h
+        nseg = 5 if up else 3
+        if not up:
+            vx[0], vx[1], vx[2], vx[3] = -1.0 - EXTENSION, -1.0, 1.0, 1.0 + EXTENSION
+            vz[:] = 0.0
+        sr = segs[e]
+        for j in range(nseg):
+            ax, az, bx, bz = vx[j], vz[j], vx[j + 1], vz[j + 1]
+            ln = np.hypot(bx - ax, bz - az)
+            tx, tz = (bx - ax) / ln, (bz - az) / ln
+            sr[j, S_AX], sr[j, S_AZ], sr[j, S_BX], sr[j, S_BZ] = ax, az, bx, bz
+            sr[j, S_TX], sr[j, S_TZ], sr[j, S_NX], sr[j, S_NZ], sr[j, S_LEN] = tx, tz, -tz, tx, ln
+            # Surfaces: ground, ground, face (wall), top, top for a step; ground thrice for flat ground.
+            fr = ground[e] if j < 2 or not up else step[e]
+            sr[j, S_MUS], sr[j, S_MUD] = fr[0], fr[1]
+            sr[j, S_P] = p_wall if (up and j == 2) else p_ground
+            sr[j, S_CA] = sr[j, S_CB] = -1.0
+            sr[j, S_XIP] = 1.0 if smooth else 0.0
+        if up:
+            # The step edge: the 90 deg convex corner between face (segment 2) and top (segment 3), as
+            # ``_corner_rows``.
+            rho = min(corner_radius, 0.5 * min(sr[2, S_LEN], sr[3, S_LEN]) / half)
+            t = rho / cphi
+            c = corners[e, 0]
+            c[K_CX], c[K_CZ], c[K_R] = x - bis_x * t, h - bis_z * t, rho
+            c[K_VX], c[K_VZ] = x, h
+            c[K_NAX], c[K_NAZ], c[K_NBX], c[K_NBZ] = -1.0, 0.0, -0.0, 1.0
+            c[K_PHI] = phi
+            c[K_SMK] = CORNER_BAND * 4.0 * rho * (1.0 - cphi) if smooth else -1.0
+            c[K_SA], c[K_SB] = 2.0, 3.0
+            sr[2, S_CB] = 0.0
+            sr[3, S_CA] = 0.0
+        x0[e] = xa if up else -1.0
+        last = xe if up else 1.0
+        ncell[e] = int(np.ceil((last - x0[e]) / CELL_WIDTH)) + 1
+        zrange[e, 1] = max(h, 0.0)
+    m = 0
+    for e in range(k):
+        m = max(m, ncell[e])
+    # cells[e, c]: the first segment whose end is not before the cell's start (searchsorted(bx, start, "left")).
+    cells = np.zeros((k, m), np.int64)
+    for e in range(k):
+        nseg = 5 if sh[e] > 0.0 else 3
+        for c in range(ncell[e]):
+            start = x0[e] + CELL_WIDTH * c
+            n = 0
+            for j in range(nseg):
+                if segs[e, j, S_BX] < start:
+                    n += 1
+            cells[e, c] = min(n, nseg - 1)
+    return segs, corners, ncell, x0, cells, zrange
 
 
 # ---------------------------------------------------------------------------------------------------------------
