@@ -74,6 +74,9 @@ N_OUT = 8
 SHOE_REFRESH = 20
 CULL_MARGIN = 1e-6
 
+# Unsigned offsets into the flat orbit table (rows of 4: x, z, tx, tz).
+U1, U2, U3, U4, U5, U6, U7 = (np.uint64(v) for v in range(1, 8))
+
 # Contact states of ``contact``.
 FREE, STICK, SLIP = 0, 1, 2
 
@@ -371,11 +374,15 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
     sg = segs[b]
     cr = cors[b]
+    xb = xis[b]  # this crawler's rows (views): cheaper addressing in the shoe loops
+    ctb = contact[b]
+    cnb = cnrm[b]
     # Culling: every SHOE_REFRESH substeps the shoes' body-frame positions are kept in ``ref``; until the next
     # refresh a shoe is at most ``reach`` from there (the belt moves |u| <= umax; the tabulated orbit's chords are
     # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
     # window is free without interpolating its position (``point_query`` would return at its first test).
     ref = np.empty((n_pts, 2))
+    tf = table.reshape(table.size)  # (x, z, tx, tz) rows, flat (a view)
     # This substep's shoe kinematics, computed in one branch-light pass before the contact pass (independent
     # iterations the processor overlaps): relative position (rx, rz), world height (inf: culled), belt tangent.
     kin = np.empty((n_pts, 5))
@@ -411,13 +418,16 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
                 continue
             j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
-            lx, lz = _orbit_point(table, j, f, g, ox, oz)
+            # Rows j, j + 1 of the flat table: an unsigned offset (no negative-index wrap), constant row stride.
+            o = nb.uint64(j) * U4
+            lx = tf[o] * g + tf[o + U4] * f + ox
+            lz = tf[o + U1] * g + tf[o + U5] * f + oz
             rz = s * lx + c * lz
             kin[i, 0] = c * lx - s * lz
             kin[i, 1] = rz
             kin[i, 2] = z + rz
-            kin[i, 3] = table[j, 2] * g + table[j + 1, 2] * f
-            kin[i, 4] = table[j, 3] * g + table[j + 1, 3] * f
+            kin[i, 3] = tf[o + U2] * g + tf[o + U6] * f
+            kin[i, 4] = tf[o + U3] * g + tf[o + U7] * f
         for i in range(n_pts):
             pz = kin[i, 2]
             if pz >= ztop:
@@ -427,7 +437,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 rz = kin[i, 1]
                 depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, pz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
-                contact[b, i] = FREE
+                ctb[i] = FREE
                 if last:
                     for q in range(N_OUT):
                         out[b, i, q] = 0.0
@@ -436,19 +446,19 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             ltz = kin[i, 4]
             pvx = vx - w * rz + u * (c * ltx - s * ltz)
             pvz = vz + w * rx + u * (s * ltx + c * ltz)
-            xi = xis[b, i]
-            if contact[b, i] != FREE and sg[_seg, S_XIP] != 0.0:
+            xi = xb[i]
+            if ctb[i] != FREE and sg[_seg, S_XIP] != 0.0:
                 # The tangential spring is anchored in the terrain: where the surface under the point turns, keep its
                 # projection on the new tangent (a flat face: factor exactly 1; a sudden 90 deg turn: reset to 0).
-                xi *= cnrm[b, i, 0] * nx + cnrm[b, i, 1] * nz
-            cnrm[b, i, 0] = nx
-            cnrm[b, i, 1] = nz
+                xi *= cnb[i, 0] * nx + cnb[i, 1] * nz
+            cnb[i, 0] = nx
+            cnb[i, 1] = nz
             fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
-                depth, nx, nz, rx, rz, pvx, pvz, xi, contact[b, i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                depth, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
                 fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )  # fmt: skip
-            xis[b, i] = xi
-            contact[b, i] = st
+            xb[i] = xi
+            ctb[i] = st
             if last:
                 _record(out, b, i, fn, ft, nx, nz, depth, xi, x + rx, pz)
 
@@ -487,17 +497,17 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             pvz = vz + w * rx + u * (s * btx + c * btz)
             mus, mud, pexp = corner_surface(cr, sg, cid, nx, nz)
             fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
-                depth, nx, nz, rx, rz, pvx, pvz, xis[b, ie], contact[b, ie], pexp, mus, mud, k, bd, nexp, unit, dt,
+                depth, nx, nz, rx, rz, pvx, pvz, xb[ie], ctb[ie], pexp, mus, mud, k, bd, nexp, unit, dt,
                 fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )  # fmt: skip
-            xis[b, ie] = xi
-            contact[b, ie] = st
+            xb[ie] = xi
+            ctb[ie] = st
             if last:
                 _record(out, b, ie, fn, ft, nx, nz, depth, xi, x + rx, z + rz)
         for q in range(n_edge):
             if not (used >> q) & 1:
                 eslot[b, q] = -1
-                contact[b, n_pts + q] = FREE
+                ctb[n_pts + q] = FREE
                 if last:
                     for r in range(N_OUT):
                         out[b, n_pts + q, r] = 0.0
