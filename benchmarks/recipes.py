@@ -248,8 +248,9 @@ def validation_gaps(n: int, seed: int) -> np.ndarray:
 
 def cmd_select(args) -> None:
     """Model selection on a validation set: every checkpoint of the given runs (one seed's chain of stages) on
-    ``--heights`` x ``--gaps`` random start gaps at the paper's friction on ``--env-id`` (a randomized env draws its
-    worlds from ``--seed`` too, not from the grid's evaluation seed 0); the best (most successes; the later one on
+    ``--heights`` x ``--gaps`` random start gaps at the paper's friction on each ``--env-id`` (a randomized env draws
+    its worlds from ``--seed`` too, not from the grid's evaluation seed 0; several ids: the episodes of all count,
+    e.g. a robust policy must also climb the world without noise); the best (most successes; the later one on
     a tie) is copied into ``--out`` as a run folder (model, statistics, config, a recipe summary whose steps and
     wall time are those of that checkpoint) for ``grid`` to measure on the test grid."""
     from crawler_gym.evaluation.runner import Scenario, run_episodes
@@ -258,20 +259,25 @@ def cmd_select(args) -> None:
     heights = [float(h) for h in args.heights.split(",")]
     gaps = validation_gaps(args.gaps, args.seed)
     scen = [Scenario(h, PAPER_STEP_FRICTION, PAPER_GROUND_FRICTION, float(g)) for h in heights for g in gaps]
+    env_ids = args.env_id or ["CrawlerStep-v0"]
     scores, best = [], None
     for run in (Path(r) for r in args.run):
         cfg = yaml.safe_load((run / "config.yaml").read_text())
-        summ = json.loads((run / "recipe_summary.json").read_text())
+        # A run still training has no recipe summary yet (its selection then names no --init chain).
+        rs = run / "recipe_summary.json"
+        summ = json.loads(rs.read_text()) if rs.is_file() else {}
         prog = json.loads((run / "checkpoints" / "progress.json").read_text())
         for steps, zip_path, vn_path in find_checkpoints(run):
             pol = _checkpoint_policy(cfg, zip_path, vn_path)
-            res = run_episodes(pol, scen, num_envs=len(scen), env_id=args.env_id, seed=args.seed)
-            k = int(res["success"].sum())
+            per_env = {e: int(run_episodes(pol, scen, num_envs=len(scen), env_id=e, seed=args.seed)["success"].sum())
+                       for e in env_ids}  # fmt: skip
+            k = sum(per_env.values())
             rec = prog.get(str(steps))
             wall = rec["wall_time_s"] if isinstance(rec, dict) else rec
-            row = {"run": str(run), "steps": steps, "wall_time_s": wall, "successes": k, "episodes": len(scen)}
+            row = {"run": str(run), "steps": steps, "wall_time_s": wall, "successes": k,
+                   "episodes": len(scen) * len(env_ids), "successes_by_env": per_env}  # fmt: skip
             scores.append(row)
-            print(f"  {run.name} {steps:>9d} steps: {k}/{len(scen)}", flush=True)
+            print(f"  {run.name} {steps:>9d} steps: {k}/{row['episodes']} {per_env}", flush=True)
             if best is None or k >= best[0]["successes"]:
                 best = (row, zip_path, vn_path, cfg, summ)
     assert best is not None, "no checkpoints in the given runs"
@@ -283,7 +289,7 @@ def cmd_select(args) -> None:
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     sel = {"num_timesteps": row["steps"], "wall_time_s": row["wall_time_s"], "init_from": summ.get("init_from"),
            "config_file": summ.get("config_file"), "process_cpu_s": None, "selected_from": row,
-           "validation": {"heights_m": heights, "gaps_m": gaps.tolist(), "seed": args.seed, "env_id": args.env_id,
+           "validation": {"heights_m": heights, "gaps_m": gaps.tolist(), "seed": args.seed, "env_ids": env_ids,
                           "rule": "most successes, the later checkpoint on a tie"}, "scores": scores}  # fmt: skip
     (out / "recipe_summary.json").write_text(json.dumps(sel, indent=1))
     print(f"selected {row['run']} at {row['steps']} steps ({row['successes']}/{row['episodes']}) -> {out}")
@@ -657,7 +663,8 @@ def main(argv=None) -> None:
     sl.add_argument("--heights", default="0.185,0.19,0.195")
     sl.add_argument("--gaps", type=int, default=32)
     sl.add_argument("--seed", type=int, default=20261213)
-    sl.add_argument("--env-id", default="CrawlerStep-v0", help="the env the validation episodes run on")
+    sl.add_argument("--env-id", action="append", help="an env the validation episodes run on (repeatable; "
+                    "default CrawlerStep-v0)")
     a = sub.add_parser("aggregate")
     a.add_argument("--grid", nargs="+", required=True)
     a.add_argument("--out", required=True)
