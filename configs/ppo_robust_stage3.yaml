@@ -9,3 +9,8 @@ env_kwargs:
   failure_penalty: 0.0
   # The robust goals are 175 mm (everything together) and 170 mm (each alone): a band around them.
   step_height_range: [0.15, 0.195]
+# Measured (2 cores shared; docs/results/robustness/final): seed 0 from the default policy ran 33.6M steps in 75 min;
+# its checkpoints on a validation set (170/175/180 mm x 32 random gaps, seed 20261213, on CrawlerStepRandomized-v0
+# AND CrawlerStep-v0: a checkpoint chosen on the randomized world alone climbed 38 % at 175 mm without sensor noise)
+# peak at 15M steps (161/192) = the shipped crawler_step_robust. Seed 1 (stopped at 13M) scored lower in training
+# evals (55-65 % vs 66-77 %); continuing the 23M checkpoint on 165-185 mm only reached 160/192 at best.

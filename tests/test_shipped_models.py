@@ -23,8 +23,10 @@ GUARDS = [
     # the same recipe (stage-2 seed 2, stage-3 seed 0) wait in front of a 100 mm step until the time limit.
     ("ppo_crawler_step", "CrawlerStep-v0", 0.185, 23, "26/26 (docs/results/grid/ppo_crawler_step_default.json)"),
     ("ppo_crawler_step", "CrawlerStep-v0", 0.10, 24, "26/26 (docs/results/grid/ppo_crawler_step_default.json)"),
-    # The robust policy on the nominal world (deterministic); its randomized-world results are in docs/results.
-    ("crawler_step_robust", "CrawlerStep-v0", 0.1725, 24, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
+    # The robust policy on the nominal world (deterministic) near its top, and on the randomized world at the height
+    # of the goal "each perturbation alone >= 80 % at 170 mm" (seed 0: the same 26 draws every run).
+    ("crawler_step_robust", "CrawlerStep-v0", 0.185, 23, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
+    ("crawler_step_robust", "CrawlerStepRandomized-v0", 0.17, 19, "21/26 (seed 0; the previous robust policy 18/26)"),
 ]
 
 

@@ -2,7 +2,7 @@ algo: PPO
 env_id: CrawlerStepRandomized-v0
 env_kwargs:
   step_height_range:
-  - 0.14
+  - 0.15
   - 0.195
   step_mu_d_range:
   - 1.0
@@ -13,6 +13,7 @@ env_kwargs:
   start_gap_range:
   - 0.1
   - 0.35
+  failure_penalty: 0.0
 max_episode_steps: 1000
 n_envs: 64
 seed: 0
