@@ -540,34 +540,44 @@ class BatchSimulator:
 
     def climb_outline(self) -> np.ndarray:
         """(B, K, 2) body-frame belt outline that the climb criterion tests (128 segments of the orbit)."""
-        body = self.orbit.table[:: max(1, (self.orbit.table.shape[0] - 1) // 128), :2]
-        return body[None] + self.body_offset[:, None]
+        return self._outline_sample()[None] + self.body_offset[:, None]
+
+    def _outline_sample(self) -> np.ndarray:
+        """(K, 2) the nominal crawler's outline sample (``climb_outline`` without the per-crawler CG offset)."""
+        return self.orbit.table[:: max(1, (self.orbit.table.shape[0] - 1) // 128), :2]
 
     def climbed(self, tol: float = 0.03) -> np.ndarray:
         """(B,) bool: the ``Trajectory.climbed`` criterion (see ``simulate``)."""
         st = self.state
-        return climb_criterion(self.climb_outline(), st[:, 0], st[:, 1], st[:, 2], st[:, 4], st[:, 5],
-                               self.scen[:, 0], self.scen[:, 1], tol)  # fmt: skip
+        return climb_criterion(self._outline_sample()[None], st[:, 0], st[:, 1], st[:, 2], st[:, 4], st[:, 5],
+                               self.scen[:, 0], self.scen[:, 1], tol, offset=self.body_offset)  # fmt: skip
 
 
-def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: float = 0.03) -> np.ndarray:
-    """(R,) bool: every point of the body-frame ``outline`` ((R, K, 2) or (1, K, 2)) at the poses (x, z, pitch) is
-    beyond the step face and above ``step_height - tol``, level (|pitch| < 6 deg) and settled (|omega| < 0.3 rad/s,
-    |vz| < 0.05 m/s), on a real step (height > 0). Shared by ``BatchSimulator.climbed`` and ``simulate``."""
+def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: float = 0.03,
+                    offset: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """(R,) bool: every point of the body-frame ``outline`` ((R, K, 2) or (1, K, 2), plus ``offset`` (R, 2) if
+    given) at the poses (x, z, pitch) is beyond the step face and above ``step_height - tol``, level (|pitch| < 6 deg)
+    and settled (|omega| < 0.3 rad/s, |vz| < 0.05 m/s), on a real step (height > 0). Shared by
+    ``BatchSimulator.climbed`` and ``simulate``."""
     level = np.abs(pitch) < math.radians(6.0)
     settled = (np.abs(omega) < 0.3) & (np.abs(vz) < 0.05)
     ok = level & settled & (step_height > 0)
     if ok.any():  # a necessary condition first: one outline point beyond the face (cheap, rules out the approach)
-        one = outline[..., 0, :]
+        one = outline[..., 0, :] if offset is None else outline[..., 0, :] + offset
         ok &= x + np.cos(pitch) * one[..., 0] - np.sin(pitch) * one[..., 1] > step_x
-    if not ok.any():  # the full outline test is the costly part: only where the rest can hold
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:  # the full outline test is the costly part: only on the rows where the rest holds
         return ok
-    c, s = np.cos(pitch)[:, None], np.sin(pitch)[:, None]
-    wx = x[:, None] + c * outline[..., 0] - s * outline[..., 1]
-    wz = z[:, None] + s * outline[..., 0] + c * outline[..., 1]
-    beyond = wx.min(axis=1) > step_x
-    on_top = wz.min(axis=1) > step_height - tol
-    return beyond & on_top & ok
+    rows = outline[idx] if outline.shape[0] > 1 else outline
+    if offset is not None:
+        rows = rows + offset[idx, None]
+    c, s = np.cos(pitch[idx])[:, None], np.sin(pitch[idx])[:, None]
+    wx = x[idx, None] + c * rows[..., 0] - s * rows[..., 1]
+    wz = z[idx, None] + s * rows[..., 0] + c * rows[..., 1]
+    ok[idx] = (wx.min(axis=1) > step_x[idx] if np.ndim(step_x) else wx.min(axis=1) > step_x) & (
+        wz.min(axis=1) > (step_height[idx] if np.ndim(step_height) else step_height) - tol
+    )
+    return ok
 
 
 def raise_diverged(status: np.ndarray, what: str = "batch entries") -> None:
