@@ -474,14 +474,6 @@ def cmd_plot_curves(args) -> None:
 SAME_REFERENCE_AS_NONE = ("obs_noise_0.01", "obs_noise_0.03", "latency_60ms", "rand_sensor_noise", "rand_latency")
 
 
-def robustness_worlds():
-    """The suite's worlds (``crawler_gym.evaluation.robustness.default_suite``; its ``all_together`` is
-    CrawlerStepRandomized-v0's ranges on CrawlerStep-v0)."""
-    from crawler_gym.evaluation.robustness import default_suite
-
-    return default_suite()
-
-
 def _world_json(w) -> str:
     """A world's definition as canonical JSON (to tell whether an earlier run's reference is for the same world)."""
     return json.dumps(w.to_dict(), sort_keys=True, default=str)
@@ -492,40 +484,20 @@ def cmd_attribution(args) -> None:
     """Which randomization draws a policy fails on: ``--episodes`` episodes on ``--env-id`` (a randomized env) at
     one step height, random start gaps in the grid's range, the paper's friction; success per quartile of every
     drawn parameter (and per value of the latency), as JSON and a Markdown table."""
-    import gymnasium as gym
-
-    import crawler_gym  # noqa: F401  (registers the env ids)
-    from crawler_gym.evaluation.runner import _outcome
+    from crawler_gym.evaluation.runner import Scenario, run_episodes
     from crawler_gym.evaluation.statistics import wilson_interval
 
     policy, _ = load_run_policy(Path(args.run), args.model)
-    batch, n_batches = 256, -(-args.episodes // 256)
-    env = gym.make_vec(args.env_id, num_envs=batch)
-    rows: list[dict] = []
-    try:
-        for b in range(n_batches):
-            gaps = np.random.default_rng(args.seed + b).uniform(GRID_GAPS[0], GRID_GAPS[-1], batch)
-            opts = [{"step_height": args.height, "start_gap": float(g), "step_friction": PAPER_STEP_FRICTION,
-                     "ground_friction": PAPER_GROUND_FRICTION} for g in gaps]  # fmt: skip
-            obs, info = env.reset(seed=args.seed + b * batch, options=opts)
-            draws = {k[len("rand_"):]: np.asarray(v, dtype=float) for k, v in info.items() if k.startswith("rand_")}
-            if not draws:
-                raise SystemExit(f"--env-id {args.env_id} draws no randomization (no rand_* infos)")
-            active, outcome = np.ones(batch, dtype=bool), np.empty(batch, dtype=object)
-            state, starts = None, np.ones(batch, dtype=bool)
-            while active.any():
-                act, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
-                starts = np.zeros(batch, dtype=bool)
-                obs, _, term, trunc, infos = env.step(np.asarray(act, dtype=np.float32).reshape(batch, 1))
-                ended = (term | trunc) & active
-                for j in np.flatnonzero(ended):
-                    outcome[j] = _outcome(infos["final_info"], j)
-                active &= ~ended
-            rows += [{**{k: float(v[j]) for k, v in draws.items()}, "start_gap": float(gaps[j]), "outcome": outcome[j]}
-                     for j in range(batch)]  # fmt: skip
-    finally:
-        env.close()
-    rows = rows[: args.episodes]
+    batch = 256
+    # Start gaps: one generator per batch of 256 (seed + batch index), reset seeds as run_episodes numbers them.
+    gaps = np.concatenate([np.random.default_rng(args.seed + b).uniform(GRID_GAPS[0], GRID_GAPS[-1], batch)
+                           for b in range(-(-args.episodes // batch))])[: args.episodes]  # fmt: skip
+    scen = [Scenario(args.height, PAPER_STEP_FRICTION, PAPER_GROUND_FRICTION, float(g)) for g in gaps]
+    res = run_episodes(policy, scen, num_envs=batch, env_id=args.env_id, seed=args.seed, draws=True)
+    if not res["draws"]:
+        raise SystemExit(f"--env-id {args.env_id} draws no randomization (no rand_* infos)")
+    rows = [{**{k: float(v[j]) for k, v in res["draws"].items()}, "start_gap": float(gaps[j]),
+             "outcome": res["outcome"][j]} for j in range(len(scen))]  # fmt: skip
     succ = np.array([r["outcome"] == "success" for r in rows])
     table = []
     for name in (k for k in rows[0] if k != "outcome"):
@@ -571,6 +543,7 @@ def cmd_robust(args) -> None:
         ROBUSTNESS_COLUMNS,
         _has_random_draws,
         constant_speed_reference,
+        default_suite,
         run_suite,
         select,
     )
@@ -579,7 +552,8 @@ def cmd_robust(args) -> None:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    worlds = select(robustness_worlds(), args.worlds)  # an unknown name: ValueError naming it and the known ones
+    # The suite's worlds (its all_together is CrawlerStepRandomized-v0's ranges); an unknown name: ValueError.
+    worlds = select(default_suite(), args.worlds)
     heights = [float(h) for h in args.heights.split(",")]
     seeds = [int(x) for x in args.seeds.split(",")]
     policies = []

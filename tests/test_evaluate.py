@@ -322,3 +322,21 @@ def test_refine_adds_heights_inside_a_one_cell_fall(tmp_path, capsys):
     assert h["ci_low_m"] - 2e-5 <= 0.1625 <= h["ci_high_m"] + 2e-5
     assert len(_read(tmp_path / "episodes.csv")) == 7 * 4
     assert "refining the 50 % height at 161.25, 162.50, 163.75 mm" in capsys.readouterr().out
+
+
+def test_run_episodes_returns_each_episodes_randomization_draws():
+    """``draws=True``: the reset infos' draws per scenario, across batches; a draw fixed by a scenario's options
+    comes back as fixed, and the nominal env has none."""
+    from crawler_gym.evaluation.runner import Scenario, run_episodes
+
+    scen = [Scenario(0.10, (1.44, 1.2), (0.6, 0.5), 0.1, {"mass_scale": 0.9} if i == 3 else {}) for i in range(5)]
+    res = run_episodes(ConstantSpeedPolicy(0.3), scen, num_envs=2, env_id="CrawlerStepRandomized-v0", seed=4,
+                       draws=True)  # fmt: skip
+    mass = res["draws"]["mass_scale"]
+    assert mass.shape == (5,) and np.all((mass >= 0.8) & (mass <= 1.2)) and mass[3] == 0.9
+    assert len(set(mass.round(12))) == 5  # every episode its own draw (three batches, seeds 4, 6, 8)
+    again = run_episodes(ConstantSpeedPolicy(0.3), scen, num_envs=2, env_id="CrawlerStepRandomized-v0", seed=4,
+                         draws=True)  # fmt: skip
+    np.testing.assert_array_equal(again["draws"]["mass_scale"], mass)
+    nominal = run_episodes(ConstantSpeedPolicy(0.3), scen[:1], num_envs=1, draws=True)
+    assert nominal["draws"] == {} and "draws" not in run_episodes(ConstantSpeedPolicy(0.3), scen[:1], num_envs=1)

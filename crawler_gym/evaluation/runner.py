@@ -154,6 +154,7 @@ def run_episodes(
     env_kwargs: Mapping[str, Any] | None = None,
     seed: int = 0,
     progress: Any = None,
+    draws: bool = False,
 ) -> dict[str, np.ndarray] | tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Run one episode per scenario on ``gym.make_vec(env_id, num_envs=..., **env_kwargs)``, ``num_envs`` at a
     time (one batched, deterministic ``predict`` per control step), until each ends (success, failure or the
@@ -170,6 +171,8 @@ def run_episodes(
         seed: reset seed of batch ``b``'s sub-env ``i`` is ``seed + b * num_envs + i`` (what the options leave
             random, e.g. sensor noise and randomization draws, comes from it).
         progress: an object with ``update(n)`` told of every finished episode (e.g. a tqdm bar).
+        draws: also return ``draws``, the domain randomization's draws of every episode (the reset infos'
+            ``rand_<name>``, a (n,) float array per name; empty without randomization).
 
     Returns per-scenario arrays ``success`` (bool), ``outcome`` (str, one of ``OUTCOMES``) and ``steps``, and
     with ``record`` also the time series."""
@@ -181,6 +184,7 @@ def run_episodes(
     success = np.zeros(n, dtype=bool)
     outcome = np.empty(n, dtype=object)
     steps = np.zeros(n, dtype=np.int64)
+    drawn: dict[str, np.ndarray] = {}
     trace: dict[str, list] = {k: [] for k in TRACE_KEYS}
     if n == 0:
         result = {"success": success, "outcome": outcome, "steps": steps}
@@ -195,7 +199,9 @@ def run_episodes(
             k = len(ids)
             # Idle sub-envs of the last batch repeat its last scenario; their results are not used.
             opts = [scenarios[i].options() for i in ids] + [scenarios[ids[-1]].options()] * (batch - k)
-            obs, _ = env.reset(seed=int(seed) + b * batch, options=opts)
+            obs, reset_info = env.reset(seed=int(seed) + b * batch, options=opts)
+            for key in (name for name in reset_info if draws and name.startswith("rand_")):
+                drawn.setdefault(key[len("rand_"):], np.full(n, np.nan))[ids] = np.asarray(reset_info[key], float)[:k]
             active = np.zeros(batch, dtype=bool)
             active[:k] = True
             t = 0
@@ -235,6 +241,8 @@ def run_episodes(
     finally:
         env.close()
     result = {"success": success, "outcome": outcome, "steps": steps}
+    if draws:
+        result["draws"] = drawn
     if record is not None:
         return result, {k: np.asarray(v) for k, v in trace.items()}
     return result

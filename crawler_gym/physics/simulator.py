@@ -574,9 +574,8 @@ def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: f
     c, s = np.cos(pitch[idx])[:, None], np.sin(pitch[idx])[:, None]
     wx = x[idx, None] + c * rows[..., 0] - s * rows[..., 1]
     wz = z[idx, None] + s * rows[..., 0] + c * rows[..., 1]
-    ok[idx] = (wx.min(axis=1) > step_x[idx] if np.ndim(step_x) else wx.min(axis=1) > step_x) & (
-        wz.min(axis=1) > (step_height[idx] if np.ndim(step_height) else step_height) - tol
-    )
+    sx, sh = np.broadcast_to(step_x, ok.shape)[idx], np.broadcast_to(step_height, ok.shape)[idx]  # scalars or (R,)
+    ok[idx] = (wx.min(axis=1) > sx) & (wz.min(axis=1) > sh - tol)
     return ok
 
 
