@@ -342,7 +342,7 @@ warnings.filterwarnings(
 )
 
 
-@nb.njit(cache=True, fastmath=_FAST, parallel=True)
+@nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                  feats, cst, out, status):  # fmt: skip
     if status[b] != 0:

@@ -611,7 +611,8 @@ def window_top(segs, lo: int, hi: int) -> float:
     """The highest vertex of segments [lo, hi)."""
     top = -1e300
     for s in range(lo, hi):
-        top = max(top, segs[s, S_AZ], segs[s, S_BZ])
+        su = nb.uint64(s)  # unsigned: no negative-index wrap-around code (lo >= 0)
+        top = max(top, segs[su, S_AZ], segs[su, S_BZ])
     return top
 
 
@@ -625,11 +626,12 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
     # Inside? The non-vertical segment over px gives the height there.
     inside = False
     for s in range(lo, hi):
-        ax = segs[s, S_AX]
-        bx = segs[s, S_BX]
+        su = nb.uint64(s)  # unsigned: no negative-index wrap-around code (lo >= 0)
+        ax = segs[su, S_AX]
+        bx = segs[su, S_BX]
         if ax <= px < bx:
-            az = segs[s, S_AZ]
-            rise = segs[s, S_BZ] - az
+            az = segs[su, S_AZ]
+            rise = segs[su, S_BZ] - az
             if rise == 0.0:
                 # A level segment's height is az exactly ((px - ax) * 0 / (bx - ax) = 0): no division.
                 if pz >= az:
@@ -639,12 +641,12 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
                 # ends it: the general search below would find exactly this (depth |pz - az|, normal (-0, 1)).
                 d = az - pz
                 if (
-                    segs[s, S_CA] < 0.0
-                    and segs[s, S_CB] < 0.0
-                    and segs[s, S_NZ] == 1.0
+                    segs[su, S_CA] < 0.0
+                    and segs[su, S_CB] < 0.0
+                    and segs[su, S_NZ] == 1.0
                     and d * (1.0 + 1e-9) + 1e-9 < min(px - ax, bx - px)
                 ):
-                    return d, segs[s, S_NX], segs[s, S_NZ], s, segs[s, S_MUS], segs[s, S_MUD], segs[s, S_P]
+                    return d, segs[su, S_NX], segs[su, S_NZ], s, segs[su, S_MUS], segs[su, S_MUD], segs[su, S_P]
                 inside = True
             else:
                 inside = pz < az + (px - ax) * rise / (bx - ax)
@@ -658,21 +660,22 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
     vx = vz = 0.0  # offset from the nearest vertex (if a vertex wins)
     vert = False
     for s in range(lo, hi):
-        dx = px - segs[s, S_AX]
-        dz = pz - segs[s, S_AZ]
-        t = dx * segs[s, S_TX] + dz * segs[s, S_TZ]
+        su = nb.uint64(s)
+        dx = px - segs[su, S_AX]
+        dz = pz - segs[su, S_AZ]
+        t = dx * segs[su, S_TX] + dz * segs[su, S_TZ]
         if t <= 0.0:
             d2 = dx * dx + dz * dz
             if d2 < best:
                 best, bs, vert, vx, vz = d2, s, True, dx, dz
-        elif t >= segs[s, S_LEN]:
-            ex = px - segs[s, S_BX]
-            ez = pz - segs[s, S_BZ]
+        elif t >= segs[su, S_LEN]:
+            ex = px - segs[su, S_BX]
+            ez = pz - segs[su, S_BZ]
             d2 = ex * ex + ez * ez
             if d2 < best:
                 best, bs, vert, vx, vz = d2, s, True, ex, ez
         else:
-            d = dx * segs[s, S_NX] + dz * segs[s, S_NZ]
+            d = dx * segs[su, S_NX] + dz * segs[su, S_NZ]
             d2 = d * d
             if d2 < best:
                 best, bs, vert, vx = d2, s, False, d
