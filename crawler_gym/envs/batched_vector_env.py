@@ -104,6 +104,10 @@ class BatchedVectorEnv(VectorEnv):
         self._needs_reset = True
         self._renderer = None
         self._action_shape = (n, 1)
+        # Every sub-env steps (no NEXT_STEP reset pending): read-only, so that no hook can keep and change it.
+        self._all_live = np.ones(n, dtype=bool)
+        self._all_live.flags.writeable = False
+        self._info_layout: tuple[Any, ...] | None = None  # built by the first ``_step_infos`` (``_layout``)
 
     # ----------------------------------------------------------------------------------------------- hooks
     def _make_spaces(self) -> tuple[Any, Any]:
@@ -245,77 +249,116 @@ class BatchedVectorEnv(VectorEnv):
             raise RuntimeError(f"{name}: call reset() before step()")
         act = check_action(actions, self._action_shape)
         mode = self.autoreset_mode
-        if mode == AutoresetMode.DISABLED and self._ended.any():
+        ended = self._ended.any()
+        if mode == AutoresetMode.DISABLED and ended:
             raise RuntimeError(
                 f"{name}: sub-envs {np.flatnonzero(self._ended).tolist()} ended their episodes; "
                 "reset them with reset(options={'reset_mask': mask}) first (autoreset_mode=DISABLED)"
             )
         # NEXT_STEP: the sub-envs that ended in the last step reset now; their actions are ignored (the physics
         # advances them too, one batch, and the reset then overwrites their state).
-        pending = self._ended.copy() if mode == AutoresetMode.NEXT_STEP and self._ended.any() else None
-        active = None if pending is None else ~pending
+        pending = self._ended.copy() if mode == AutoresetMode.NEXT_STEP and ended else None
         task = self.task
-        reward, terminated, success, terms, flags = task.step(act, active=active)
-        live = np.ones(self.num_envs, dtype=bool) if active is None else active
-        self._steps[live] += 1
-        self._after_task_step(live, success)
-        truncated = (self._steps >= self.max_episode_steps) & live
+        if pending is None:  # every sub-env steps: whole-batch operations, no index arrays
+            reward, terminated, success, terms, flags = task.step(act)
+            live = self._all_live
+            self._steps += 1
+            self._after_task_step(live, success)
+            truncated = self._steps >= self.max_episode_steps
+            obs = task.observe([self._rng(i) for i in range(self.num_envs)] if self._noisy else None)
+        else:
+            live = ~pending
+            reward, terminated, success, terms, flags = task.step(act, active=live)
+            self._steps[live] += 1
+            self._after_task_step(live, success)
+            truncated = (self._steps >= self.max_episode_steps) & live
+            obs = np.empty(self.observation_space.shape, dtype=np.float32)
+            stepped = np.flatnonzero(live)
+            if len(stepped):
+                obs[stepped] = task.observe([self._rng(i) for i in stepped] if self._noisy else None, stepped)
         done = terminated | truncated
-        obs = np.empty(self.observation_space.shape, dtype=np.float32)
-        stepped = np.flatnonzero(live)
-        if len(stepped):
-            obs[stepped] = task.observe([self._rng(i) for i in stepped] if self._noisy else None, stepped)
+        blocks = self._info_blocks(success, terms, flags)
         if pending is not None:
-            infos = self._step_infos(success, terms, flags, live)
+            infos = self._step_infos(blocks, live)
             reset = np.flatnonzero(pending)
             self._reset_ids(reset, [{}] * len(reset), obs, infos)
             self._ended[:] = done
         elif mode == AutoresetMode.SAME_STEP:
             # The ended sub-envs' step infos go to final_info; the others report as usual.
-            infos = self._step_infos(success, terms, flags, ~done)
             if done.any():
                 ids = np.flatnonzero(done)
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in ids:
                     final_obs[i] = obs[i].copy()
-                final_info = self._step_infos(success, terms, flags, done)
+                final_info = self._step_infos([b.copy() for b in blocks], done)
+                infos = self._step_infos(blocks, ~done)
                 # Autoreset (SAME_STEP): new scenarios from each sub-env's own generator, no options.
                 self._reset_ids(ids, [{}] * len(ids), obs, infos)
                 infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
                 infos["final_info"], infos["_final_info"] = final_info, done.copy()
+            else:
+                infos = self._step_infos(blocks, live)
         else:  # NEXT_STEP resets them on the next step, DISABLED leaves that to the caller
-            infos = self._step_infos(success, terms, flags, np.ones(self.num_envs, dtype=bool))
+            infos = self._step_infos(blocks, live)
             self._ended[:] = done
         self._obs[:] = obs
         return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
 
-    def _step_infos(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray, mask: np.ndarray) -> dict:
-        """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos."""
-        sim = self.task.sim
-        infos: dict[str, Any] = {}
+    def _layout(self, values: Mapping[str, np.ndarray]) -> tuple[Any, ...]:
+        """How ``_info_blocks`` lays out the step infos: one (rows, num_envs) block per dtype (float64 first, bool
+        second), each key a row; the keys in the single env's info order. Built once per env: the keys of
+        ``episode_values`` and their dtypes are fixed by the config."""
+        keys = ["x_position", "z_position", "pitch", "belt_speed", "time",
+                *(f"reward_{t}" for t in self.REWARD_TERMS), "is_success", *self.FAIL_FLAGS, *values]  # fmt: skip
+        real, flag = np.dtype(np.float64), np.dtype(np.bool_)
+        dtypes = [real] * (5 + len(self.REWARD_TERMS)) + [flag] * (1 + len(self.FAIL_FLAGS))
+        dtypes += [v.dtype for v in values.values()]
+        kinds = list(dict.fromkeys([real, flag, *dtypes]))
+        rows = [[k for k, d in zip(keys, dtypes, strict=True) if d == kind] for kind in kinds]
+        where = {k: (b, r) for b, group in enumerate(rows) for r, k in enumerate(group)}
+        episode = [(k, *where[k]) for k in values]
+        # The order of the infos: key, then its mask, key by key (as SyncVectorEnv adds them).
+        order = [where[k] for k in keys]
+        names = [name for k in keys for name in (k, f"_{k}")]
+        return tuple(values), kinds, [len(g) for g in rows], episode, order, names
+
+    def _info_blocks(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray) -> list[np.ndarray]:
+        """The values of every sub-env's step infos as fresh blocks (``_layout``): a few whole-batch copies
+        instead of one copy per key."""
+        values = self.task.episode_values()
+        layout = self._info_layout
+        if layout is None or layout[0] != tuple(values):
+            layout = self._info_layout = self._layout(values)
+        _, kinds, sizes, episode, _, _ = layout
+        n, sim, nt = self.num_envs, self.task.sim, len(self.REWARD_TERMS)
+        blocks = [np.empty((size, n), dtype=kind) for kind, size in zip(kinds, sizes, strict=True)]
+        real, flag = blocks[0], blocks[1]
+        real[:3] = sim.state[:, :3].T
+        real[3] = sim.belt[:, 1]
+        real[4] = sim.time
+        real[5 : 5 + nt] = terms.T
+        flag[0] = success
+        flag[1 : 1 + flags.shape[1]] = flags.T
+        for key, b, r in episode:
+            blocks[b][r] = values[key]
+        return blocks
+
+    def _step_infos(self, blocks: list[np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+        """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos, from
+        ``_info_blocks`` (taken over: the infos' arrays are rows of them, each key its own row, none shared)."""
         if not mask.any():  # SyncVectorEnv has no key that no sub-env reported
-            return infos
-
-        def put(key: str, values: np.ndarray) -> None:
-            infos[key], infos[f"_{key}"] = values, mask.copy()
-
-        put("x_position", sim.state[:, 0].copy())
-        put("z_position", sim.state[:, 1].copy())
-        put("pitch", sim.state[:, 2].copy())
-        put("belt_speed", sim.belt[:, 1].copy())
-        put("time", sim.time.copy())
-        for k, name in enumerate(self.REWARD_TERMS):
-            put(f"reward_{name}", terms[:, k].copy())
-        put("is_success", success.copy())
-        for k, name in enumerate(self.FAIL_FLAGS):
-            put(name, flags[:, k].copy())
-        for key, values in self.task.episode_values().items():
-            put(key, values.copy())
+            return {}
+        _, _, _, _, order, names = self._info_layout
         if not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
-            for key in list(infos):
-                if not key.startswith("_"):
-                    infos[key][~mask] = 0
-        return infos
+            off = ~mask
+            for b in blocks:
+                b[:, off] = 0
+        masks = np.empty((len(order), self.num_envs), dtype=bool)
+        masks[:] = mask
+        arrays: list[np.ndarray] = [None] * len(names)  # type: ignore[list-item]
+        arrays[0::2] = [blocks[b][r] for b, r in order]
+        arrays[1::2] = masks
+        return dict(zip(names, arrays, strict=True))
 
     # ---------------------------------------------------------------------------------------------- state
     def _indices(self, indices: Sequence[int] | np.ndarray | None) -> np.ndarray:
