@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numba as nb
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -330,15 +331,9 @@ class BatchedVectorEnv(VectorEnv):
         if layout is None or layout[0] != tuple(values):
             layout = self._info_layout = self._layout(values)
         _, kinds, sizes, episode, _, _ = layout
-        n, sim, nt = self.num_envs, self.task.sim, len(self.REWARD_TERMS)
+        n, sim = self.num_envs, self.task.sim
         blocks = [np.empty((size, n), dtype=kind) for kind, size in zip(kinds, sizes, strict=True)]
-        real, flag = blocks[0], blocks[1]
-        real[:3] = sim.state[:, :3].T
-        real[3] = sim.belt[:, 1]
-        real[4] = sim.time
-        real[5 : 5 + nt] = terms.T
-        flag[0] = success
-        flag[1 : 1 + flags.shape[1]] = flags.T
+        _fill_step_infos(sim.state, sim.belt, sim.time, terms, success, flags, blocks[0], blocks[1])
         for key, b, r in episode:
             blocks[b][r] = values[key]
         return blocks
@@ -346,10 +341,11 @@ class BatchedVectorEnv(VectorEnv):
     def _step_infos(self, blocks: list[np.ndarray], mask: np.ndarray) -> dict[str, Any]:
         """The step infos of the sub-envs in ``mask``, as SyncVectorEnv would batch the single env's infos, from
         ``_info_blocks`` (taken over: the infos' arrays are rows of them, each key its own row, none shared)."""
-        if not mask.any():  # SyncVectorEnv has no key that no sub-env reported
+        every = mask is self._all_live
+        if not every and not mask.any():  # SyncVectorEnv has no key that no sub-env reported
             return {}
         _, _, _, _, order, names = self._info_layout
-        if not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
+        if not every and not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
             off = ~mask
             for b in blocks:
                 b[:, off] = 0
@@ -427,3 +423,21 @@ class BatchedVectorEnv(VectorEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+@nb.njit(cache=True)
+def _fill_step_infos(state, belt, time, terms, success, flags, real, flag):
+    """The per-step rows of ``BatchedVectorEnv._info_blocks`` (one call instead of a copy per key): ``real`` rows
+    x, z, pitch, belt speed, time, then the reward terms; ``flag`` rows success, then the failure flags."""
+    nt, nf = terms.shape[1], flags.shape[1]
+    for b in range(state.shape[0]):
+        real[0, b] = state[b, 0]
+        real[1, b] = state[b, 1]
+        real[2, b] = state[b, 2]
+        real[3, b] = belt[b, 1]
+        real[4, b] = time[b]
+        for k in range(nt):
+            real[5 + k, b] = terms[b, k]
+        flag[0, b] = success[b]
+        for k in range(nf):
+            flag[1 + k, b] = flags[b, k]

@@ -181,6 +181,7 @@ from gymnasium import spaces
 from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams, Friction
 from ..physics.geometry import wheels
 from ..physics.parameters import check_range
+from ..physics.simulator import climb_criterion
 from .randomization import DRAW_ORDER, OBS_NAMES, DomainRandomization, RandomizedTaskMixin, parse_draw_option
 
 #: Registered episode limit [steps] (30 s at the default 50 Hz control).
@@ -214,6 +215,9 @@ SCENARIO_KEYS = ("step_height", "step_mu_s", "step_mu_d", "ground_mu_s", "ground
 SC_HEIGHT, SC_STEP_MU_S, SC_STEP_MU_D, SC_GROUND_MU_S, SC_GROUND_MU_D, SC_GAP = range(len(SCENARIO_KEYS))
 #: The ``info`` keys of the domain randomization draws (present when it is enabled), in ``DRAW_ORDER``.
 RAND_KEYS = tuple(f"rand_{name}" for name in DRAW_ORDER)
+#: The scenario columns of ``BatchSimulator.fric``'s (ground, step top, step face) x (mu_s, mu_d).
+_FRICTION_COLUMNS = np.array([[SC_GROUND_MU_S, SC_GROUND_MU_D], [SC_STEP_MU_S, SC_STEP_MU_D],
+                              [SC_STEP_MU_S, SC_STEP_MU_D]])  # fmt: skip
 #: ``climbed()`` tests a 128-point sample of the belt outline; the exact belt (hull of the wheels) lies less than
 #: a millimetre outside that sample, so "exact belt beyond the face minus this margin [m]" is a safe pre-check.
 _BEYOND_MARGIN = 0.01
@@ -397,16 +401,23 @@ def parse_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
 
 def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """(n,) float64 normalised commands from an action of ``shape``: finite values are clipped to [-1, 1]."""
-    try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be a float array of shape {shape}, got {action!r}") from None
+    if isinstance(action, np.ndarray) and action.dtype in _ACTION_DTYPES:
+        a = action  # the clip reads float32 / float64 as they are (float32 -> float64 is exact): no converted copy
+    else:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a float array of shape {shape}, got {action!r}") from None
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got shape {a.shape}: {action!r}")
     out = np.empty(a.size)
     if not _clip_unit(a.reshape(-1), out):
         raise ValueError(f"action must be finite (a normalised belt speed in [-1, 1]), got {action!r}")
     return out
+
+
+#: Action dtypes that ``check_action`` clips without converting them first.
+_ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 @nb.njit(cache=True)
@@ -450,11 +461,32 @@ def _clip32(raw, low, high, out):
 
 
 @nb.njit(cache=True)
+def _observe_clip32(state, belt, cmd, scen, whl, off, inv_umax, raw, low, high, out):
+    """``_observe`` then ``_clip32`` in one call: the observation of crawlers without sensor errors."""
+    _observe(state, belt, cmd, scen, whl, off, inv_umax, raw)
+    _clip32(raw, low, high, out)
+
+
+@nb.njit(cache=True)
+def _command(act, applied, max_speed, umax, last_act, last_cmd, belt):
+    """Store the normalised actions ``act`` (B,) and the observed command (``act * max_speed``, the nominal max
+    speed) and set the belt commands to the ``applied`` fractions (the latency queue's output) of each crawler's
+    own ``umax``."""
+    for b in range(act.shape[0]):
+        last_act[b] = act[b]
+        last_cmd[b] = act[b] * max_speed
+        belt[b, 2] = applied[b] * umax[b]
+
+
+@nb.njit(cache=True)
 def _assess(state, scen, status, whl, off, act, prev, x_start, weights, max_pitch, max_backoff, terms, flags,
-            reward):  # fmt: skip
+            reward, success):  # fmt: skip
     """Per crawler: reward terms (forward, height, ctrl, success = 0, failure), reward and flags (climb candidate,
     tipped, backed off, diverged, failed) as if not climbed (``CrawlerStepTask.step`` corrects climbed rows);
-    updates ``prev`` (B, 2) to the current CG. ``weights``: forward, height, ctrl, success, failure."""
+    updates ``prev`` (B, 2) to the current CG and clears ``success``. ``weights``: forward, height, ctrl, success,
+    failure. Returns the numbers of climb candidates and of diverged crawlers (what needs more work)."""
+    candidates = 0
+    diverged = 0
     for b in range(state.shape[0]):
         x, z, th = state[b, 0], state[b, 1], state[b, 2]
         terms[b, 0] = weights[0] * (x - prev[b, 0])
@@ -474,6 +506,10 @@ def _assess(state, scen, status, whl, off, act, prev, x_start, weights, max_pitc
         flags[b, 4] = flags[b, 1] or flags[b, 2] or flags[b, 3]
         terms[b, 4] = -weights[4] if flags[b, 4] else 0.0
         reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2] + terms[b, 4]
+        success[b] = False
+        candidates += flags[b, 0]
+        diverged += flags[b, 3]
+    return candidates, diverged
 
 
 def generator_state(rng: np.random.Generator | None) -> dict[str, Any] | None:
@@ -562,9 +598,19 @@ class CrawlerStepTask(RandomizedTaskMixin):
         randomization ``draws`` (len(ids), len(DRAW_ORDER); default nominal) applied."""
         sim = self.sim
         ids = np.asarray(ids, dtype=int).reshape(-1)
-        for i, row in zip(ids, rows, strict=True):
-            sim.set_friction((row[SC_GROUND_MU_S], row[SC_GROUND_MU_D]), (row[SC_STEP_MU_S], row[SC_STEP_MU_D]),
-                             idx=[int(i)])  # fmt: skip
+        rows = np.asarray(rows, dtype=float)
+        if len(rows) != len(ids):
+            raise ValueError(f"reset: rows must have one scenario per id ({len(ids)}), got {len(rows)}")
+        # The frictions as ``BatchSimulator.set_friction`` writes them (ground; step top and face alike), for all
+        # rows at once: ``place`` below packs the step terrains of ``ids`` from them (one packing, not one per row
+        # and then another). Validated as ``set_friction`` does; the per-row message only where a pair is bad.
+        pairs = rows[:, _FRICTION_COLUMNS]
+        mu_s, mu_d = pairs[..., 0], pairs[..., 1]
+        if not np.all((mu_d >= 0.0) & (mu_d <= mu_s) & (mu_s <= 5.0)):
+            for ground, step in pairs[:, :2]:
+                Friction.coerce(ground, "ground_friction")
+                Friction.coerce(step, "step_friction")
+        sim.fric[ids] = pairs
         if draws is not None:
             self._apply_draws(ids, np.asarray(draws, dtype=float))
         # The start gap is measured from the belt's front-most point: the nominal one, shifted by the body offset.
@@ -626,6 +672,11 @@ class CrawlerStepTask(RandomizedTaskMixin):
         of the j-th returned row (needed if ``noisy``: 9 normals per row, one per component). The episode's bias
         is added too; both before the clip to the observation bounds."""
         sim = self.sim
+        if ids is None and not self.noisy and not self.randomized:  # nothing to add before the clip: one call
+            out = np.empty(self._raw.shape, dtype=np.float32)
+            _observe_clip32(sim.state, sim.belt, self._cmd, sim.scen, self.wheels, self.offset, 1.0 / self.max_speed,
+                            self._raw, OBS_LOW, OBS_HIGH, out)  # fmt: skip
+            return out
         _observe(sim.state, sim.belt, self._cmd, sim.scen, self.wheels, self.offset, 1.0 / self.max_speed, self._raw)
         raw = self._raw if ids is None else self._raw[ids]
         self._sensor_errors(raw, rngs, ids)
@@ -653,31 +704,33 @@ class CrawlerStepTask(RandomizedTaskMixin):
         (B, 3) as in ``FAIL_FLAGS`` (reused buffers: copy what you keep)."""
         sim = self.sim
         c = self.config
-        self._act[:] = act
-        self._cmd[:] = self._act * self.max_speed
-        applied = self._actuate(self._act)  # the latency queue
         # Validated and clipped by check_action, so the command is within each crawler's max_speed (a fraction of
         # it: what set_command checks); for the nominal crawler the same product as the observed command.
-        sim.belt[:, 2] = applied * self.umax
+        _command(act, self._actuate(act), self.max_speed, self.umax, self._act, self._cmd, sim.belt)
         sim.advance(c.frame_skip, check=False)  # a diverged crawler fails its episode instead of raising
-        terms, flags, reward = self._terms, self._flags, self._reward
-        _assess(sim.state, sim.scen, sim.status, self.wheels, self.offset, self._act, self.prev, self.x_start,
-                self._weights, self._max_pitch, c.max_backoff, terms, flags, reward)  # fmt: skip
+        terms, flags, reward, success = self._terms, self._flags, self._reward, self._success
+        candidates, diverged = _assess(sim.state, sim.scen, sim.status, self.wheels, self.offset, self._act,
+                                       self.prev, self.x_start, self._weights, self._max_pitch, c.max_backoff, terms,
+                                       flags, reward, success)  # fmt: skip
         if active is not None:
             idle = ~active
             terms[idle] = 0.0
             flags[idle] = False
             reward[idle] = 0.0
-        success = self._success
-        success[:] = False
-        if flags[:, 0].any():  # the climb criterion is costly: only where the belt may be past the face
-            success[:] = flags[:, 0] & sim.climbed()
+        # The climb criterion (``BatchSimulator.climbed``) is costly: only on the rows where the whole belt may be
+        # past the face, the same test row by row.
+        sel = np.flatnonzero(flags[:, 0]) if candidates else ()
+        if len(sel):
+            st = sim.state
+            success[sel] = climb_criterion(sim._outline_sample()[None], st[sel, 0], st[sel, 1], st[sel, 2],
+                                           st[sel, 4], st[sel, 5], sim.scen[sel, 0], sim.scen[sel, 1],
+                                           offset=sim.body_offset[sel])  # fmt: skip
             if success.any():
                 flags[success, 4] = False  # success wins over a simultaneous failure
                 terms[success, 3] = c.success_reward
                 terms[success, 4] = 0.0
                 reward[success] = terms[success, :4].sum(axis=1)
-        if flags[:, 3].any():
+        if diverged and flags[:, 3].any():
             bad = np.flatnonzero(flags[:, 3]).tolist()
             gym.logger.warn(f"CrawlerStep: diverged (non-finite physics state or impossible energy) in batch "
                             f"entries {bad}; ending their episodes")  # fmt: skip

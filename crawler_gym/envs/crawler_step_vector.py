@@ -110,8 +110,8 @@ class CrawlerStepVectorEnv(BatchedVectorEnv):
 
     def _reset_scenarios(self, ids: np.ndarray, options: Sequence[dict[str, Any]]) -> None:
         task = self.task
-        drawn = [task.draw(self._rng(i), o) for i, o in zip(ids, options, strict=True)]
-        task.reset(ids, np.stack([row for row, _ in drawn]), np.stack([d for _, d in drawn]))
+        rows, draws = zip(*(task.draw(self._rng(i), o) for i, o in zip(ids, options, strict=True)), strict=True)
+        task.reset(ids, np.array(rows), np.array(draws))
 
     def _render_frame(self, i: int) -> np.ndarray:
         return self._renderer.render(self.task.sim, i)

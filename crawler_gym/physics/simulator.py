@@ -12,6 +12,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import replace
 
+import numba as nb
 import numpy as np
 
 from . import kernel
@@ -78,6 +79,22 @@ class ImplausibleStateError(DivergenceError):
 class EdgeSlotsExceededError(RuntimeError):
     """Raised when more convex terrain corners touched a crawler's belt at once than it has edge slots (``status``
     3; the crawler is frozen). Use ``BatchSimulator(edge_slots=...)``."""
+
+
+@nb.njit(cache=True)
+def _differ(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two float arrays of one shape differ anywhere, as their bytes would (the per-step stale test of
+    ``advance``: one compiled pass instead of four byte copies): 0.0 and -0.0 differ, NaN equals NaN (any
+    payload)."""
+    fa, fb = a.ravel(), b.ravel()  # views (no copies) of the C-contiguous arrays of ``__init__``
+    for i in range(fa.size):
+        x, y = fa[i], fb[i]
+        if x != y:
+            if x == x or y == y:  # not both NaN
+                return True
+        elif math.copysign(1.0, x) != math.copysign(1.0, y):
+            return True
+    return False
 
 
 def _as_batch(value, batch: int, name: str) -> np.ndarray:
@@ -422,7 +439,7 @@ class BatchSimulator:
         if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
             raise ValueError(f"n_substeps must be an int >= 1, got {n_substeps!r}")
         fn = kernel.advance_parallel if self.batch_size >= PARALLEL_MIN_BATCH else kernel.advance_serial
-        if self.scen.tobytes() != self._key_scen.tobytes() or self.fric.tobytes() != self._key_fric.tobytes():
+        if _differ(self.scen, self._key_scen) or _differ(self.fric, self._key_fric):
             # scen / fric written directly (e.g. a restored env state): pack those step terrains again
             rows = (self.scen != self._key_scen).any(axis=1) | (self.fric != self._key_fric).any(axis=(1, 2))
             stale = [int(i) for i in np.flatnonzero(rows)]
