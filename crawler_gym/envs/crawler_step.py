@@ -480,11 +480,12 @@ def _command(act, applied, max_speed, umax, last_act, last_cmd, belt):
 
 @nb.njit(cache=True)
 def _assess(state, scen, status, whl, off, act, prev, x_start, weights, max_pitch, max_backoff, terms, flags,
-            reward, success):  # fmt: skip
+            reward, success, terminated):  # fmt: skip
     """Per crawler: reward terms (forward, height, ctrl, success = 0, failure), reward and flags (climb candidate,
     tipped, backed off, diverged, failed) as if not climbed (``CrawlerStepTask.step`` corrects climbed rows);
-    updates ``prev`` (B, 2) to the current CG and clears ``success``. ``weights``: forward, height, ctrl, success,
-    failure. Returns the numbers of climb candidates and of diverged crawlers (what needs more work)."""
+    updates ``prev`` (B, 2) to the current CG, clears ``success`` and sets ``terminated`` to the failures.
+    ``weights``: forward, height, ctrl, success, failure. Returns the numbers of climb candidates and of diverged
+    crawlers (what needs more work)."""
     candidates = 0
     diverged = 0
     for b in range(state.shape[0]):
@@ -507,6 +508,7 @@ def _assess(state, scen, status, whl, off, act, prev, x_start, weights, max_pitc
         terms[b, 4] = -weights[4] if flags[b, 4] else 0.0
         reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2] + terms[b, 4]
         success[b] = False
+        terminated[b] = flags[b, 4]
         candidates += flags[b, 0]
         diverged += flags[b, 3]
     return candidates, diverged
@@ -564,6 +566,7 @@ class CrawlerStepTask(RandomizedTaskMixin):
         self._flags = np.zeros((self.num, 5), dtype=np.bool_)
         self._reward = np.zeros(self.num)
         self._success = np.zeros(self.num, dtype=np.bool_)
+        self._terminated = np.zeros(self.num, dtype=np.bool_)  # success or failure
         self._act = np.zeros(self.num)  # last normalised action
         self._cmd = np.zeros(self.num)  # last command sent [m/s at the nominal max speed]
         # Domain randomization (draws, latency queue, per-crawler physics): RandomizedTaskMixin. Sensor noise std
@@ -708,15 +711,17 @@ class CrawlerStepTask(RandomizedTaskMixin):
         # it: what set_command checks); for the nominal crawler the same product as the observed command.
         _command(act, self._actuate(act), self.max_speed, self.umax, self._act, self._cmd, sim.belt)
         sim.advance(c.frame_skip, check=False)  # a diverged crawler fails its episode instead of raising
-        terms, flags, reward, success = self._terms, self._flags, self._reward, self._success
+        terms, flags, reward = self._terms, self._flags, self._reward
+        success, terminated = self._success, self._terminated
         candidates, diverged = _assess(sim.state, sim.scen, sim.status, self.wheels, self.offset, self._act,
                                        self.prev, self.x_start, self._weights, self._max_pitch, c.max_backoff, terms,
-                                       flags, reward, success)  # fmt: skip
+                                       flags, reward, success, terminated)  # fmt: skip
         if active is not None:
             idle = ~active
             terms[idle] = 0.0
             flags[idle] = False
             reward[idle] = 0.0
+            terminated[idle] = False
         # The climb criterion (``BatchSimulator.climbed``) is costly: only on the rows where the whole belt may be
         # past the face, the same test row by row.
         sel = np.flatnonzero(flags[:, 0]) if candidates else ()
@@ -730,11 +735,12 @@ class CrawlerStepTask(RandomizedTaskMixin):
                 terms[success, 3] = c.success_reward
                 terms[success, 4] = 0.0
                 reward[success] = terms[success, :4].sum(axis=1)
+                terminated[success] = True
         if diverged and flags[:, 3].any():
             bad = np.flatnonzero(flags[:, 3]).tolist()
             gym.logger.warn(f"CrawlerStep: diverged (non-finite physics state or impossible energy) in batch "
                             f"entries {bad}; ending their episodes")  # fmt: skip
-        return reward, success | flags[:, 4], success, terms, flags[:, 1:4]
+        return reward, terminated, success, terms, flags[:, 1:4]
 
     def step_info(self, i: int, success: np.ndarray, terms: np.ndarray, flags: np.ndarray) -> dict[str, Any]:
         """The single-env ``info`` of crawler ``i`` after ``step``."""

@@ -82,10 +82,15 @@ class EdgeSlotsExceededError(RuntimeError):
 
 
 @nb.njit(cache=True)
-def _differ(a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether two float arrays of one shape differ anywhere, as their bytes would (the per-step stale test of
-    ``advance``: one compiled pass instead of four byte copies): 0.0 and -0.0 differ, NaN equals NaN (any
-    payload)."""
+def _differ(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> bool:
+    """Whether float arrays ``a`` and ``b`` (or ``c`` and ``d``) of one shape differ anywhere, as their bytes would
+    (the per-step stale test of ``advance``: one compiled pass instead of four byte copies): 0.0 and -0.0 differ,
+    NaN equals NaN (any payload)."""
+    return _differ_pair(a, b) or _differ_pair(c, d)
+
+
+@nb.njit(cache=True)
+def _differ_pair(a: np.ndarray, b: np.ndarray) -> bool:
     fa, fb = a.ravel(), b.ravel()  # views (no copies) of the C-contiguous arrays of ``__init__``
     for i in range(fa.size):
         x, y = fa[i], fb[i]
@@ -439,7 +444,7 @@ class BatchSimulator:
         if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
             raise ValueError(f"n_substeps must be an int >= 1, got {n_substeps!r}")
         fn = kernel.advance_parallel if self.batch_size >= PARALLEL_MIN_BATCH else kernel.advance_serial
-        if _differ(self.scen, self._key_scen) or _differ(self.fric, self._key_fric):
+        if _differ(self.scen, self._key_scen, self.fric, self._key_fric):
             # scen / fric written directly (e.g. a restored env state): pack those step terrains again
             rows = (self.scen != self._key_scen).any(axis=1) | (self.fric != self._key_fric).any(axis=(1, 2))
             stale = [int(i) for i in np.flatnonzero(rows)]
