@@ -349,8 +349,11 @@ class BatchedVectorEnv(VectorEnv):
             off = ~mask
             for b in blocks:
                 b[:, off] = 0
-        masks = np.empty((len(order), self.num_envs), dtype=bool)
-        masks[:] = mask
+        if every:
+            masks = np.ones((len(order), self.num_envs), dtype=bool)
+        else:
+            masks = np.empty((len(order), self.num_envs), dtype=bool)
+            masks[:] = mask
         arrays: list[np.ndarray] = [None] * len(names)  # type: ignore[list-item]
         arrays[0::2] = [blocks[b][r] for b, r in order]
         arrays[1::2] = masks
@@ -429,15 +432,17 @@ class BatchedVectorEnv(VectorEnv):
 def _fill_step_infos(state, belt, time, terms, success, flags, real, flag):
     """The per-step rows of ``BatchedVectorEnv._info_blocks`` (one call instead of a copy per key): ``real`` rows
     x, z, pitch, belt speed, time, then the reward terms; ``flag`` rows success, then the failure flags."""
-    nt, nf = terms.shape[1], flags.shape[1]
-    for b in range(state.shape[0]):
-        real[0, b] = state[b, 0]
-        real[1, b] = state[b, 1]
-        real[2, b] = state[b, 2]
+    n = state.shape[0]
+    for k in range(3):  # row by row: each row written in order
+        for b in range(n):
+            real[k, b] = state[b, k]
+    for b in range(n):
         real[3, b] = belt[b, 1]
         real[4, b] = time[b]
-        for k in range(nt):
-            real[5 + k, b] = terms[b, k]
         flag[0, b] = success[b]
-        for k in range(nf):
+    for k in range(terms.shape[1]):
+        for b in range(n):
+            real[5 + k, b] = terms[b, k]
+    for k in range(flags.shape[1]):
+        for b in range(n):
             flag[1 + k, b] = flags[b, k]
