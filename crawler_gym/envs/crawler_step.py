@@ -468,6 +468,36 @@ def _observe_clip32(state, belt, cmd, scen, whl, off, inv_umax, raw, low, high, 
 
 
 @nb.njit(cache=True)
+def _write_frictions(rows, ids, fric):
+    """``fric[ids[j]]`` = (ground, step top, step face) (mu_s, mu_d) pairs of scenario ``rows[j]`` (the step's pair
+    for top and face), if every pair has 0 <= mu_d <= mu_s <= 5 (``Friction``'s ranges); else False, none written."""
+    for j in range(rows.shape[0]):
+        if not (0.0 <= rows[j, SC_GROUND_MU_D] <= rows[j, SC_GROUND_MU_S] <= 5.0
+                and 0.0 <= rows[j, SC_STEP_MU_D] <= rows[j, SC_STEP_MU_S] <= 5.0):  # fmt: skip
+            return False
+    for j in range(rows.shape[0]):
+        i = ids[j]
+        fric[i, 0, 0], fric[i, 0, 1] = rows[j, SC_GROUND_MU_S], rows[j, SC_GROUND_MU_D]
+        for k in (1, 2):
+            fric[i, k, 0], fric[i, k, 1] = rows[j, SC_STEP_MU_S], rows[j, SC_STEP_MU_D]
+    return True
+
+
+@nb.njit(cache=True)
+def _start_episodes(ids, rows, state, last_act, last_cmd, scenario, x_start, prev):
+    """The task's bookkeeping of crawlers ``ids`` placed at the start of scenarios ``rows``: nothing sent yet, the
+    scenario, the start and the last CG position."""
+    for j in range(ids.shape[0]):
+        i = ids[j]
+        last_act[i] = 0.0
+        last_cmd[i] = 0.0
+        scenario[i, :] = rows[j, :]
+        x_start[i] = state[i, 0]
+        prev[i, 0] = state[i, 0]
+        prev[i, 1] = state[i, 1]
+
+
+@nb.njit(cache=True)
 def _command(act, applied, max_speed, umax, last_act, last_cmd, belt):
     """Store the normalised actions ``act`` (B,) and the observed command (``act * max_speed``, the nominal max
     speed) and set the belt commands to the ``applied`` fractions (the latency queue's output) of each crawler's
@@ -602,29 +632,24 @@ class CrawlerStepTask(RandomizedTaskMixin):
         sim = self.sim
         ids = np.asarray(ids, dtype=int).reshape(-1)
         rows = np.asarray(rows, dtype=float)
-        if len(rows) != len(ids):
-            raise ValueError(f"reset: rows must have one scenario per id ({len(ids)}), got {len(rows)}")
+        if rows.shape != (len(ids), len(SCENARIO_KEYS)):
+            raise ValueError(f"reset: rows must have the shape ({len(ids)}, {len(SCENARIO_KEYS)}), got {rows.shape}")
         # The frictions as ``BatchSimulator.set_friction`` writes them (ground; step top and face alike), for all
         # rows at once: ``place`` below packs the step terrains of ``ids`` from them (one packing, not one per row
         # and then another). Validated as ``set_friction`` does; the per-row message only where a pair is bad.
-        pairs = rows[:, _FRICTION_COLUMNS]
-        mu_s, mu_d = pairs[..., 0], pairs[..., 1]
-        if not np.all((mu_d >= 0.0) & (mu_d <= mu_s) & (mu_s <= 5.0)):
+        if not _write_frictions(rows, ids, sim.fric):
+            pairs = rows[:, _FRICTION_COLUMNS]
             for ground, step in pairs[:, :2]:
                 Friction.coerce(ground, "ground_friction")
                 Friction.coerce(step, "step_friction")
-        sim.fric[ids] = pairs
+            sim.fric[ids] = pairs
         if draws is not None:
             self._apply_draws(ids, np.asarray(draws, dtype=float))
         # The start gap is measured from the belt's front-most point: the nominal one, shifted by the body offset.
         front = self.front_body + self.offset[ids, 0]
         sim.place(step_x=front + rows[:, SC_GAP], step_height=rows[:, SC_HEIGHT], idx=ids, x0=0.0)
-        self._act[ids] = 0.0
-        self._cmd[ids] = 0.0
         self._reset_randomization(ids)
-        self.scenario[ids] = rows
-        self.x_start[ids] = sim.state[ids, 0]
-        self.prev[ids] = sim.state[ids, :2]
+        _start_episodes(ids, rows, sim.state, self._act, self._cmd, self.scenario, self.x_start, self.prev)
 
     # ---------------------------------------------------------------------------------------------- state
     def get_state(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
