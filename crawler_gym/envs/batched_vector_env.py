@@ -108,7 +108,7 @@ class BatchedVectorEnv(VectorEnv):
         # Every sub-env steps (no NEXT_STEP reset pending): read-only, so that no hook can keep and change it.
         self._all_live = np.ones(n, dtype=bool)
         self._all_live.flags.writeable = False
-        self._info_layout: tuple[Any, ...] | None = None  # built by the first ``_step_infos`` (``_layout``)
+        self._info_layout: tuple[Any, ...] | None = None  # built by the first ``_info_blocks`` (``_layout``)
 
     # ----------------------------------------------------------------------------------------------- hooks
     def _make_spaces(self) -> tuple[Any, Any]:

@@ -470,8 +470,11 @@ def _observe_clip32(state, belt, cmd, scen, whl, off, inv_umax, raw, low, high, 
 @nb.njit(cache=True)
 def _write_frictions(rows, ids, fric):
     """``fric[ids[j]]`` = (ground, step top, step face) (mu_s, mu_d) pairs of scenario ``rows[j]`` (the step's pair
-    for top and face), if every pair has 0 <= mu_d <= mu_s <= 5 (``Friction``'s ranges); else False, none written."""
+    for top and face), if every id indexes ``fric`` and every pair has 0 <= mu_d <= mu_s <= 5 (``Friction``'s
+    ranges); else False, none written."""
     for j in range(rows.shape[0]):
+        if not 0 <= ids[j] < fric.shape[0]:  # compiled code does not check its indices
+            return False
         if not (0.0 <= rows[j, SC_GROUND_MU_D] <= rows[j, SC_GROUND_MU_S] <= 5.0
                 and 0.0 <= rows[j, SC_STEP_MU_D] <= rows[j, SC_STEP_MU_S] <= 5.0):  # fmt: skip
             return False
@@ -638,6 +641,7 @@ class CrawlerStepTask(RandomizedTaskMixin):
         # rows at once: ``place`` below packs the step terrains of ``ids`` from them (one packing, not one per row
         # and then another). Validated as ``set_friction`` does; the per-row message only where a pair is bad.
         if not _write_frictions(rows, ids, sim.fric):
+            sim._ids(ids)  # raises for an id out of range, as set_friction did
             pairs = rows[:, _FRICTION_COLUMNS]
             for ground, step in pairs[:, :2]:
                 Friction.coerce(ground, "ground_friction")
