@@ -342,6 +342,8 @@ warnings.filterwarnings(
 )
 
 
+# error_model "numpy": no zero-divisor checks (a zero divisor gives inf / NaN, which the finiteness check below flags
+# as NON_FINITE, instead of an exception out of the compiled loop).
 @nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                  feats, cst, out, status):  # fmt: skip
