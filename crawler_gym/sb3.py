@@ -41,11 +41,13 @@ from .envs.crawler_step import MAX_EPISODE_STEPS
 from .envs.crawler_step_vector import CrawlerStepVectorEnv
 
 
-def _unbatch(infos: dict[str, Any], n: int, skip: tuple[str, ...] = ()) -> list[dict[str, Any]]:
-    """A gymnasium vector info dict (arrays with ``_key`` masks) as ``n`` per-env dicts of Python scalars."""
+def _unbatch(infos: dict[str, Any], n: int, skip: tuple[str, ...] = (),
+             keep: frozenset[str] | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """A gymnasium vector info dict (arrays with ``_key`` masks) as ``n`` per-env dicts of Python scalars; ``keep``:
+    only these keys (None: all)."""
     out: list[dict[str, Any]] = [{} for _ in range(n)]
     for key, value in infos.items():
-        if key.startswith("_") or key in skip:
+        if key.startswith("_") or key in skip or (keep is not None and key not in keep):
             continue
         mask = infos.get(f"_{key}")
         if isinstance(value, dict):
@@ -68,6 +70,10 @@ class CrawlerVecEnv(VecEnv):
         env_id: a registered crawler_gym id with a native vector env (e.g. ``"CrawlerStepRandomized-v0"``,
             ``"CrawlerStairs-v0"``): its registered kwargs apply, ``env_kwargs`` override them. Default: the plain
             ``CrawlerStepVectorEnv`` (``CrawlerStep-v0``).
+        info_keys: the native env's info keys that the per-env step infos carry (besides SB3's
+            ``terminal_observation`` and ``TimeLimit.truncated``); None: all of them. Per-env dicts of every key
+            (~20 Python scalars each) cost ~0.5 ms a step at 256 envs, a third of the physics; ``training.train``
+            passes the keys its callbacks read. Reset infos always carry every key.
         env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges,
             ``randomization``, ``autoreset_mode``, ...).
     """
@@ -79,8 +85,12 @@ class CrawlerVecEnv(VecEnv):
         max_episode_steps: int | None = None,
         env: CrawlerStepVectorEnv | None = None,
         env_id: str | None = None,
+        info_keys: Sequence[str] | None = None,
         **env_kwargs: Any,
     ) -> None:
+        if info_keys is not None and (isinstance(info_keys, str) or not all(isinstance(k, str) for k in info_keys)):
+            raise ValueError(f"info_keys must be a sequence of info key names or None, got {info_keys!r}")
+        self._info_keys = None if info_keys is None else frozenset(info_keys)
         if env is None and env_id is not None:
             env = _make_native(env_id, num_envs, max_episode_steps, env_kwargs)
         self.venv = env if env is not None else CrawlerStepVectorEnv(
@@ -118,15 +128,17 @@ class CrawlerVecEnv(VecEnv):
         self._actions = None
         dones = terminated | truncated
         n = self.num_envs
-        step_infos = _unbatch(infos, n, skip=("final_obs",))
+        step_infos = _unbatch(infos, n, skip=("final_obs",), keep=self._info_keys)
         if not dones.any():
             for info in step_infos:
                 info["TimeLimit.truncated"] = False
             return obs, rewards.astype(np.float32), dones, step_infos
         if "final_info" in infos:  # SAME_STEP: the native env has reset the ended sub-envs already
-            final = _unbatch(infos["final_info"], n)
+            final = _unbatch(infos["final_info"], n, keep=self._info_keys)
             final_obs = infos["final_obs"]
-            new_reset_infos = step_infos
+            # the reset infos of the new episodes are in this step's infos: with every key (info_keys selects
+            # the step infos only)
+            new_reset_infos = step_infos if self._info_keys is None else _unbatch(infos, n, skip=("final_obs",))
         else:  # NEXT_STEP / DISABLED: this step's infos are the ended episodes' last; reset those sub-envs now
             final, final_obs = step_infos, obs.copy()
             obs, reset_info = self.venv.reset(options={"reset_mask": dones.copy()})

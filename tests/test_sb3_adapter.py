@@ -51,6 +51,30 @@ def test_terminal_observation_and_time_limit_on_dones():
     assert seen == {"fail": True, "trunc": True}
 
 
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_info_keys_select_the_step_infos(mode):
+    """``info_keys``: the per-env step infos (also at an episode's end) carry only those keys besides SB3's; the
+    values are those of the full infos; reset infos keep every key."""
+    kw = {"num_envs": 3, "seed": 1, "max_episode_steps": 30, "autoreset_mode": mode}
+    full, lean = CrawlerVecEnv(**kw), CrawlerVecEnv(info_keys=("is_success", "pitch"), **kw)
+    full.reset(), lean.reset()
+    actions = np.array([[-1.0], [0.0], [0.5]], np.float32)
+    ends = 0
+    for _ in range(31):
+        *_, dones, infos_full = full.step(actions)
+        *_, dones_lean, infos_lean = lean.step(actions)
+        assert np.array_equal(dones, dones_lean)
+        for i, (a, b) in enumerate(zip(infos_full, infos_lean, strict=True)):
+            sb3 = {"TimeLimit.truncated", "terminal_observation"} if dones[i] else {"TimeLimit.truncated"}
+            assert set(b) == {"is_success", "pitch"} | sb3
+            assert all(np.array_equal(b[k], a[k]) for k in b)
+            ends += int(dones[i])
+    assert ends >= 3  # every env ended an episode: final infos were checked too
+    assert set(lean.reset_infos[0]) >= {"step_height", "start_gap"}
+    with pytest.raises(ValueError, match="info_keys must be a sequence"):
+        CrawlerVecEnv(num_envs=1, info_keys="is_success")
+
+
 def test_is_success_passes_through():
     venv = CrawlerVecEnv(num_envs=2, seed=0)
     venv.set_options({"step_height": 0.11})

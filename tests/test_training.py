@@ -413,6 +413,9 @@ def test_env_ids_come_from_the_registry(tmp_path):
     venv = train.make_env(cfg, 2, seed=0)
     native = venv.venv.venv
     assert native.config.step_height_range == (0.11, 0.12) and native.max_episode_steps == 400
+    venv.reset()
+    _, _, _, infos = venv.step(np.zeros((2, 1), np.float32))
+    assert set(infos[0]) == {"is_success", "TimeLimit.truncated"}  # TRAIN_INFO_KEYS (no curriculum: no level)
     venv.close()
     venv = train.make_env(cfg, 2, seed=0, env_kwargs={"step_height_range": [0.15, 0.16]})  # config over registry
     assert venv.venv.venv.config.step_height_range == (0.15, 0.16)

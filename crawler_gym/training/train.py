@@ -144,6 +144,11 @@ def _plain(value: Any) -> Any:
 
 
 # -------------------------------------------------------------------------------------------------------- envs
+#: The step info keys training reads: VecMonitor's and EvalCallback's ``is_success``, the curriculum logger's
+#: ``level``. Per-env dicts of all ~20 keys would cost ~0.5 ms a step at 256 envs (``CrawlerVecEnv(info_keys=...)``).
+TRAIN_INFO_KEYS = ("is_success", "level")
+
+
 def make_env(cfg: Mapping[str, Any], n_envs: int, seed: int | None, env_kwargs: Mapping[str, Any] | None = None):
     """``VecMonitor(CrawlerVecEnv)`` over ``n_envs`` crawlers of ``cfg["env_id"]`` (its registered vector entry point
     with the registered kwargs under ``env_kwargs``): one physics batch, episode statistics for the logger."""
@@ -156,7 +161,7 @@ def make_env(cfg: Mapping[str, Any], n_envs: int, seed: int | None, env_kwargs: 
     kw = {**(spec.kwargs or {}), **tuples(dict(cfg["env_kwargs"] if env_kwargs is None else env_kwargs))}
     steps = cfg["max_episode_steps"] or spec.max_episode_steps or MAX_EPISODE_STEPS
     native = env_constructor(spec.id)(num_envs=int(n_envs), max_episode_steps=int(steps), **kw)
-    return VecMonitor(CrawlerVecEnv(env=native, seed=seed), info_keywords=("is_success",))
+    return VecMonitor(CrawlerVecEnv(env=native, seed=seed, info_keys=TRAIN_INFO_KEYS), info_keywords=("is_success",))
 
 
 def eval_env_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
