@@ -181,7 +181,6 @@ from gymnasium import spaces
 from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams, Friction
 from ..physics.geometry import wheels
 from ..physics.parameters import check_range
-from ..physics.simulator import climb_criterion
 from .randomization import DRAW_ORDER, OBS_NAMES, DomainRandomization, RandomizedTaskMixin, parse_draw_option
 
 #: Registered episode limit [steps] (30 s at the default 50 Hz control).
@@ -755,10 +754,7 @@ class CrawlerStepTask(RandomizedTaskMixin):
         # past the face, the same test row by row.
         sel = np.flatnonzero(flags[:, 0]) if candidates else ()
         if len(sel):
-            st = sim.state
-            success[sel] = climb_criterion(sim._outline_sample()[None], st[sel, 0], st[sel, 1], st[sel, 2],
-                                           st[sel, 4], st[sel, 5], sim.scen[sel, 0], sim.scen[sel, 1],
-                                           offset=sim.body_offset[sel])  # fmt: skip
+            success[sel] = sim.climbed(idx=sel)
             if success.any():
                 flags[success, 4] = False  # success wins over a simultaneous failure
                 terms[success, 3] = c.success_reward

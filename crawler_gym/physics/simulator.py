@@ -568,11 +568,12 @@ class BatchSimulator:
         """(K, 2) the nominal crawler's outline sample (``climb_outline`` without the per-crawler CG offset)."""
         return self.orbit.table[:: max(1, (self.orbit.table.shape[0] - 1) // 128), :2]
 
-    def climbed(self, tol: float = 0.03) -> np.ndarray:
-        """(B,) bool: the ``Trajectory.climbed`` criterion (see ``simulate``)."""
-        st = self.state
+    def climbed(self, tol: float = 0.03, idx: np.ndarray | None = None) -> np.ndarray:
+        """(B,) bool, or (len(idx),) for crawlers ``idx``: the ``Trajectory.climbed`` criterion (see ``simulate``)."""
+        rows = slice(None) if idx is None else np.asarray(idx, dtype=int)
+        st = self.state[rows]
         return climb_criterion(self._outline_sample()[None], st[:, 0], st[:, 1], st[:, 2], st[:, 4], st[:, 5],
-                               self.scen[:, 0], self.scen[:, 1], tol, offset=self.body_offset)  # fmt: skip
+                               self.scen[rows, 0], self.scen[rows, 1], tol, offset=self.body_offset[rows])  # fmt: skip
 
 
 def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: float = 0.03,
