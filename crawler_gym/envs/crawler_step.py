@@ -180,7 +180,7 @@ from gymnasium import spaces
 
 from ..physics import DEFAULT_PARAMS, BatchSimulator, CrawlerParams, Friction
 from ..physics.geometry import wheels
-from ..physics.parameters import check_range
+from ..physics.parameters import MU_MAX, check_range
 from .randomization import DRAW_ORDER, OBS_NAMES, DomainRandomization, RandomizedTaskMixin, parse_draw_option
 
 #: Registered episode limit [steps] (30 s at the default 50 Hz control).
@@ -197,7 +197,7 @@ OBS_NOISY = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
 #: Allowed values of the reset options (and of the draw ranges).
 STEP_HEIGHT_LIMITS = (0.0, 0.4)
 START_GAP_LIMITS = (0.0, 1.0)
-MU_D_LIMITS = (0.0, 5.0 / MU_S_PER_MU_D)  # so that mu_s = 1.2 mu_d stays within Friction's [0, 5]
+MU_D_LIMITS = (0.0, MU_MAX / MU_S_PER_MU_D)  # so that mu_s = 1.2 mu_d stays within Friction's [0, MU_MAX]
 RESET_OPTIONS = ("step_height", "step_friction", "ground_friction", "start_gap", *DRAW_ORDER)
 
 #: Reward terms, in the order of ``CrawlerStepTask.step``'s ``terms`` columns.
@@ -469,13 +469,13 @@ def _observe_clip32(state, belt, cmd, scen, whl, off, inv_umax, raw, low, high, 
 @nb.njit(cache=True)
 def _write_frictions(rows, ids, fric):
     """``fric[ids[j]]`` = (ground, step top, step face) (mu_s, mu_d) pairs of scenario ``rows[j]`` (the step's pair
-    for top and face), if every id indexes ``fric`` and every pair has 0 <= mu_d <= mu_s <= 5 (``Friction``'s
+    for top and face), if every id indexes ``fric`` and every pair has 0 <= mu_d <= mu_s <= MU_MAX (``Friction``'s
     ranges); else False, none written."""
     for j in range(rows.shape[0]):
         if not 0 <= ids[j] < fric.shape[0]:  # compiled code does not check its indices
             return False
-        if not (0.0 <= rows[j, SC_GROUND_MU_D] <= rows[j, SC_GROUND_MU_S] <= 5.0
-                and 0.0 <= rows[j, SC_STEP_MU_D] <= rows[j, SC_STEP_MU_S] <= 5.0):  # fmt: skip
+        if not (0.0 <= rows[j, SC_GROUND_MU_D] <= rows[j, SC_GROUND_MU_S] <= MU_MAX
+                and 0.0 <= rows[j, SC_STEP_MU_D] <= rows[j, SC_STEP_MU_S] <= MU_MAX):  # fmt: skip
             return False
     for j in range(rows.shape[0]):
         i = ids[j]

@@ -58,6 +58,11 @@ def _validate_all(obj: object, ranges: dict[str, tuple]) -> None:
 # ---------------------------------------------------------------------------------------------------------------
 
 
+#: Open: the largest friction coefficient accepted (a validation bound, not physics: rubber on dry surfaces stays
+#: below ~1.5; higher values are allowed for studies, beyond 5 they are input errors).
+MU_MAX = 5.0
+
+
 @dataclass(frozen=True)
 class Friction:
     """A Coulomb friction pair: static ``mu_s`` >= dynamic ``mu_d`` >= 0."""
@@ -67,8 +72,8 @@ class Friction:
 
     def __post_init__(self) -> None:
         name = type(self).__name__
-        check_range(f"{name}.mu_s", self.mu_s, 0.0, 5.0)
-        check_range(f"{name}.mu_d", self.mu_d, 0.0, 5.0)
+        check_range(f"{name}.mu_s", self.mu_s, 0.0, MU_MAX)
+        check_range(f"{name}.mu_d", self.mu_d, 0.0, MU_MAX)
         if self.mu_d > self.mu_s:
             raise ValueError(
                 f"{name}.mu_d must be in [0, mu_s={self.mu_s:g}] (dynamic friction cannot exceed static), "
