@@ -48,3 +48,14 @@ def test_simulate_equals_the_step_and_read_loop_bitwise(kw):
     got = np.column_stack([tr.t, tr.cog, tr.front_sprocket, tr.rear_sprocket, tr.pitch, tr.belt_speed])
     np.testing.assert_array_equal(got, ref)
     assert tr.climb_time == climb_time and tr.climbed == climbed
+
+
+def test_climbed_of_selected_rows_equals_the_whole_batch():
+    """``climbed(idx=...)`` (the vector env's candidate rows) is ``climbed()`` of those rows, in their order."""
+    p = DEFAULT_PARAMS
+    sim = _start_run(np.array([0.10, 0.25, 0.12]), p.baseline_speed, p, DEFAULT_START_GAP, None, None)
+    sim.advance(int(round(default_duration(p.baseline_speed, p, DEFAULT_START_GAP) / p.dt)))
+    whole = sim.climbed()
+    assert whole.tolist() == [True, False, True]  # 0.25 m is beyond the constant-speed limit
+    for ids in ([0], [1], [2, 0], [1, 2, 0]):
+        np.testing.assert_array_equal(sim.climbed(idx=np.array(ids)), whole[ids])
