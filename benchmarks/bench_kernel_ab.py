@@ -42,26 +42,42 @@ def load_other(checkout: Path, into: Path):
     return importlib.import_module("other_physics.kernel")
 
 
-def main(argv: list[str] | None = None) -> dict[str, float]:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("other", type=Path, help="the other checkout (a directory with crawler_gym/physics)")
+def add_run_args(ap: argparse.ArgumentParser, repeats: int) -> None:
+    """The options of a kernel timing (shared with ``kernel_breakdown.py``)."""
     ap.add_argument("--num-envs", type=int, default=256)
-    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--repeats", type=int, default=repeats)
     ap.add_argument("--calls", type=int, default=20, help="kernel calls (of 20 substeps) per timed run")
-    args = ap.parse_args(argv)
+
+
+def check_run_args(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Exit 2 with one line if a ``add_run_args`` option is below 1."""
     for name in ("num_envs", "repeats", "calls"):
         if getattr(args, name) < 1:
             ap.exit(2, f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}\n")
 
+
+def start_state(n: int) -> list[np.ndarray]:
+    """Copies of the kernel arrays (``BatchSimulator.kernel_arrays``) of a ``make_vec(n)`` CrawlerStep-v0 batch
+    after 60 random steps: the common start of every timed run."""
+    envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=n)
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        envs.step(rng.uniform(-1.0, 1.0, (n, 1)).astype(np.float32))
+    return [a.copy() for a in envs.unwrapped.task.sim.kernel_arrays()]
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("other", type=Path, help="the other checkout (a directory with crawler_gym/physics)")
+    add_run_args(ap, repeats=20)
+    args = ap.parse_args(argv)
+    check_run_args(ap, args)
+
     with tempfile.TemporaryDirectory() as tmp:
         other = load_other(args.other.resolve(), Path(tmp))
         n = args.num_envs
-        envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=n)
-        envs.reset(seed=0)
-        rng = np.random.default_rng(0)
-        for _ in range(60):
-            envs.step(rng.uniform(-1.0, 1.0, (n, 1)).astype(np.float32))
-        start = [a.copy() for a in envs.unwrapped.task.sim.kernel_arrays()]
+        start = start_state(n)
 
         def run(fn, calls: int) -> tuple[float, list[np.ndarray]]:
             arrs = [a.copy() for a in start]

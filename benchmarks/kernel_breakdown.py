@@ -31,10 +31,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
-import crawler_gym  # noqa: F401  (registers the ids)
+import crawler_gym
+
+try:  # run as a script from the repository root or as a module
+    from bench_kernel_ab import add_run_args, check_run_args, start_state
+except ImportError:  # pragma: no cover
+    from benchmarks.bench_kernel_ab import add_run_args, check_run_args, start_state
 
 PHYSICS = Path(crawler_gym.__file__).parent / "physics"
 
@@ -72,13 +76,12 @@ ORIENT_TWICE = """        c2 = math.cos(th + pert)
         junk += c2 + s2 + window_top(sg, lo2, hi2) + lo2 + hi2
 """ + ORIENT
 KIN = """            j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
-            # Rows j, j + 1 of the flat table"""
+            lx, lz = _orbit_point(tf, j, f, g, ox, oz)
+"""
 KIN_TWICE = """            j2, f2, g2 = _orbit_row(phase + i * spacing + pert, length, scale, m_tab)
-            o2 = nb.uint64(j2) * U4
-            lx2 = tf[o2] * g2 + tf[o2 + U4] * f2 + ox
-            lz2 = tf[o2 + U1] * g2 + tf[o2 + U5] * f2 + oz
-            junk += (c * lx2 - s * lz2 + s * lx2 + c * lz2 + tf[o2 + U2] * g2 + tf[o2 + U6] * f2 + tf[o2 + U3] * g2
-                     + tf[o2 + U7] * f2)
+            lx2, lz2 = _orbit_point(tf, j2, f2, g2, ox, oz)
+            tx2, tz2 = _orbit_tangent(tf, j2, f2, g2)
+            junk += c * lx2 - s * lz2 + s * lx2 + c * lz2 + tx2 + tz2
 """ + KIN
 PARTS = {
     "contact law": [(LAW_CALL, LAW_TWICE)],
@@ -104,23 +107,14 @@ def build_variant(name: str, edits: list[tuple[str, str]], root: Path):
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--num-envs", type=int, default=256)
-    ap.add_argument("--repeats", type=int, default=8)
-    ap.add_argument("--calls", type=int, default=20, help="kernel calls (of 20 substeps) per timed run")
+    add_run_args(ap, repeats=8)
     args = ap.parse_args(argv)
-    for name in ("num_envs", "repeats", "calls"):
-        if getattr(args, name) < 1:
-            ap.exit(2, f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}\n")
+    check_run_args(ap, args)
     if os.environ.get("NUMBA_NUM_THREADS") not in (None, "1"):
         print("note: the serial build is timed; NUMBA_NUM_THREADS does not matter here")
 
     n = args.num_envs
-    envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=n)
-    envs.reset(seed=0)
-    rng = np.random.default_rng(0)
-    for _ in range(60):
-        envs.step(rng.uniform(-1.0, 1.0, (n, 1)).astype(np.float32))
-    start = [a.copy() for a in envs.unwrapped.task.sim.kernel_arrays()]
+    start = start_state(n)
 
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)

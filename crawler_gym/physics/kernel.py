@@ -117,10 +117,19 @@ def _orbit_row(si: float, length: float, scale: float, m_tab: int):
 
 
 @nb.njit(cache=True, inline="always")
-def _orbit_point(table, j: int, f: float, g: float, ox: float, oz: float):
+def _orbit_point(tf, j: int, f: float, g: float, ox: float, oz: float):
     """Body-frame belt point of orbit row ``j`` with weights ``(f, g)`` (``_orbit_row``), shifted by the body
-    offset ``(ox, oz)``."""
-    return table[j, 0] * g + table[j + 1, 0] * f + ox, table[j, 1] * g + table[j + 1, 1] * f + oz
+    offset ``(ox, oz)``. ``tf``: the orbit table flat (rows of 4: x, z, tx, tz), read at rows j, j + 1 through an
+    unsigned offset (no negative-index wrap-around code), the same products as a 2-D read."""
+    o = nb.uint64(j) * U4
+    return tf[o] * g + tf[o + U4] * f + ox, tf[o + U1] * g + tf[o + U5] * f + oz
+
+
+@nb.njit(cache=True, inline="always")
+def _orbit_tangent(tf, j: int, f: float, g: float):
+    """The belt's travel direction (tx, tz) at orbit row ``j`` with weights ``(f, g)`` (as ``_orbit_point``)."""
+    o = nb.uint64(j) * U4
+    return tf[o + U2] * g + tf[o + U6] * f, tf[o + U3] * g + tf[o + U7] * f
 
 
 @nb.njit(cache=True, inline="always")
@@ -399,7 +408,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             reach = SHOE_REFRESH * umax * dt + CULL_MARGIN if 0.0 <= phase < length else math.inf
             for i in range(n_pts):
                 j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
-                ref[i, 0], ref[i, 1] = _orbit_point(table, j, f, g, ox, oz)
+                ref[i, 0], ref[i, 1] = _orbit_point(tf, j, f, g, ox, oz)
         du = cmd - u
         if du > dumax:
             du = dumax
@@ -420,16 +429,12 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
                 continue
             j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
-            # Rows j, j + 1 of the flat table: an unsigned offset (no negative-index wrap), constant row stride.
-            o = nb.uint64(j) * U4
-            lx = tf[o] * g + tf[o + U4] * f + ox
-            lz = tf[o + U1] * g + tf[o + U5] * f + oz
+            lx, lz = _orbit_point(tf, j, f, g, ox, oz)
             rz = s * lx + c * lz
             kin[i, 0] = c * lx - s * lz
             kin[i, 1] = rz
             kin[i, 2] = z + rz
-            kin[i, 3] = tf[o + U2] * g + tf[o + U6] * f
-            kin[i, 4] = tf[o + U3] * g + tf[o + U7] * f
+            kin[i, 3], kin[i, 4] = _orbit_tangent(tf, j, f, g)
         for i in range(n_pts):
             pz = kin[i, 2]
             if pz >= ztop:
@@ -600,6 +605,7 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
     belt phase, then the edge slots (a slot's corner, or a corner that touches now and would take that free slot,
     as the next substep assigns them); <= 0 is no contact. For diagnostics (``mechanical_energy``)."""
     m_tab = table.shape[0] - 1
+    tf = table.reshape(table.size)
     n_edge = eslot.shape[1]
     n_pts = depth.shape[1] - n_edge
     for b in range(state.shape[0]):
@@ -617,7 +623,7 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
         ztop = window_top(sg, lo, hi)
         for i in range(n_pts):
             j, f, g = _orbit_row(belt[b, 0] + i * spacing, length, scale, m_tab)
-            lx, lz = _orbit_point(table, j, f, g, cb[C_OX], cb[C_OZ])
+            lx, lz = _orbit_point(tf, j, f, g, cb[C_OX], cb[C_OZ])
             depth[b, i] = point_query(x + c * lx - s * lz, z + s * lx + c * lz, sg, cr, lo, hi, ztop)[0]
         for q in range(n_edge):
             depth[b, n_pts + q] = 0.0
