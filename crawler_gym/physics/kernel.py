@@ -324,6 +324,76 @@ def _contact_terms(
 
 
 @nb.njit(cache=True, inline="always")
+def _level_contact_terms(
+    depth, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt,
+    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
+):  # fmt: skip
+    """``_contact_terms`` for the terrain normal ``(nx, nz) = (+-0, 1)`` (a level face: most shoe contacts), with
+    the products by 0 and 1 left out. Every remaining operation is the one ``_contact_terms`` does, in its order,
+    and what is left out adds a zero or multiplies by one (exact for finite values): the results are the same
+    numbers (tests/test_kernel.py compares both on random contacts). A non-finite force leaves the state
+    non-finite either way (flagged by the kernel)."""
+    inv_u = 1.0 / unit
+    du = depth * inv_u
+    rd = math.sqrt(du)
+    sq = _pow_r(du, rd, nexp - 1.0) if nexp != 1.5 else rd
+    cn = bd * _pow_r(du, rd, pexp) * inv_u
+    vn = pvz  # pvx * nx + pvz * nz
+    fel = k * du * sq
+    fn = fel - cn * vn
+    vt = pvx  # pvx * ex + pvz * ez, (ex, ez) = (1, -+0)
+    if state == 0:
+        xi = 0.0
+    if fn <= 0.0:
+        return 0.0, 0.0, xi + vt * dt, 1, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt
+    kn = nexp * k * sq * inv_u
+    g2 = rx  # rx * nz - rz * nx
+    ceff = cn + dt * kn
+    fz += fn
+    tq += fn * g2
+    m11 += ceff
+    m12 += ceff * g2
+    m22 += ceff * g2 * g2
+    pr = -dt * kn * vn
+    prz += pr
+    prt += pr * g2
+
+    axi = abs(xi)
+    xu = axi * inv_u
+    rxu = math.sqrt(xu)
+    sgn = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
+    ct = bd * _pow_r(xu, rxu, pexp) * inv_u
+    ft = -(sgn * k * _pow_r(xu, rxu, nexp) + ct * vt)
+    g2 = -rz  # rx * ez - rz * ex
+    fc = fn
+    if abs(ft) > mus * fc:
+        fsgn = 1.0 if ft > 0.0 else -1.0
+        ft = fsgn * mud * fc
+        target = unit * (mud * fc / k) ** (1.0 / nexp)
+        xi_new = -fsgn * min(target, axi) if xi * fsgn < 0.0 else 0.0
+        new_state = 2
+        if fsgn * vt < 0.0:
+            cs = mud * fc / max(abs(vt), 1e-4)
+            m00 += cs
+            m02 += cs * g2
+            m22 += cs * g2 * g2
+    else:
+        kt = nexp * k * _pow_r(xu, rxu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
+        ceff = ct + dt * kt
+        m00 += ceff
+        m02 += ceff * g2
+        m22 += ceff * g2 * g2
+        pr = -dt * kt * vt
+        prx += pr
+        prt += pr * g2
+        xi_new = xi
+        new_state = 1
+    fx += ft
+    tq += ft * g2
+    return fn, ft, xi_new + vt * dt, new_state, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt
+
+
+@nb.njit(cache=True, inline="always")
 def _contact_force(
     depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt, acc
 ):
@@ -460,10 +530,16 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 xi *= cnb[i, 0] * nx + cnb[i, 1] * nz
             cnb[i, 0] = nx
             cnb[i, 1] = nz
-            fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
-                depth, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
-                fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
-            )  # fmt: skip
+            if nx == 0.0 and nz == 1.0:
+                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _level_contact_terms(
+                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
+                )  # fmt: skip
+            else:
+                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
+                    depth, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
+                )  # fmt: skip
             xb[i] = xi
             ctb[i] = st
             if last:
