@@ -462,7 +462,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     # refresh a shoe is at most ``reach`` from there (the belt moves |u| <= umax; the tabulated orbit's chords are
     # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
     # window is free without interpolating its position (``point_query`` would return at its first test).
-    ref = np.empty((n_pts, 2))
+    refx = np.empty(n_pts)
+    refz = np.empty(n_pts)
+    hz = np.empty(n_pts)  # this substep's world heights of the refreshed positions
     tf = table.reshape(table.size)  # (x, z, tx, tz) rows, flat (a view)
     # This substep's shoe kinematics, computed in one branch-light pass before the contact pass (independent
     # iterations the processor overlaps): relative position (rx, rz), world height (inf: culled), belt tangent.
@@ -478,7 +480,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             reach = SHOE_REFRESH * umax * dt + CULL_MARGIN if 0.0 <= phase < length else math.inf
             for i in range(n_pts):
                 j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
-                ref[i, 0], ref[i, 1] = _orbit_point(tf, j, f, g, ox, oz)
+                refx[i], refz[i] = _orbit_point(tf, j, f, g, ox, oz)
         du = cmd - u
         if du > dumax:
             du = dumax
@@ -494,8 +496,10 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         ztop = window_top(sg, lo, hi)
 
         zcull = ztop + reach
+        for i in range(n_pts):  # a loop of its own, so that it is vectorized
+            hz[i] = z + (s * refx[i] + c * refz[i])
         for i in range(n_pts):
-            if z + (s * ref[i, 0] + c * ref[i, 1]) >= zcull:
+            if hz[i] >= zcull:
                 kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
                 continue
             j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
