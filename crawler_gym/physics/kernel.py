@@ -38,7 +38,6 @@ import warnings
 
 import numba as nb
 import numpy as np
-from numba.core import compiler
 from numba.core.errors import NumbaPerformanceWarning
 
 from .terrain import (
@@ -422,20 +421,9 @@ warnings.filterwarnings(
 )
 
 
-class _NoAliasCompiler(compiler.Compiler):
-    """numba's compiler with its (internal) ``noalias`` flag set: every array argument's data is taken to share no
-    memory with any other argument's, which lets LLVM vectorize loops that gather from one array and store to
-    another without run-time overlap checks it cannot build for gathers. True of the kernel's arrays: the simulator
-    allocates each of its own (``BatchSimulator.kernel_arrays``), and the kernel allocates its scratch arrays."""
-
-    def define_pipelines(self):
-        self.state.flags.noalias = True
-        return super().define_pipelines()
-
-
 # error_model "numpy": no zero-divisor checks (a zero divisor gives inf / NaN, which the finiteness check below flags
 # as NON_FINITE, instead of an exception out of the compiled loop).
-@nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy", pipeline_class=_NoAliasCompiler)
+@nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                  feats, cst, out, status):  # fmt: skip
     if status[b] != 0:
