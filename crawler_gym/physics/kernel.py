@@ -45,9 +45,18 @@ from .terrain import (
     K_CX,
     K_CZ,
     K_R,
+    S_AX,
+    S_AZ,
+    S_BX,
     S_CB,
+    S_MUD,
+    S_MUS,
+    S_NX,
+    S_P,
     S_XIP,
     corner_surface,
+    level_interior,
+    plain_level_at,
     point_query,
     segment_window,
     window_top,
@@ -494,6 +503,15 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         lo, hi = segment_window(cells[b], ncell[b], x0[b], nseg[b], sg, x - rmax - DEPTH_WINDOW,
                                 x + rmax + DEPTH_WINDOW)  # fmt: skip
         ztop = window_top(sg, lo, hi)
+        # The plain level segment under the CG, if any: the shoes over it are answered as point_query's level
+        # shortcut would answer them, without its search (same numbers; most shoe contacts are there).
+        lv = plain_level_at(sg, lo, hi, x)
+        lax, lbx = (sg[lv, S_AX], sg[lv, S_BX]) if lv >= 0 else (math.inf, -math.inf)
+        laz = sg[lv, S_AZ] if lv >= 0 else 0.0
+        lnx = sg[lv, S_NX] if lv >= 0 else 0.0
+        lmus = sg[lv, S_MUS] if lv >= 0 else 0.0
+        lmud = sg[lv, S_MUD] if lv >= 0 else 0.0
+        lp = sg[lv, S_P] if lv >= 0 else 0.0
 
         zcull = ztop + reach
         for i in range(n_pts):  # a loop of its own, so that it is vectorized
@@ -516,7 +534,13 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             else:
                 rx = kin[i, 0]
                 rz = kin[i, 1]
-                depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, pz, sg, cr, lo, hi, ztop)
+                px = x + rx
+                if lax <= px < lbx and pz >= laz:
+                    depth = 0.0
+                elif lax <= px < lbx and level_interior(laz - pz, px, lax, lbx):
+                    depth, nx, nz, _seg, mus, mud, pexp = laz - pz, lnx, 1.0, lv, lmus, lmud, lp
+                else:
+                    depth, nx, nz, _seg, mus, mud, pexp = point_query(px, pz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
                 ctb[i] = FREE
                 if last:

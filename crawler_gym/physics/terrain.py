@@ -617,6 +617,31 @@ def window_top(segs, lo: int, hi: int) -> float:
 
 
 @nb.njit(cache=True, inline="always")
+def level_interior(d: float, px: float, ax: float, bx: float) -> bool:
+    """A point at depth ``d`` below a plain level segment [ax, bx) (``plain_level_at``) at ``px`` is strictly
+    nearer to its interior than to any other feature (they all lie beyond x = ax or x = bx; the margin is far above
+    the rounding of the squared distances ``point_query`` compares)."""
+    return d * (1.0 + 1e-9) + 1e-9 < min(px - ax, bx - px)
+
+
+@nb.njit(cache=True, inline="always")
+def plain_level_at(segs, lo: int, hi: int, x: float) -> int:
+    """The segment of [lo, hi) over ``x`` if it is plain level (rise exactly 0, normal exactly (+-0, 1), no convex
+    corner at either end), else -1. Over it ``point_query`` answers by its level shortcut (depth ``az - pz`` where
+    ``level_interior``, free above), so a caller that has found it once can answer the same for many points."""
+    for s in range(lo, hi):
+        su = nb.uint64(s)
+        ax = segs[su, S_AX]
+        bx = segs[su, S_BX]
+        if ax <= x < bx:
+            if (segs[su, S_BZ] - segs[su, S_AZ] == 0.0 and segs[su, S_CA] < 0.0 and segs[su, S_CB] < 0.0
+                    and segs[su, S_NZ] == 1.0):  # fmt: skip
+                return s
+            return -1
+    return -1
+
+
+@nb.njit(cache=True, inline="always")
 def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float = 1e300):
     """Depth (> 0: in contact), outward normal (nx, nz), segment id, mu_s, mu_d, p of the point (px, pz) against
     segments [lo, hi) of one terrain (see the module docstring); ``ztop``: their highest vertex (a point above it
@@ -640,12 +665,7 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
                 # the margin is far above the rounding of the squared distances compared below) and no convex corner
                 # ends it: the general search below would find exactly this (depth |pz - az|, normal (-0, 1)).
                 d = az - pz
-                if (
-                    segs[su, S_CA] < 0.0
-                    and segs[su, S_CB] < 0.0
-                    and segs[su, S_NZ] == 1.0
-                    and d * (1.0 + 1e-9) + 1e-9 < min(px - ax, bx - px)
-                ):
+                if segs[su, S_CA] < 0.0 and segs[su, S_CB] < 0.0 and segs[su, S_NZ] == 1.0 and level_interior(d, px, ax, bx):
                     return d, segs[su, S_NX], segs[su, S_NZ], s, segs[su, S_MUS], segs[su, S_MUD], segs[su, S_P]
                 inside = True
             else:
