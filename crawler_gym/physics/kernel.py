@@ -83,6 +83,10 @@ N_OUT = 8
 SHOE_REFRESH = 20
 CULL_MARGIN = 1e-6
 
+# Open: ``advance_parallel`` splits the batch into this many contiguous blocks (one scratch allocation each; a prange
+# gives each thread a contiguous range of blocks, as it did of crawlers): a few per core of any machine here.
+PARALLEL_BLOCKS = 64
+
 # Unsigned offsets into the flat orbit table (rows of 4: x, z, tx, tz).
 U1, U2, U3, U4, U5, U6, U7 = (np.uint64(v) for v in range(1, 8))
 
@@ -434,7 +438,7 @@ warnings.filterwarnings(
 # as NON_FINITE, instead of an exception out of the compiled loop).
 @nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                 feats, cst, out, status):  # fmt: skip
+                 feats, cst, out, status, kin, cull):  # fmt: skip
     if status[b] != 0:
         return
     cb = cst[b]
@@ -471,13 +475,14 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     # refresh a shoe is at most ``reach`` from there (the belt moves |u| <= umax; the tabulated orbit's chords are
     # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
     # window is free without interpolating its position (``point_query`` would return at its first test).
-    refx = np.empty(n_pts)
-    refz = np.empty(n_pts)
-    hz = np.empty(n_pts)  # this substep's world heights of the refreshed positions
+    # ``cull``'s rows: the refreshed positions (x, z) and this substep's world heights of them.
+    refx = cull[0]
+    refz = cull[1]
+    hz = cull[2]
     tf = table.reshape(table.size)  # (x, z, tx, tz) rows, flat (a view)
-    # This substep's shoe kinematics, computed in one branch-light pass before the contact pass (independent
-    # iterations the processor overlaps): relative position (rx, rz), world height (inf: culled), belt tangent.
-    kin = np.empty((n_pts, 5))
+    # ``kin``: this substep's shoe kinematics, computed in one branch-light pass before the contact pass
+    # (independent iterations the processor overlaps): relative position (rx, rz), world height (inf: culled),
+    # belt tangent.
     reach = math.inf
 
     for it in range(n_sub):
@@ -665,22 +670,36 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     belt[b, 1] = u
 
 
+@nb.njit(cache=True, inline="always")
+def _scratch(contact, eslot):
+    """The scratch arrays of ``_advance_one`` for one thread: ``kin`` (N, 5) and ``cull`` (3, N), N shoes. Allocated
+    once per thread and call, not per crawler (an allocation costs about as much as a crawler's substep)."""
+    n_pts = contact.shape[1] - eslot.shape[1]
+    return np.empty((n_pts, 5)), np.empty((3, n_pts))
+
+
 @nb.njit(cache=True, parallel=True)
 def advance_parallel(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                      feats, cst, out, status):  # fmt: skip
-    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores."""
-    for b in nb.prange(state.shape[0]):
-        _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status)  # fmt: skip
+    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores in PARALLEL_BLOCKS contiguous blocks,
+    each with its scratch arrays."""
+    n_b = state.shape[0]
+    n_blocks = min(n_b, PARALLEL_BLOCKS)
+    for blk in nb.prange(n_blocks):
+        kin, cull = _scratch(contact, eslot)
+        for b in range(blk * n_b // n_blocks, (blk + 1) * n_b // n_blocks):
+            _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr,
+                         table, feats, cst, out, status, kin, cull)  # fmt: skip
 
 
 @nb.njit(cache=True)
 def advance_serial(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                    feats, cst, out, status):  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps on one thread (no thread start-up cost for small batches)."""
+    kin, cull = _scratch(contact, eslot)
     for b in range(state.shape[0]):
         _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status)  # fmt: skip
+                     feats, cst, out, status, kin, cull)  # fmt: skip
 
 
 @nb.njit(cache=True)
@@ -690,9 +709,10 @@ def advance_record(n_rec, every, state, belt, xis, contact, cnrm, eslot, segs, n
     into ``rec[i]``; stops after a record with |pitch| > ``max_pitch`` or when the crawler diverges (its record
     is then not written). Returns the number of records written. (``simulate``'s loop, without Python per
     record.)"""
+    kin, cull = _scratch(contact, eslot)
     for i in range(n_rec):
         _advance_one(0, every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status)  # fmt: skip
+                     feats, cst, out, status, kin, cull)  # fmt: skip
         if status[0] != 0:
             return i
         for q in range(6):
