@@ -434,29 +434,6 @@ warnings.filterwarnings(
 )
 
 
-# The kernel's rare paths as calls, not inlined: the shoe loop's hot path (level faces) keeps its registers and its
-# code stays small. Each is compiled with the kernel's flags, so a call computes what the inlined code did.
-@nb.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _point_query_call(px, pz, segs, cors, lo, hi, ztop):
-    return point_query(px, pz, segs, cors, lo, hi, ztop)
-
-
-@nb.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _contact_terms_call(
-    depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt,
-    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
-):  # fmt: skip
-    return _contact_terms(
-        depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt,
-        fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
-    )  # fmt: skip
-
-
-@nb.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _belt_closest_call(qx, qz, feats):
-    return _belt_closest(qx, qz, feats)
-
-
 # error_model "numpy": no zero-divisor checks (a zero divisor gives inf / NaN, which the finiteness check below flags
 # as NON_FINITE, instead of an exception out of the compiled loop).
 @nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
@@ -568,7 +545,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 elif lax <= px < lbx and level_interior(laz - pz, px, lax, lbx):
                     depth, nx, nz, _seg, mus, mud, pexp = laz - pz, lnx, 1.0, lv, lmus, lmud, lp
                 else:
-                    depth, nx, nz, _seg, mus, mud, pexp = _point_query_call(px, pz, sg, cr, lo, hi, ztop)
+                    depth, nx, nz, _seg, mus, mud, pexp = point_query(px, pz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
                 ctb[i] = FREE
                 if last:
@@ -592,7 +569,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
                 )  # fmt: skip
             else:
-                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms_call(
+                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
                     depth, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
                     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
                 )  # fmt: skip
@@ -615,7 +592,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 continue
             qx = c * ccx + s * ccz - ox  # corner centre in the belt geometry's frame
             qz = -s * ccx + c * ccz - oz
-            dist, bnx, bnz, bpx, bpz, btx, btz = _belt_closest_call(qx, qz, feats)
+            dist, bnx, bnz, bpx, bpz, btx, btz = _belt_closest(qx, qz, feats)
             depth = rho - dist
             if depth <= 0.0:
                 continue
@@ -635,7 +612,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             pvx = vx - w * rz + u * (c * btx - s * btz)
             pvz = vz + w * rx + u * (s * btx + c * btz)
             mus, mud, pexp = corner_surface(cr, sg, cid, nx, nz)
-            fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms_call(
+            fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
                 depth, nx, nz, rx, rz, pvx, pvz, xb[ie], ctb[ie], pexp, mus, mud, k, bd, nexp, unit, dt,
                 fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )  # fmt: skip
