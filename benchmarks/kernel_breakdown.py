@@ -9,9 +9,11 @@ in a temporary package in which that part is evaluated a second time, on inputs 
 with the first) and with its results summed into ``junk``, which enters the state as ``junk * 0.0`` (the trajectory
 is unchanged: the script checks it bitwise). The extra time of a variant is the cost of its part. Parts:
 
-- ``contact law``: ``_contact_terms`` of the shoes in contact (Eqs. 5-7, forces and implicit terms),
+- ``contact law``: ``_level_contact_terms`` of the shoes in contact with a level face (Eqs. 5-7, forces and
+  implicit terms; 99 % of the contacts of this start state),
 - ``shoe kinematics``: the orbit-table interpolation and rotation of the shoes not culled,
-- ``point query``: the terrain query of the shoes below the window's top (depth, normal, surface),
+- ``point query``: the terrain answer of the shoes below the window's top (depth, normal, surface): the level
+  shortcut over the plain level segment under the CG, else ``point_query``,
 - ``orientation and window``: cos / sin of the pitch, the segment window and its top, once per substep.
 
 The base and the variants run the same start state (a make_vec(num_envs) batch after 60 random steps) on one
@@ -50,21 +52,27 @@ JUNK = [
     # chain through ``junk`` that would time their latency instead of their cost).
     ("        last = it == n_sub - 1\n", "        last = it == n_sub - 1\n        pert = junk * 0.0\n"),
 ]
-LAW_CALL = """            fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _contact_terms(
-                depth, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
-                fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
-            )  # fmt: skip
+LAW_CALL = (
+    """                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _level_contact_terms(
+                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
+                )  # fmt: skip
 """
-LAW_TWICE = """            dd = _contact_terms(
-                depth + pert, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
-                fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
-            )  # fmt: skip
-            junk += (dd[0] + dd[1] + dd[2] + dd[4] + dd[5] + dd[6] + dd[7] + dd[8] + dd[9] + dd[10] + dd[11]
-                     + dd[12] + dd[13] + dd[14] + dd[15])
+)
+LAW_TWICE = """                dd = _level_contact_terms(
+                    depth + pert, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
+                )  # fmt: skip
+                junk += (dd[0] + dd[1] + dd[2] + dd[4] + dd[5] + dd[6] + dd[7] + dd[8] + dd[9] + dd[10] + dd[11]
+                         + dd[12] + dd[13] + dd[14] + dd[15])
 """ + LAW_CALL
-QUERY_CALL = "                depth, nx, nz, _seg, mus, mud, pexp = point_query(x + rx, pz, sg, cr, lo, hi, ztop)\n"
-QUERY_TWICE = """                dq = point_query(x + rx + pert, pz, sg, cr, lo, hi, ztop)
-                junk += dq[0] + dq[1] + dq[2] + dq[3] + dq[4] + dq[5] + dq[6]
+QUERY_CALL = "                d = level_shortcut(px, pz, lax, lbx, laz)\n"
+QUERY_TWICE = """                d2 = level_shortcut(px + pert, pz, lax, lbx, laz)
+                if d2 >= 0.0:
+                    junk += d2 + lnx + lmus + lmud + lp
+                else:
+                    dq = point_query(px + pert, pz, sg, cr, lo, hi, ztop)
+                    junk += dq[0] + dq[1] + dq[2] + dq[3] + dq[4] + dq[5] + dq[6]
 """ + QUERY_CALL
 ORIENT = """        c = math.cos(th)
         s = math.sin(th)

@@ -2,6 +2,7 @@
 
 import math
 
+import numba as nb
 import numpy as np
 import pytest
 
@@ -181,6 +182,58 @@ def test_window_is_local_on_a_long_course():
         assert s[hi - 1, T.S_AX] <= x + 0.5 and (hi == tb.nseg[0] or s[hi, T.S_AX] > x + 0.5)
         widths.append(hi - lo)
     assert tb.nseg[0] > 300 and max(widths) < 15  # a few segments, not the whole course
+
+
+@nb.njit  # not cached: numba's cache would not see a change in terrain.py
+def _shortcut_vs_query(segs, cors, lo, hi, ztop, x, px, pz, out):
+    """For points (px, pz) near a crawler at ``x``: the kernel's level shortcut next to ``point_query``. Rows of
+    ``out``: plain level segment (-1: none), shortcut answer (-1: not applicable), then point_query's 7 values."""
+    ax, bx, az = math.inf, -math.inf, 0.0
+    lv = T.plain_level_at(segs, lo, hi, x)
+    if lv >= 0:
+        ax, bx, az = segs[lv, T.S_AX], segs[lv, T.S_BX], segs[lv, T.S_AZ]
+    for i in range(px.size):
+        out[i, 0] = lv
+        out[i, 1] = T.level_shortcut(px[i], pz[i], ax, bx, az)
+        d, nx, nz, seg, mus, mud, p = T.point_query(px[i], pz[i], segs, cors, lo, hi, ztop)
+        out[i, 2], out[i, 3], out[i, 4], out[i, 5], out[i, 6], out[i, 7], out[i, 8] = d, nx, nz, seg, mus, mud, p
+
+
+def test_level_shortcut_answers_as_point_query():
+    """The kernel answers the shoes over the plain level segment under the CG by ``level_shortcut`` instead of
+    ``point_query``: where it applies, the same numbers (depth; normal, segment and surface those of the segment).
+    Every builder, and the step with CrawlerStep-v0's rules (``smooth_corners=False``)."""
+    rng = np.random.default_rng(7)
+    ters = [*_all_builders(), T.step_up(1.0, 0.16, smooth_corners=False), T.flat(smooth_corners=False)]
+    tb = T.pack_terrains(ters)
+    hits = {"free": 0, "depth": 0, "full": 0, "no level": 0}
+    for b, ter in enumerate(ters):
+        for x in rng.uniform(-0.3, ter.vertices[-1, 0] + 0.3, 60):
+            lo, hi = T.segment_window(tb.cells[b], tb.ncell[b], tb.x0[b], tb.nseg[b], tb.segs[b], x - 0.43, x + 0.43)
+            ztop = T.window_top(tb.segs[b], lo, hi)
+            px = x + rng.uniform(-0.35, 0.35, 200)
+            pz = ter.height(px) + rng.uniform(-0.06, 0.02, len(px))
+            out = np.empty((len(px), 9))
+            _shortcut_vs_query(tb.segs[b], tb.corners[b], lo, hi, ztop, x, px, pz, out)
+            lv, short, q = out[:, 0], out[:, 1], out[:, 2:]
+            if lv[0] < 0:
+                assert (short == -1.0).all()
+                hits["no level"] += len(px)
+                continue
+            seg = tb.segs[b, int(lv[0])]
+            over = (seg[T.S_AX] <= px) & (px < seg[T.S_BX])
+            assert seg[T.S_BZ] == seg[T.S_AZ] and seg[T.S_NZ] == 1.0  # plain level
+            free, depth = short == 0.0, short > 0.0
+            assert not (short[~over] >= 0.0).any()  # never off the segment
+            assert (q[free, 0] <= 0.0).all()
+            assert (q[depth, 0] == short[depth]).all() and (q[depth, 3] == lv[0]).all()
+            assert (q[depth, 1] == seg[T.S_NX]).all() and (q[depth, 2] == 1.0).all()
+            for j, col in ((4, T.S_MUS), (5, T.S_MUD), (6, T.S_P)):
+                assert (q[depth, j] == seg[col]).all()
+            hits["free"] += int(free.sum())
+            hits["depth"] += int(depth.sum())
+            hits["full"] += int((short == -1.0).sum())
+    assert min(hits.values()) > 100, hits  # every branch was reached
 
 
 # ------------------------------------------------------------------------------------ continuity (issue 10.4)

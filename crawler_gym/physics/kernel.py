@@ -55,7 +55,7 @@ from .terrain import (
     S_P,
     S_XIP,
     corner_surface,
-    level_interior,
+    level_shortcut,
     plain_level_at,
     point_query,
     segment_window,
@@ -344,7 +344,7 @@ def _level_contact_terms(
     """``_contact_terms`` for the terrain normal ``(nx, nz) = (+-0, 1)`` (a level face: most shoe contacts), with
     the products by 0 and 1 left out. Every remaining operation is the one ``_contact_terms`` does, in its order,
     and what is left out adds a zero or multiplies by one (exact for finite values): the results are the same
-    numbers (tests/test_kernel.py compares both on random contacts). A non-finite force leaves the state
+    numbers (tests/test_kernel_level_law.py compares both on random contacts). A non-finite force leaves the state
     non-finite either way (flagged by the kernel)."""
     inv_u = 1.0 / unit
     du = depth * inv_u
@@ -540,10 +540,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 rx = kin[i, 0]
                 rz = kin[i, 1]
                 px = x + rx
-                if lax <= px < lbx and pz >= laz:
-                    depth = 0.0
-                elif lax <= px < lbx and level_interior(laz - pz, px, lax, lbx):
-                    depth, nx, nz, _seg, mus, mud, pexp = laz - pz, lnx, 1.0, lv, lmus, lmud, lp
+                d = level_shortcut(px, pz, lax, lbx, laz)
+                if d >= 0.0:  # the plain level segment's answer (d = 0: free)
+                    depth, nx, nz, _seg, mus, mud, pexp = d, lnx, 1.0, lv, lmus, lmud, lp
                 else:
                     depth, nx, nz, _seg, mus, mud, pexp = point_query(px, pz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:

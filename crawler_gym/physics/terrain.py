@@ -625,6 +625,21 @@ def level_interior(d: float, px: float, ax: float, bx: float) -> bool:
 
 
 @nb.njit(cache=True, inline="always")
+def level_shortcut(px: float, pz: float, ax: float, bx: float, az: float) -> float:
+    """``point_query``'s answer for a point over a plain level segment [ax, bx) at height ``az``
+    (``plain_level_at``), without its search: 0.0 if the point is free (on or above it), its depth ``az - pz`` if
+    ``level_interior`` holds (normal, segment and surface then are that segment's), -1.0 where the full query is
+    needed (not over it, or near enough to its ends for another feature to be nearer)."""
+    if ax <= px < bx:
+        if pz >= az:
+            return 0.0
+        d = az - pz
+        if level_interior(d, px, ax, bx):
+            return d
+    return -1.0
+
+
+@nb.njit(cache=True, inline="always")
 def plain_level_at(segs, lo: int, hi: int, x: float) -> int:
     """The segment of [lo, hi) over ``x`` if it is plain level (rise exactly 0, normal exactly (+-0, 1), no convex
     corner at either end), else -1. Over it ``point_query`` answers by its level shortcut (depth ``az - pz`` where
@@ -665,7 +680,8 @@ def point_query(px: float, pz: float, segs, cors, lo: int, hi: int, ztop: float 
                 # the margin is far above the rounding of the squared distances compared below) and no convex corner
                 # ends it: the general search below would find exactly this (depth |pz - az|, normal (-0, 1)).
                 d = az - pz
-                if segs[su, S_CA] < 0.0 and segs[su, S_CB] < 0.0 and segs[su, S_NZ] == 1.0 and level_interior(d, px, ax, bx):
+                plain = segs[su, S_CA] < 0.0 and segs[su, S_CB] < 0.0 and segs[su, S_NZ] == 1.0
+                if plain and level_interior(d, px, ax, bx):
                     return d, segs[su, S_NX], segs[su, S_NZ], s, segs[su, S_MUS], segs[su, S_MUD], segs[su, S_P]
                 inside = True
             else:
