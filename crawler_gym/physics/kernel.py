@@ -671,8 +671,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
-    """The scratch arrays of ``_advance_one`` for one thread: ``kin`` (N, 5) and ``cull`` (3, N), N shoes. Allocated
-    once per thread and call, not per crawler (an allocation costs about as much as a crawler's substep)."""
+    """The scratch arrays of ``_advance_one``: ``kin`` (N, 5) and ``cull`` (3, N), N shoes. Allocated once per block
+    of crawlers and call, not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us)."""
     n_pts = contact.shape[1] - eslot.shape[1]
     return np.empty((n_pts, 5)), np.empty((3, n_pts))
 
