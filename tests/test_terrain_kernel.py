@@ -149,6 +149,26 @@ def test_mixed_terrain_batch_equals_single_runs_and_serial_equals_parallel():
     assert np.ptp(batch.state[: len(ters), 1]) > 0.05  # the terrains really differ
 
 
+def test_large_mixed_batch_parallel_equals_serial_bytewise():
+    """More crawlers than a thread's share (each thread reuses its scratch arrays from crawler to crawler): the
+    parallel kernel gives the serial kernel's arrays byte for byte, through resets of the scratch contents."""
+    ters = _mixed_terrains() * 17  # 136 crawlers, every terrain in both threads' halves
+    n = len(ters)
+    batch = BatchSimulator(n)
+    batch.set_terrain(ters)
+    batch.place(None, None, keep_terrain=True, x0=0.0)
+    batch.set_command(np.linspace(-0.3, 0.6, n))
+    batch.advance(200)
+    start = [a.copy() for a in batch.kernel_arrays()]
+    par, ser = [a.copy() for a in start], [a.copy() for a in start]
+    for _ in range(30):
+        kernel.advance_parallel(20, *par)
+        kernel.advance_serial(20, *ser)
+    for a, b in zip(par, ser, strict=True):
+        assert a.tobytes() == b.tobytes()
+    assert not np.array_equal(par[0], start[0])  # they moved
+
+
 def _resting(normal_before: tuple[float, float], xi0: float = 1e-3, smooth: bool = True) -> tuple[BatchSimulator, int]:
     sim = BatchSimulator(1, smooth_step_corners=smooth)
     sim.place(step_x=5.0, step_height=0.0)

@@ -83,10 +83,6 @@ N_OUT = 8
 SHOE_REFRESH = 20
 CULL_MARGIN = 1e-6
 
-# Open: ``advance_parallel`` splits the batch into this many contiguous blocks (one scratch allocation each; a prange
-# gives each thread a contiguous range of blocks, as it did of crawlers): a few per core of any machine here.
-PARALLEL_BLOCKS = 64
-
 # Unsigned offsets into the flat orbit table (rows of 4: x, z, tx, tz).
 U1, U2, U3, U4, U5, U6, U7 = (np.uint64(v) for v in range(1, 8))
 
@@ -344,8 +340,8 @@ def _level_contact_terms(
     """``_contact_terms`` for the terrain normal ``(nx, nz) = (+-0, 1)`` (a level face: most shoe contacts), with
     the products by 0 and 1 left out. Every remaining operation is the one ``_contact_terms`` does, in its order,
     and what is left out adds a zero or multiplies by one (exact for finite values): the results are the same
-    numbers (tests/test_kernel_level_law.py compares both on random contacts). A non-finite force leaves the state
-    non-finite either way (flagged by the kernel)."""
+    values, up to the sign of a zero (tests/test_kernel_level_law.py compares both on random contacts). A non-finite
+    input ends the crawler NON_FINITE either way, with the same frozen state (its contact outputs may differ)."""
     inv_u = 1.0 / unit
     du = depth * inv_u
     rd = math.sqrt(du)
@@ -671,8 +667,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
-    """The scratch arrays of ``_advance_one``: ``kin`` (N, 5) and ``cull`` (3, N), N shoes. Allocated once per block
-    of crawlers and call, not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us)."""
+    """The scratch arrays of ``_advance_one``: ``kin`` (N, 5) and ``cull`` (3, N), N shoes. Allocated by its callers,
+    not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``'s
+    prange numba hoists the allocation out of the loop, one per thread."""
     n_pts = contact.shape[1] - eslot.shape[1]
     return np.empty((n_pts, 5)), np.empty((3, n_pts))
 
@@ -680,15 +677,11 @@ def _scratch(contact, eslot):
 @nb.njit(cache=True, parallel=True)
 def advance_parallel(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                      feats, cst, out, status):  # fmt: skip
-    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores in PARALLEL_BLOCKS contiguous blocks,
-    each with its scratch arrays."""
-    n_b = state.shape[0]
-    n_blocks = min(n_b, PARALLEL_BLOCKS)
-    for blk in nb.prange(n_blocks):
+    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores."""
+    for b in nb.prange(state.shape[0]):
         kin, cull = _scratch(contact, eslot)
-        for b in range(blk * n_b // n_blocks, (blk + 1) * n_b // n_blocks):
-            _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr,
-                         table, feats, cst, out, status, kin, cull)  # fmt: skip
+        _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                     feats, cst, out, status, kin, cull)  # fmt: skip
 
 
 @nb.njit(cache=True)
