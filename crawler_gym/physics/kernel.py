@@ -459,6 +459,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     m_tab = table.shape[0] - 1
     scale = m_tab / length
     spacing = length / n_pts
+    # Table 2's stiffness exponent and lengths in metres (every crawler unless the contact law is changed): the level
+    # law then runs with them as literals (x * 1.0 and the exponent tests fold away; the same numbers).
+    table2 = nexp == 1.5 and unit == 1.0
 
     x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
@@ -558,7 +561,12 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 xi *= cnb[i, 0] * nx + cnb[i, 1] * nz
             cnb[i, 0] = nx
             cnb[i, 1] = nz
-            if nx == 0.0 and nz == 1.0:
+            if nx == 0.0 and nz == 1.0 and table2:  # Table 2's n and unit as constants the compiler folds
+                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _level_contact_terms(
+                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, 1.5, 1.0, dt,
+                    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
+                )  # fmt: skip
+            elif nx == 0.0 and nz == 1.0:
                 fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _level_contact_terms(
                     depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
                     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
