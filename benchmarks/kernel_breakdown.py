@@ -9,8 +9,8 @@ in a temporary package in which that part is evaluated a second time, on inputs 
 with the first) and with its results summed into ``junk``, which enters the state as ``junk * 0.0`` (the trajectory
 is unchanged: the script checks it bitwise). The extra time of a variant is the cost of its part. Parts:
 
-- ``contact law``: ``_level_contact_terms`` of the shoes in contact with a level face (Eqs. 5-7, forces and
-  implicit terms; 99 % of the contacts of this start state),
+- ``contact law``: ``_level_contact_terms`` of the shoes in contact with a level face, with Table 2's n and unit
+  (Eqs. 5-7, forces and implicit terms; 99 % of the contacts of this start state),
 - ``shoe kinematics``: the orbit-table interpolation and rotation of the shoes not culled,
 - ``point query``: the terrain answer of the shoes below the window's top (depth, normal, surface): the level
   shortcut over the plain level segment under the CG, else ``point_query``,
@@ -54,13 +54,13 @@ JUNK = [
 ]
 LAW_CALL = (
     """                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _level_contact_terms(
-                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, 1.5, 1.0, dt,
                     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
                 )  # fmt: skip
 """
 )
 LAW_TWICE = """                dd = _level_contact_terms(
-                    depth + pert, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt,
+                    depth + pert, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, 1.5, 1.0, dt,
                     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
                 )  # fmt: skip
                 junk += (dd[0] + dd[1] + dd[2] + dd[4] + dd[5] + dd[6] + dd[7] + dd[8] + dd[9] + dd[10] + dd[11]
