@@ -255,6 +255,51 @@ def _add_outer(coef, ux, uz, ug, m00, m01, m02, m11, m12, m22):
 
 
 @nb.njit(cache=True, inline="always")
+def _normal_law(depth, vn, pexp, k, bd, nexp, inv_u):
+    """Eq. 5 of one contact at ``depth`` with closing speed ``-vn``: the normal force ``fn`` (not yet clamped),
+    its damping ``cn`` [N s/m] and stiffness ``kn`` [N/m]. One home for the formulas of both accumulation forms
+    (``_contact_terms``, ``_level_contact_terms``); inlined, so the same operations in the same order."""
+    du = depth * inv_u
+    rd = math.sqrt(du)
+    sq = _pow_r(du, rd, nexp - 1.0) if nexp != 1.5 else rd
+    cn = bd * _pow_r(du, rd, pexp) * inv_u
+    fel = k * du * sq
+    fn = fel - cn * vn
+    kn = nexp * k * sq * inv_u
+    return fn, cn, kn
+
+
+@nb.njit(cache=True, inline="always")
+def _tangential_law(xi, vt, fc, pexp, mus, mud, k, bd, nexp, unit, inv_u, dt):
+    """Eqs. 6-7 of one closed contact: displacement ``xi``, tangential speed ``vt``, Coulomb bound on ``fc``.
+    Returns the tangential force ``ft``, the new ``xi`` (before this substep's travel), the new state (STICK /
+    SLIP), the coefficient of the implicit term along the tangent and whether it applies, and the predictor (STICK
+    only)."""
+    axi = abs(xi)
+    xu = axi * inv_u
+    rxu = math.sqrt(xu)
+    sgn = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
+    ct = bd * _pow_r(xu, rxu, pexp) * inv_u
+    ft = -(sgn * k * _pow_r(xu, rxu, nexp) + ct * vt)
+    # Coulomb bound on the whole normal force, damper included: with Table 2's law (relaxation time b / (n k) =
+    # 0.9 s) the damper carries a real share of the load whenever the body moves.
+    if abs(ft) > mus * fc:
+        fsgn = 1.0 if ft > 0.0 else -1.0
+        ft = fsgn * mud * fc
+        # Move the anchor so the spring is at most mud f_n (a reversal then leaves slip at once), never stretching
+        # it: slip releases stored energy, it cannot add any.
+        target = unit * (mud * fc / k) ** (1.0 / nexp)
+        xi_new = -fsgn * min(target, axi) if xi * fsgn < 0.0 else 0.0
+        # Slip opposing the sliding speed is applied as the damper mud f_n / |v_t| (implicit): an explicit
+        # Coulomb force could reverse the sliding within one step and pump energy.
+        opposing = fsgn * vt < 0.0
+        cs = mud * fc / max(abs(vt), 1e-4) if opposing else 0.0
+        return ft, xi_new, SLIP, cs, opposing, 0.0
+    kt = nexp * k * _pow_r(xu, rxu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
+    return ft, xi, STICK, ct + dt * kt, True, -dt * kt * vt
+
+
+@nb.njit(cache=True, inline="always")
 def _contact_terms(
     depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt,
     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
@@ -267,20 +312,14 @@ def _contact_terms(
     scalars (registers, not memory), each updated in the same order as ever. Returns fn, ft, new xi, new state,
     then the 12 accumulators."""
     inv_u = 1.0 / unit
-    du = depth * inv_u
-    rd = math.sqrt(du)
-    sq = _pow_r(du, rd, nexp - 1.0) if nexp != 1.5 else rd
-    cn = bd * _pow_r(du, rd, pexp) * inv_u  # damping [N s/m]
     vn = pvx * nx + pvz * nz  # closing speed is -vn
-    fel = k * du * sq
-    fn = fel - cn * vn
+    fn, cn, kn = _normal_law(depth, vn, pexp, k, bd, nexp, inv_u)
     ex, ez = nz, -nx
     vt = pvx * ex + pvz * ez
     if state == 0:
         xi = 0.0
     if fn <= 0.0:
         return 0.0, 0.0, xi + vt * dt, 1, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt
-    kn = nexp * k * sq * inv_u  # stiffness [N/m]
     g2 = rx * nz - rz * nx
     ceff = cn + dt * kn
     fx += fn * nx
@@ -293,39 +332,15 @@ def _contact_terms(
     prz += pr * nz
     prt += pr * g2
 
-    axi = abs(xi)
-    xu = axi * inv_u
-    rxu = math.sqrt(xu)
-    sgn = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
-    ct = bd * _pow_r(xu, rxu, pexp) * inv_u
-    ft = -(sgn * k * _pow_r(xu, rxu, nexp) + ct * vt)
+    ft, xi_new, new_state, coef, implicit, pr = _tangential_law(xi, vt, fn, pexp, mus, mud, k, bd, nexp, unit, inv_u,
+                                                                dt)  # fmt: skip
     g2 = rx * ez - rz * ex
-    # Coulomb bound on the whole normal force, damper included: with Table 2's law (relaxation time b / (n k) =
-    # 0.9 s) the damper carries a real share of the load whenever the body moves.
-    fc = fn
-    if abs(ft) > mus * fc:
-        fsgn = 1.0 if ft > 0.0 else -1.0
-        ft = fsgn * mud * fc
-        # Move the anchor so the spring is at most mud f_n (a reversal then leaves slip at once), never stretching
-        # it: slip releases stored energy, it cannot add any.
-        target = unit * (mud * fc / k) ** (1.0 / nexp)
-        xi_new = -fsgn * min(target, axi) if xi * fsgn < 0.0 else 0.0
-        new_state = 2
-        # Slip opposing the sliding speed is applied as the damper mud f_n / |v_t| (implicit): an explicit
-        # Coulomb force could reverse the sliding within one step and pump energy.
-        if fsgn * vt < 0.0:
-            cs = mud * fc / max(abs(vt), 1e-4)
-            m00, m01, m02, m11, m12, m22 = _add_outer(cs, ex, ez, g2, m00, m01, m02, m11, m12, m22)
-    else:
-        kt = nexp * k * _pow_r(xu, rxu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
-        ceff = ct + dt * kt
-        m00, m01, m02, m11, m12, m22 = _add_outer(ceff, ex, ez, g2, m00, m01, m02, m11, m12, m22)
-        pr = -dt * kt * vt
+    if implicit:
+        m00, m01, m02, m11, m12, m22 = _add_outer(coef, ex, ez, g2, m00, m01, m02, m11, m12, m22)
+    if new_state == STICK:
         prx += pr * ex
         prz += pr * ez
         prt += pr * g2
-        xi_new = xi
-        new_state = 1
     fx += ft * ex
     fz += ft * ez
     tq += ft * g2
@@ -337,25 +352,19 @@ def _level_contact_terms(
     depth, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt,
     fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
 ):  # fmt: skip
-    """``_contact_terms`` for the terrain normal ``(nx, nz) = (+-0, 1)`` (a level face: most shoe contacts), with
-    the products by 0 and 1 left out. Every remaining operation is the one ``_contact_terms`` does, in its order,
-    and what is left out adds a zero or multiplies by one (exact for finite values): the results are the same
-    values, up to the sign of a zero (tests/test_kernel_level_law.py compares both on random contacts). A non-finite
-    input ends the crawler NON_FINITE either way, with the same frozen state (its contact outputs may differ)."""
+    """``_contact_terms`` for the terrain normal ``(nx, nz) = (+-0, 1)`` (a level face: most shoe contacts): the
+    same law (``_normal_law``, ``_tangential_law``) with the accumulations' products by 0 and 1 left out. What is
+    left out adds a zero or multiplies by one (exact for finite values): the results are the same values, up to the
+    sign of a zero (tests/test_kernel_level_law.py compares both on random contacts). A non-finite input ends the
+    crawler NON_FINITE either way, with the same frozen state (its contact outputs may differ)."""
     inv_u = 1.0 / unit
-    du = depth * inv_u
-    rd = math.sqrt(du)
-    sq = _pow_r(du, rd, nexp - 1.0) if nexp != 1.5 else rd
-    cn = bd * _pow_r(du, rd, pexp) * inv_u
     vn = pvz  # pvx * nx + pvz * nz
-    fel = k * du * sq
-    fn = fel - cn * vn
+    fn, cn, kn = _normal_law(depth, vn, pexp, k, bd, nexp, inv_u)
     vt = pvx  # pvx * ex + pvz * ez, (ex, ez) = (1, -+0)
     if state == 0:
         xi = 0.0
     if fn <= 0.0:
         return 0.0, 0.0, xi + vt * dt, 1, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt
-    kn = nexp * k * sq * inv_u
     g2 = rx  # rx * nz - rz * nx
     ceff = cn + dt * kn
     fz += fn
@@ -367,36 +376,16 @@ def _level_contact_terms(
     prz += pr
     prt += pr * g2
 
-    axi = abs(xi)
-    xu = axi * inv_u
-    rxu = math.sqrt(xu)
-    sgn = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
-    ct = bd * _pow_r(xu, rxu, pexp) * inv_u
-    ft = -(sgn * k * _pow_r(xu, rxu, nexp) + ct * vt)
+    ft, xi_new, new_state, coef, implicit, pr = _tangential_law(xi, vt, fn, pexp, mus, mud, k, bd, nexp, unit, inv_u,
+                                                                dt)  # fmt: skip
     g2 = -rz  # rx * ez - rz * ex
-    fc = fn
-    if abs(ft) > mus * fc:
-        fsgn = 1.0 if ft > 0.0 else -1.0
-        ft = fsgn * mud * fc
-        target = unit * (mud * fc / k) ** (1.0 / nexp)
-        xi_new = -fsgn * min(target, axi) if xi * fsgn < 0.0 else 0.0
-        new_state = 2
-        if fsgn * vt < 0.0:
-            cs = mud * fc / max(abs(vt), 1e-4)
-            m00 += cs
-            m02 += cs * g2
-            m22 += cs * g2 * g2
-    else:
-        kt = nexp * k * _pow_r(xu, rxu, nexp - 1.0) * inv_u if axi > 0.0 else 0.0
-        ceff = ct + dt * kt
-        m00 += ceff
-        m02 += ceff * g2
-        m22 += ceff * g2 * g2
-        pr = -dt * kt * vt
+    if implicit:
+        m00 += coef
+        m02 += coef * g2
+        m22 += coef * g2 * g2
+    if new_state == STICK:
         prx += pr
         prt += pr * g2
-        xi_new = xi
-        new_state = 1
     fx += ft
     tq += ft * g2
     return fn, ft, xi_new + vt * dt, new_state, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt
