@@ -406,9 +406,13 @@ def _contact_force(
     return fn, ft, xi, st
 
 
-# Fast-math without no-NaN/no-inf (the finiteness check must survive) and without reassociation or FMA
-# contraction (the serial and the parallel build must give bitwise-identical results).
-_FAST = {"nsz", "arcp", "afn"}
+# Fast-math without no-NaN/no-inf (the finiteness check must survive) and without reassociation (a sum's order then
+# depends on the vectorization the target chooses). With FMA contraction ("contract": a * b + c rounded once, as
+# accurate or more): measured +6-7 % at make_vec(256), and the recorded trajectories move by <= 1e-14 in the state
+# with the float32 observations unchanged (tests/reference_trajectory.py). The serial and the parallel build run the
+# same compiled ``_advance_one``, so they stay bitwise equal; a CPU without FMA3 (x86 before ~2013) rounds
+# differently.
+_FAST = {"nsz", "arcp", "afn", "contract"}
 
 
 # ``parallel=True`` though nothing in it runs in parallel: numba's parallel pipeline builds this function 2.5x faster
