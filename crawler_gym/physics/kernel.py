@@ -56,8 +56,9 @@ from .terrain import (
     S_XIP,
     corner_surface,
     level_shortcut,
-    plain_level_at,
+    plain_level,
     point_query,
+    segment_at,
     segment_window,
     window_top,
 )
@@ -77,8 +78,9 @@ O_FN, O_FT, O_NX, O_NZ, O_DEPTH, O_XI, O_X, O_Z = range(8)
 N_OUT = 8
 
 # Shoe culling (``_advance_one``): the shoes' reference positions are refreshed every SHOE_REFRESH substeps; a shoe
-# is culled when it lies above the window's highest vertex by more than its possible travel since plus CULL_MARGIN
-# [m] (far above the rounding of the positions, ~1e-13 m at 1 km). Open: 20 substeps (one env control step; the
+# is culled when it lies above the window's highest vertex, or inside the plain level segment under the CG and above
+# it, by more than its possible travel since plus CULL_MARGIN [m] (far above the rounding of the positions, ~1e-13 m
+# at 1 km). Open: 20 substeps (one env control step; the
 # refresh then costs one interpolation per shoe and call).
 SHOE_REFRESH = 20
 CULL_MARGIN = 1e-6
@@ -139,6 +141,17 @@ def _orbit_tangent(tf, j: int, f: float, g: float):
     """The belt's travel direction (tx, tz) at orbit row ``j`` with weights ``(f, g)`` (as ``_orbit_point``)."""
     o = nb.uint64(j) * U4
     return tf[o + U2] * g + tf[o + U6] * f, tf[o + U3] * g + tf[o + U7] * f
+
+
+@nb.njit(cache=True, inline="always")
+def _belt_travel_bound(u: float, umax: float, dumax: float, dt: float) -> float:
+    """How far [m] a shoe can move along the belt in the next SHOE_REFRESH substeps, from belt speed ``u``: the
+    speed after j rate-limited updates is at most min(umax, |u| + j dumax) (any u: the update bounds it by umax)."""
+    travel = 0.0
+    au = abs(u)
+    for j in range(1, SHOE_REFRESH + 1):
+        travel += min(umax, au + j * dumax)
+    return travel * dt
 
 
 @nb.njit(cache=True, inline="always")
@@ -464,13 +477,15 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     ctb = contact[b]
     cnb = cnrm[b]
     # Culling: every SHOE_REFRESH substeps the shoes' body-frame positions are kept in ``ref``; until the next
-    # refresh a shoe is at most ``reach`` from there (the belt moves |u| <= umax; the tabulated orbit's chords are
-    # no longer than their arcs), so a shoe whose lowest possible world height is above every terrain vertex of the
-    # window is free without interpolating its position (``point_query`` would return at its first test).
-    # ``cull``'s rows: the refreshed positions (x, z) and this substep's world heights of them.
+    # refresh a shoe is at most ``reach`` from there (``_belt_travel_bound`` from the belt speed at the refresh; the
+    # tabulated orbit's chords are no longer than their arcs), so a shoe whose lowest possible world height is above
+    # every terrain vertex of the window is free without interpolating its position (``point_query`` would return
+    # at its first test). ``cull``'s rows: the refreshed positions (x, z), this substep's world heights of them and
+    # their x relative to the CG.
     refx = cull[0]
     refz = cull[1]
     hz = cull[2]
+    hx = cull[3]
     tf = table.reshape(table.size)  # (x, z, tx, tz) rows, flat (a view)
     # ``kin``: this substep's shoe kinematics, computed in one branch-light pass before the contact pass
     # (independent iterations the processor overlaps): relative position (rx, rz), world height (inf: culled),
@@ -483,7 +498,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             # The bound needs the phase in [0, length) (where the kernel keeps it; a phase written from outside is
             # wrapped by the first substep, which the tabulated positions do not follow): else no culling until
             # the next refresh.
-            reach = SHOE_REFRESH * umax * dt + CULL_MARGIN if 0.0 <= phase < length else math.inf
+            reach = _belt_travel_bound(u, umax, dumax, dt) + CULL_MARGIN if 0.0 <= phase < length else math.inf
             for i in range(n_pts):
                 j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
                 refx[i], refz[i] = _orbit_point(tf, j, f, g, ox, oz)
@@ -502,7 +517,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         ztop = window_top(sg, lo, hi)
         # The plain level segment under the CG, if any: the shoes over it are answered as point_query's level
         # shortcut would answer them, without its search (same numbers; most shoe contacts are there).
-        lv = plain_level_at(sg, lo, hi, x)
+        cs = segment_at(sg, lo, hi, x)
+        lv = cs if cs >= 0 and plain_level(sg, cs) else -1
         lax, lbx = (sg[lv, S_AX], sg[lv, S_BX]) if lv >= 0 else (math.inf, -math.inf)
         laz = sg[lv, S_AZ] if lv >= 0 else 0.0
         lnx = sg[lv, S_NX] if lv >= 0 else 0.0
@@ -511,10 +527,20 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         lp = sg[lv, S_P] if lv >= 0 else 0.0
 
         zcull = ztop + reach
+        # A shoe that stays over the plain level segment under the CG and on or above it is free as well
+        # (level_shortcut's first answer): culled when its refreshed position is more than ``reach`` inside the
+        # segment's x range and above it (no such segment: an empty range). Before a step most of the shoes below
+        # its top are so (13 % of the benchmark's crawlers have the face in their window: 40 shoes below the top,
+        # 15 in contact). Measured: the same bound for any segment under the CG (slopes, the step top) was 2-3 %
+        # slower on that state (more live values in the shoe loops), so only the level segment's.
+        zlev = laz + reach
+        xlo = lax + reach - x
+        xhi = lbx - reach - x
         for i in range(n_pts):  # a loop of its own, so that it is vectorized
             hz[i] = z + (s * refx[i] + c * refz[i])
+            hx[i] = c * refx[i] - s * refz[i]
         for i in range(n_pts):
-            if hz[i] >= zcull:
+            if hz[i] >= zcull or (hz[i] >= zlev and xlo <= hx[i] < xhi):
                 kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
                 continue
             j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
@@ -668,11 +694,11 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
-    """The scratch arrays of ``_advance_one``: ``kin`` (N, 5) and ``cull`` (3, N), N shoes. Allocated by its callers,
+    """The scratch arrays of ``_advance_one``: ``kin`` (N, 5) and ``cull`` (4, N), N shoes. Allocated by its callers,
     not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``'s
     prange numba hoists the allocation out of the loop, one per thread."""
     n_pts = contact.shape[1] - eslot.shape[1]
-    return np.empty((n_pts, 5)), np.empty((3, n_pts))
+    return np.empty((n_pts, 5)), np.empty((4, n_pts))
 
 
 @nb.njit(cache=True, parallel=True)

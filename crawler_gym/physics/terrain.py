@@ -640,20 +640,31 @@ def level_shortcut(px: float, pz: float, ax: float, bx: float, az: float) -> flo
 
 
 @nb.njit(cache=True, inline="always")
-def plain_level_at(segs, lo: int, hi: int, x: float) -> int:
-    """The segment of [lo, hi) over ``x`` if it is plain level (rise exactly 0, normal exactly (+-0, 1), no convex
-    corner at either end), else -1. Over it ``point_query`` answers by its level shortcut (depth ``az - pz`` where
-    ``level_interior``, free above), so a caller that has found it once can answer the same for many points."""
+def segment_at(segs, lo: int, hi: int, x: float) -> int:
+    """The segment of [lo, hi) over ``x`` (``ax <= x < bx``: the one ``point_query`` tests a point at ``x``
+    against; never a vertical face), else -1. A point over it and on or above its higher end is free."""
     for s in range(lo, hi):
         su = nb.uint64(s)
-        ax = segs[su, S_AX]
-        bx = segs[su, S_BX]
-        if ax <= x < bx:
-            if (segs[su, S_BZ] - segs[su, S_AZ] == 0.0 and segs[su, S_CA] < 0.0 and segs[su, S_CB] < 0.0
-                    and segs[su, S_NZ] == 1.0):  # fmt: skip
-                return s
-            return -1
+        if segs[su, S_AX] <= x < segs[su, S_BX]:
+            return s
     return -1
+
+
+@nb.njit(cache=True, inline="always")
+def plain_level(segs, s: int) -> bool:
+    """Whether segment ``s`` (>= 0) is plain level: rise exactly 0, normal exactly (+-0, 1), no convex corner at
+    either end. Over it ``point_query`` answers by its level shortcut (depth ``az - pz`` where ``level_interior``,
+    free above), so a caller that has found it once can answer the same for many points."""
+    su = nb.uint64(s)
+    return (segs[su, S_BZ] - segs[su, S_AZ] == 0.0 and segs[su, S_CA] < 0.0 and segs[su, S_CB] < 0.0
+            and segs[su, S_NZ] == 1.0)  # fmt: skip
+
+
+@nb.njit(cache=True, inline="always")
+def plain_level_at(segs, lo: int, hi: int, x: float) -> int:
+    """The segment of [lo, hi) over ``x`` if it is plain level (``plain_level``), else -1."""
+    s = segment_at(segs, lo, hi, x)
+    return s if s >= 0 and plain_level(segs, s) else -1
 
 
 @nb.njit(cache=True, inline="always")

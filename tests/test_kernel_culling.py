@@ -1,0 +1,78 @@
+"""Shoe culling is exact: the kernel that skips the shoes which cannot touch (above the window's highest vertex, or
+over the plain level segment under the CG and above it, each by more than the belt's travel bound) gives the same
+arrays, byte for byte, as the same kernel with culling switched off, on crawlers that drive into steps, climb, roll
+off drops and reverse at the motor's limits."""
+
+from __future__ import annotations
+
+import importlib
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import crawler_gym.physics as physics
+from crawler_gym.physics import BatchSimulator
+from crawler_gym.physics import terrain as T
+
+#: The line that sets the culling bound, and what switches culling off (every shoe then takes the full path).
+REACH = "reach = _belt_travel_bound(u, umax, dumax, dt) + CULL_MARGIN if 0.0 <= phase < length else math.inf"
+NO_CULLING = "reach = math.inf"
+
+
+@pytest.fixture(scope="module")
+def unculled(tmp_path_factory):
+    """The kernel module with culling off, imported from a copy of the physics package."""
+    root = tmp_path_factory.mktemp("unculled")
+    dest = root / "unculled_physics"
+    shutil.copytree(Path(physics.__file__).parent, dest, ignore=shutil.ignore_patterns("__pycache__"))
+    src = (dest / "kernel.py").read_text()
+    assert src.count(REACH) == 1, "the culling bound's line changed: update REACH"
+    (dest / "kernel.py").write_text(src.replace(REACH, NO_CULLING))
+    sys.path.insert(0, str(root))
+    try:
+        yield importlib.import_module("unculled_physics.kernel")
+    finally:
+        sys.path.remove(str(root))
+
+
+def _batch() -> BatchSimulator:
+    """Step-task crawlers (steps 0.05-0.20 m at gaps 0.02-0.35 m, some already at the face) and general terrains
+    (stairs, a drop, a slope, a ditch, a course), 40 crawlers (the serial build: the same compiled crawler step as the
+parallel one, tests/test_terrain_kernel.py, and a quicker compile of the copy)."""
+    n_step = 28
+    sim = BatchSimulator(40)
+    rng = np.random.default_rng(3)
+    front = float(sim.orbit.table[:, 0].max())
+    sim.place(step_x=front + rng.uniform(0.02, 0.35, n_step), step_height=rng.uniform(0.05, 0.20, n_step),
+              idx=np.arange(n_step))  # fmt: skip
+    ters = [T.stairs(0.45, 3, 0.12, 0.3), T.step_down(0.4, 0.12), T.slope(0.45, 0.3, 1.5), T.ditch(0.5, 0.15, 0.08),
+            T.procedural_course(5, 0.9, length=3.0), T.step_up(0.42, 0.16), T.flat()]  # fmt: skip
+    ids = np.arange(n_step, 40)
+    sim.set_terrain([ters[i % len(ters)] for i in range(len(ids))], ids)
+    sim.place(None, None, idx=ids, keep_terrain=True, x0=0.0)
+    return sim
+
+
+def test_culled_kernel_equals_the_unculled_one_bytewise(unculled):
+    sim = _batch()
+    umax = sim.params.motor.max_speed
+    rng = np.random.default_rng(11)
+    a = [x.copy() for x in sim.kernel_arrays()]
+    b = [x.copy() for x in a]
+    x_start = a[0][:, 0].copy()
+    for call in range(150):
+        # Mostly full speed ahead (into the faces), now and then reversing at the limit: the belt accelerates and
+        # brakes at max_accel through the culling refreshes.
+        cmd = np.where(rng.random(40) < 0.8, umax, rng.choice([-umax, 0.3 * umax], 40)) if call % 10 else -umax
+        for arrs in (a, b):
+            arrs[1][:, 2] = cmd  # belt command column
+        physics.kernel.advance_serial(20, *a)
+        unculled.advance_serial(20, *b)
+        for x, y in zip(a, b, strict=True):
+            assert x.tobytes() == y.tobytes(), f"culled and unculled kernels differ after call {call}"
+    assert not a[-1].any(), "a crawler diverged"  # status
+    moved = a[0][:, 0] - x_start
+    assert (moved > 0.3).sum() >= 20  # they drove: into and over the steps, not parked
