@@ -42,6 +42,8 @@ EDGE_SLOTS = 4
 #: (``Terrain.smooth_corners`` False: bitwise its recorded trajectories) until a versioned env change (-v1) turns
 #: issue 10.4's rules on; the constant-speed threshold is 162.65 mm with either (measured, test_terrain_kernel.py).
 SMOOTH_STEP_CORNERS = False
+#: The ``cst`` columns that shape the rest pose (``BatchSimulator.rest_pose``): mass, k and the CG offset.
+_REST_COLUMNS = np.array([kernel.C_MASS, kernel.C_K, kernel.C_OX, kernel.C_OZ])
 #: Belt contact states (``BatchSimulator.contact``).
 FREE, STICK, SLIP = kernel.FREE, kernel.STICK, kernel.SLIP
 #: Per-crawler physics values of ``BatchSimulator.set_crawler`` -> their column of the constants ``cst``
@@ -144,6 +146,8 @@ class BatchSimulator:
         # Per-crawler constants (B, N_CONST): every row the nominal crawler until ``set_crawler`` overrides it.
         self.cst = np.ascontiguousarray(np.tile(row, (self.batch_size, 1)))
         self._nominal = row.copy()
+        # (params, settled_pose(params)) of ``_nominal_rest``: looked up again if ``params`` is another object.
+        self._rest_cache: tuple[CrawlerParams, tuple[float, float]] | None = None
         g = self.params.geometry
         self._cg_nominal = np.array([g.cg_forward, g.cg_up])
         self._cg = np.tile(self._cg_nominal, (self.batch_size, 1))  # per-crawler CG in the belt geometry's frame
@@ -283,14 +287,25 @@ class BatchSimulator:
         crawler's 10 s settle (``settled_pose``) where the values that shape the rest pose (mass, k, CG) are
         nominal, else a compiled static-equilibrium solve started from it (~10 us per crawler)."""
         ids = np.asarray(ids, dtype=int).reshape(-1)
-        pose = np.tile(np.array(settled_pose(self.params)), (len(ids), 1))
-        cols = [kernel.C_MASS, kernel.C_K, kernel.C_OX, kernel.C_OZ]
-        odd = np.any(self.cst[np.ix_(ids, cols)] != self._nominal[cols], axis=1)
+        pose = np.empty((len(ids), 2))
+        pose[:] = self._nominal_rest()
+        # ids[:, None] with the columns: the (len(ids), 4) block that np.ix_ would select, without its set-up cost
+        odd = (self.cst[ids[:, None], _REST_COLUMNS] != self._nominal[_REST_COLUMNS]).any(axis=1)
         if odd.any():
             sub = np.ascontiguousarray(pose[odd])
             kernel.static_rest(self._pts0, self.cst, np.ascontiguousarray(ids[odd]), sub)
             pose[odd] = sub
         return pose
+
+    def _nominal_rest(self) -> tuple[float, float]:
+        """``settled_pose(self.params)``, looked up once per ``params`` object (its cache key, a
+        ``dataclasses.replace`` that validates a new ``CrawlerParams``, and its hash cost ~9 us per ``place``). Kept
+        with the very object it belongs to, so it cannot go stale: ``CrawlerParams`` is frozen, its fields floats and
+        frozen dataclasses, and a ``params`` replaced by another object is looked up afresh."""
+        cached = self._rest_cache
+        if cached is None or cached[0] is not self.params:
+            cached = self._rest_cache = (self.params, settled_pose(self.params))
+        return cached[1]
 
     def set_friction(
         self,
