@@ -35,13 +35,17 @@ def check_range(
         v = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    lo_b, hi_b = ("(" if low_open else "["), (")" if high_open else "]")
-    allowed = f"{lo_b}{low:g}, {high:g}{hi_b}"
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite and in {allowed}, got {v!r}")
+        raise ValueError(f"{name} must be finite and in {_interval(low, high, low_open, high_open)}, got {v!r}")
     if v < low or v > high or (low_open and v == low) or (high_open and v == high):
-        raise ValueError(f"{name} must be in {allowed}, got {v!r}")
+        raise ValueError(f"{name} must be in {_interval(low, high, low_open, high_open)}, got {v!r}")
     return v
+
+
+def _interval(low: float, high: float, low_open: bool, high_open: bool) -> str:
+    """The allowed range of ``check_range``'s messages, e.g. ``(0, 5]``: formatted only when one is raised (the
+    check runs several times per env reset)."""
+    return f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
 
 def _validate_all(obj: object, ranges: dict[str, tuple]) -> None:
