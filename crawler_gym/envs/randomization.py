@@ -360,7 +360,9 @@ class RandomizedTaskMixin:
         self.rand_names = cfg.draw_order
         self.rand_keys = tuple(f"rand_{name}" for name in self.rand_names)
         # The draws of each crawler's episode (columns ``rand_names``), applied by ``_apply_draws``.
-        self.draws = np.tile(np.array([float(NOMINAL.get(n, 0.0)) for n in self.rand_names]), (self.num, 1))
+        self._nominal_draws = np.array([float(NOMINAL.get(n, 0.0)) for n in self.rand_names])
+        self._nominal_draws.flags.writeable = False  # the row of every reset that draws nothing: never changed
+        self.draws = np.tile(self._nominal_draws, (self.num, 1))
         self.latency = np.zeros(self.num, dtype=np.int64)
         self.umax = np.full(self.num, max_speed)  # each crawler's own max speed [m/s]
         self.offset = np.zeros((self.num, 2))  # BatchSimulator.body_offset, kept for the compiled read-outs
@@ -378,6 +380,8 @@ class RandomizedTaskMixin:
     def _draw_randomization(self, rng: np.random.Generator, options: Mapping[str, Any]) -> np.ndarray:
         """One episode's draws (columns ``rand_names``) from ``rng``: ``draw_randomization`` if enabled (nothing
         drawn otherwise); ``options`` (parsed) fix any of them (the draws happen all the same)."""
+        if not self.randomized and not options:  # nothing drawn, nothing fixed (an autoreset): the nominal row
+            return self._nominal_draws.copy()
         rand = draw_randomization(self.rand_config, rng) if self.randomized else NOMINAL
         return np.array([float(options.get(n, rand.get(n, 0.0))) for n in self.rand_names])
 
