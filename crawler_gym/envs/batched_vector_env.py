@@ -232,14 +232,16 @@ class BatchedVectorEnv(VectorEnv):
     def _scenario_infos(self, ids: np.ndarray, infos: dict[str, Any]) -> dict[str, Any]:
         """Set the per-episode keys (scenario, randomization draws) of ``ids`` in ``infos`` (masks included)."""
         n = self.num_envs
+        # One sub-env (the usual autoreset): a plain index, several times cheaper than an index array per key.
+        sel = int(ids[0]) if len(ids) == 1 else ids
         for key, values in self.task.episode_values().items():
             arr = infos.get(key)
             if arr is None:
                 arr, mask = np.zeros(n, dtype=values.dtype), np.zeros(n, dtype=bool)
             else:
                 mask = infos[f"_{key}"]
-            arr[ids] = values[ids]
-            mask[ids] = True
+            arr[sel] = values[sel]
+            mask[sel] = True
             infos[key], infos[f"_{key}"] = arr, mask
         return infos
 
