@@ -104,6 +104,12 @@ def _differ_pair(a: np.ndarray, b: np.ndarray) -> bool:
     return False
 
 
+def _index(ids: np.ndarray) -> int | np.ndarray:
+    """``ids``, or its one entry as a plain int (the usual reset is of one crawler): a write through a plain index
+    costs about a third of one through an index array."""
+    return int(ids[0]) if len(ids) == 1 else ids
+
+
 def _as_batch(value, batch: int, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
@@ -351,8 +357,9 @@ class BatchSimulator:
 
     def _put(self, sel: np.ndarray, new: TerrainBatch) -> None:
         """Write packed terrains ``new`` into rows ``sel`` of the padded arrays, growing them if needed."""
-        self._key_scen[sel] = self.scen[sel]
-        self._key_fric[sel] = self.fric[sel]
+        rows = _index(sel)  # for the row copies and the writes of scalars
+        self._key_scen[rows] = self.scen[rows]
+        self._key_fric[rows] = self.fric[rows]
         tb = self.tb
         for name in ("segs", "corners", "cells"):
             old, add = getattr(tb, name), getattr(new, name)
@@ -362,12 +369,15 @@ class BatchSimulator:
                 setattr(tb, name, wide)
         for name in ("segs", "corners", "cells"):
             arr, add = getattr(tb, name), getattr(new, name)
-            arr[sel] = 0
-            arr[sel, : add.shape[1]] = add
+            if add.shape[1] == arr.shape[1]:  # as wide (the step terrains of a step task): one write
+                arr[sel] = add
+            else:
+                arr[sel] = 0
+                arr[sel, : add.shape[1]] = add
         tb.nseg[sel], tb.ncor[sel], tb.ncell[sel], tb.x0[sel] = new.nseg, new.ncor, new.ncell, new.x0
         tb.zrange[sel] = new.zrange
-        self.edge_corner[sel] = -1  # corner ids of an old terrain mean nothing on the new one
-        self.contact[sel, self.n_shoes :] = FREE
+        self.edge_corner[rows] = -1  # corner ids of an old terrain mean nothing on the new one
+        self.contact[rows, self.n_shoes :] = FREE
 
     def set_terrain(self, terrains: Terrain | Sequence[Terrain], idx: np.ndarray | Sequence[int] | None = None) -> None:
         """Give crawlers ``idx`` (default all) general terrains: one ``Terrain`` for all of them or one each.
@@ -423,17 +433,18 @@ class BatchSimulator:
             for sx in step_x:
                 check_range("step_x", sx, -1e3 + 2.0, 1e3 - 2.0)
         rest = self.rest_pose(ids) if z0 is None or pitch0 is None else None
-        self.state[ids] = 0.0
+        sel = _index(ids)  # for the writes of scalars
+        self.state[sel] = 0.0
         self.state[ids, 0] = _as_batch(x0, k, "x0")
         self.state[ids, 1] = rest[:, 0] if z0 is None else _as_batch(z0, k, "z0")
         self.state[ids, 2] = rest[:, 1] if pitch0 is None else _as_batch(pitch0, k, "pitch0")
-        self.belt[ids] = 0.0
-        self.xi[ids] = 0.0
-        self.contact[ids] = FREE
-        self.out[ids] = 0.0
-        self.status[ids] = 0
-        self.time[ids] = 0.0
-        self.cst[ids, kernel.C_ZREF] = self.state[ids, 1]  # a fall may start from here (kernel.energy_cap)
+        self.belt[sel] = 0.0
+        self.xi[sel] = 0.0
+        self.contact[sel] = FREE
+        self.out[sel] = 0.0
+        self.status[sel] = 0
+        self.time[sel] = 0.0
+        self.cst[sel, kernel.C_ZREF] = self.state[sel, 1]  # a fall may start from here (kernel.energy_cap)
         if not keep_terrain:
             self.scen[ids, 0] = step_x
             self.scen[ids, 1] = step_height
