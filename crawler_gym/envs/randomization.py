@@ -391,7 +391,7 @@ class RandomizedTaskMixin:
         self.draws[ids] = draws
         self.latency[ids] = draws[:, _N_PHYSICS].astype(np.int64)
         physics = draws[:, :_N_PHYSICS]
-        odd = np.any(physics != _NOMINAL_PHYSICS, axis=1)
+        odd = (physics != _NOMINAL_PHYSICS).any(axis=1)
         need = odd | self._custom[ids]  # a nominal crawler that stays nominal is left alone
         if not need.any():
             return ids[:0]

@@ -210,7 +210,7 @@ class BatchSimulator:
             ids = np.arange(self.batch_size)[idx]
         else:
             ids = arr.astype(int).reshape(-1)
-        if np.any((ids < 0) | (ids >= self.batch_size)):
+        if ((ids < 0) | (ids >= self.batch_size)).any():  # the method: np.any costs ~1.5 us more
             raise ValueError(f"idx must index crawlers 0..{self.batch_size - 1}, got {ids.tolist()}")
         return ids
 
