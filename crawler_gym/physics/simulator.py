@@ -42,6 +42,8 @@ EDGE_SLOTS = 4
 #: (``Terrain.smooth_corners`` False: bitwise its recorded trajectories) until a versioned env change (-v1) turns
 #: issue 10.4's rules on; the constant-speed threshold is 162.65 mm with either (measured, test_terrain_kernel.py).
 SMOOTH_STEP_CORNERS = False
+#: The ``cst`` columns that shape the rest pose (``BatchSimulator.rest_pose``): mass, k and the CG offset.
+_REST_COLUMNS = np.array([kernel.C_MASS, kernel.C_K, kernel.C_OX, kernel.C_OZ])
 #: Belt contact states (``BatchSimulator.contact``).
 FREE, STICK, SLIP = kernel.FREE, kernel.STICK, kernel.SLIP
 #: Per-crawler physics values of ``BatchSimulator.set_crawler`` -> their column of the constants ``cst``
@@ -102,6 +104,12 @@ def _differ_pair(a: np.ndarray, b: np.ndarray) -> bool:
     return False
 
 
+def _index(ids: np.ndarray) -> int | np.ndarray:
+    """``ids``, or its one entry as a plain int (the usual reset is of one crawler): a write through a plain index
+    costs about a third of one through an index array."""
+    return int(ids[0]) if len(ids) == 1 else ids
+
+
 def _as_batch(value, batch: int, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
@@ -144,6 +152,8 @@ class BatchSimulator:
         # Per-crawler constants (B, N_CONST): every row the nominal crawler until ``set_crawler`` overrides it.
         self.cst = np.ascontiguousarray(np.tile(row, (self.batch_size, 1)))
         self._nominal = row.copy()
+        # (params, settled_pose(params)) of ``_nominal_rest``: looked up again if ``params`` is another object.
+        self._rest_cache: tuple[CrawlerParams, tuple[float, float]] | None = None
         g = self.params.geometry
         self._cg_nominal = np.array([g.cg_forward, g.cg_up])
         self._cg = np.tile(self._cg_nominal, (self.batch_size, 1))  # per-crawler CG in the belt geometry's frame
@@ -200,7 +210,7 @@ class BatchSimulator:
             ids = np.arange(self.batch_size)[idx]
         else:
             ids = arr.astype(int).reshape(-1)
-        if np.any((ids < 0) | (ids >= self.batch_size)):
+        if ((ids < 0) | (ids >= self.batch_size)).any():  # the method: np.any costs ~1.5 us more
             raise ValueError(f"idx must index crawlers 0..{self.batch_size - 1}, got {ids.tolist()}")
         return ids
 
@@ -283,14 +293,25 @@ class BatchSimulator:
         crawler's 10 s settle (``settled_pose``) where the values that shape the rest pose (mass, k, CG) are
         nominal, else a compiled static-equilibrium solve started from it (~10 us per crawler)."""
         ids = np.asarray(ids, dtype=int).reshape(-1)
-        pose = np.tile(np.array(settled_pose(self.params)), (len(ids), 1))
-        cols = [kernel.C_MASS, kernel.C_K, kernel.C_OX, kernel.C_OZ]
-        odd = np.any(self.cst[np.ix_(ids, cols)] != self._nominal[cols], axis=1)
+        pose = np.empty((len(ids), 2))
+        pose[:] = self._nominal_rest()
+        # ids[:, None] with the columns: the (len(ids), 4) block that np.ix_ would select, without its set-up cost
+        odd = (self.cst[ids[:, None], _REST_COLUMNS] != self._nominal[_REST_COLUMNS]).any(axis=1)
         if odd.any():
             sub = np.ascontiguousarray(pose[odd])
             kernel.static_rest(self._pts0, self.cst, np.ascontiguousarray(ids[odd]), sub)
             pose[odd] = sub
         return pose
+
+    def _nominal_rest(self) -> tuple[float, float]:
+        """``settled_pose(self.params)``, looked up once per ``params`` object (its cache key, a
+        ``dataclasses.replace`` that validates a new ``CrawlerParams``, and its hash cost ~9 us per ``place``). Kept
+        with the very object it belongs to, so it cannot go stale: ``CrawlerParams`` is frozen, its fields floats and
+        frozen dataclasses, and a ``params`` replaced by another object is looked up afresh."""
+        cached = self._rest_cache
+        if cached is None or cached[0] is not self.params:
+            cached = self._rest_cache = (self.params, settled_pose(self.params))
+        return cached[1]
 
     def set_friction(
         self,
@@ -336,8 +357,9 @@ class BatchSimulator:
 
     def _put(self, sel: np.ndarray, new: TerrainBatch) -> None:
         """Write packed terrains ``new`` into rows ``sel`` of the padded arrays, growing them if needed."""
-        self._key_scen[sel] = self.scen[sel]
-        self._key_fric[sel] = self.fric[sel]
+        rows = _index(sel)  # for the row copies and the writes of scalars
+        self._key_scen[rows] = self.scen[rows]
+        self._key_fric[rows] = self.fric[rows]
         tb = self.tb
         for name in ("segs", "corners", "cells"):
             old, add = getattr(tb, name), getattr(new, name)
@@ -347,12 +369,15 @@ class BatchSimulator:
                 setattr(tb, name, wide)
         for name in ("segs", "corners", "cells"):
             arr, add = getattr(tb, name), getattr(new, name)
-            arr[sel] = 0
-            arr[sel, : add.shape[1]] = add
+            if add.shape[1] == arr.shape[1]:  # as wide (the step terrains of a step task): one write
+                arr[sel] = add
+            else:
+                arr[sel] = 0
+                arr[sel, : add.shape[1]] = add
         tb.nseg[sel], tb.ncor[sel], tb.ncell[sel], tb.x0[sel] = new.nseg, new.ncor, new.ncell, new.x0
         tb.zrange[sel] = new.zrange
-        self.edge_corner[sel] = -1  # corner ids of an old terrain mean nothing on the new one
-        self.contact[sel, self.n_shoes :] = FREE
+        self.edge_corner[rows] = -1  # corner ids of an old terrain mean nothing on the new one
+        self.contact[rows, self.n_shoes :] = FREE
 
     def set_terrain(self, terrains: Terrain | Sequence[Terrain], idx: np.ndarray | Sequence[int] | None = None) -> None:
         """Give crawlers ``idx`` (default all) general terrains: one ``Terrain`` for all of them or one each.
@@ -408,17 +433,18 @@ class BatchSimulator:
             for sx in step_x:
                 check_range("step_x", sx, -1e3 + 2.0, 1e3 - 2.0)
         rest = self.rest_pose(ids) if z0 is None or pitch0 is None else None
-        self.state[ids] = 0.0
+        sel = _index(ids)  # for the writes of scalars
+        self.state[sel] = 0.0
         self.state[ids, 0] = _as_batch(x0, k, "x0")
         self.state[ids, 1] = rest[:, 0] if z0 is None else _as_batch(z0, k, "z0")
         self.state[ids, 2] = rest[:, 1] if pitch0 is None else _as_batch(pitch0, k, "pitch0")
-        self.belt[ids] = 0.0
-        self.xi[ids] = 0.0
-        self.contact[ids] = FREE
-        self.out[ids] = 0.0
-        self.status[ids] = 0
-        self.time[ids] = 0.0
-        self.cst[ids, kernel.C_ZREF] = self.state[ids, 1]  # a fall may start from here (kernel.energy_cap)
+        self.belt[sel] = 0.0
+        self.xi[sel] = 0.0
+        self.contact[sel] = FREE
+        self.out[sel] = 0.0
+        self.status[sel] = 0
+        self.time[sel] = 0.0
+        self.cst[sel, kernel.C_ZREF] = self.state[sel, 1]  # a fall may start from here (kernel.energy_cap)
         if not keep_terrain:
             self.scen[ids, 0] = step_x
             self.scen[ids, 1] = step_height
