@@ -487,9 +487,10 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     hz = cull[2]
     hx = cull[3]
     tf = table.reshape(table.size)  # (x, z, tx, tz) rows, flat (a view)
-    # ``kin``: this substep's shoe kinematics, computed in one branch-light pass before the contact pass
-    # (independent iterations the processor overlaps): relative position (rx, rz), world height (inf: culled),
-    # belt tangent.
+    # ``kin``: this substep's kinematics of the shoes not culled, computed in one branch-light pass before the
+    # contact pass (independent iterations the processor overlaps), one row per kept shoe in shoe order: relative
+    # position (rx, rz), world height, belt tangent, shoe index. The contact pass then runs over the kept shoes only
+    # (a culled shoe cost it ~1.2 ns, ~30 of them a substep on the ground, 48 in the air).
     reach = math.inf
 
     for it in range(n_sub):
@@ -539,24 +540,32 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         for i in range(n_pts):  # a loop of its own, so that it is vectorized
             hz[i] = z + (s * refx[i] + c * refz[i])
             hx[i] = c * refx[i] - s * refz[i]
+        if last:  # the shoes' outputs: zero unless in contact (the contact pass records those)
+            for i in range(n_pts):
+                for q in range(N_OUT):
+                    out[b, i, q] = 0.0
+        nk = 0  # kept shoes
         for i in range(n_pts):
             if hz[i] >= zcull or (hz[i] >= zlev and xlo <= hx[i] < xhi):
-                kin[i, 2] = math.inf  # culled: free, as point_query would find at its first test
+                ctb[i] = FREE  # culled: free, as point_query would find at its first test
                 continue
             j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
             lx, lz = _orbit_point(tf, j, f, g, ox, oz)
             rz = s * lx + c * lz
-            kin[i, 0] = c * lx - s * lz
-            kin[i, 1] = rz
-            kin[i, 2] = z + rz
-            kin[i, 3], kin[i, 4] = _orbit_tangent(tf, j, f, g)
-        for i in range(n_pts):
-            pz = kin[i, 2]
+            kin[nk, 0] = c * lx - s * lz
+            kin[nk, 1] = rz
+            kin[nk, 2] = z + rz
+            kin[nk, 3], kin[nk, 4] = _orbit_tangent(tf, j, f, g)
+            kin[nk, 5] = i
+            nk += 1
+        for q in range(nk):
+            i = int(kin[q, 5])
+            pz = kin[q, 2]
+            rx = kin[q, 0]
+            rz = kin[q, 1]
             if pz >= ztop:
                 depth = 0.0
             else:
-                rx = kin[i, 0]
-                rz = kin[i, 1]
                 px = x + rx
                 d = level_shortcut(px, pz, lax, lbx, laz)
                 if d >= 0.0:  # the plain level segment's answer (d = 0: free)
@@ -565,12 +574,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                     depth, nx, nz, _seg, mus, mud, pexp = point_query(px, pz, sg, cr, lo, hi, ztop)
             if depth <= 0.0:
                 ctb[i] = FREE
-                if last:
-                    for q in range(N_OUT):
-                        out[b, i, q] = 0.0
                 continue
-            ltx = kin[i, 3]
-            ltz = kin[i, 4]
+            ltx = kin[q, 3]
+            ltz = kin[q, 4]
             pvx = vx - w * rz + u * (c * ltx - s * ltz)
             pvz = vz + w * rx + u * (s * ltx + c * ltz)
             xi = xb[i]
@@ -694,11 +700,11 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
-    """The scratch arrays of ``_advance_one``: ``kin`` (N, 5) and ``cull`` (4, N), N shoes. Allocated by its callers,
+    """The scratch arrays of ``_advance_one``: ``kin`` (N, 6) and ``cull`` (4, N), N shoes. Allocated by its callers,
     not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``'s
     prange numba hoists the allocation out of the loop, one per thread."""
     n_pts = contact.shape[1] - eslot.shape[1]
-    return np.empty((n_pts, 5)), np.empty((4, n_pts))
+    return np.empty((n_pts, 6)), np.empty((4, n_pts))
 
 
 @nb.njit(cache=True, parallel=True)
