@@ -80,8 +80,7 @@ N_OUT = 8
 # Shoe culling (``_advance_one``): the shoes' reference positions are refreshed every SHOE_REFRESH substeps; a shoe
 # is culled when it lies above the window's highest vertex, or inside the plain level segment under the CG and above
 # it, by more than its possible travel since plus CULL_MARGIN [m] (far above the rounding of the positions, ~1e-13 m
-# at 1 km). Open: 20 substeps (one env control step; the
-# refresh then costs one interpolation per shoe and call).
+# at 1 km). Open: 20 substeps (one env control step; the refresh then costs one interpolation per shoe and call).
 SHOE_REFRESH = 20
 CULL_MARGIN = 1e-6
 
