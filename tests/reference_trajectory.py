@@ -2,12 +2,12 @@
 
 ``record()`` runs fixed seeds and actions through the single env (with and without ``obs_noise``, through
 resets) and the native vector env (through autoresets); ``tests/data/crawler_step_v0_reference.npz`` holds
-what the unmodified code (commit ad47d3b) produced, so ``test_randomization`` can show that the default
-``CrawlerStep-v0`` is still bitwise the same. Regenerate only on a deliberate, versioned change (``-v1``), or on a
-change of the kernel's floating-point rounding that leaves the task as it is (then say what moved):
-``python tests/reference_trajectory.py``. Re-recorded once so, for the kernel's FMA contraction (kernel ``_FAST``):
-against the recording of ad47d3b the float32 observations and the episode ends (``done``) were identical, the float64
-states differed by <= 1.03e-14 and the rewards by <= 2.3e-15.
+what the unmodified code (commit ad47d3b) produced, re-recorded once (below), so ``test_randomization`` can show
+that the default ``CrawlerStep-v0`` is still bitwise the same. Regenerate only on a deliberate, versioned change
+(``-v1``), or on a change of the kernel's floating-point rounding that leaves the task as it is (then say what
+moved): ``python tests/reference_trajectory.py``. Re-recorded once so, for the kernel's FMA contraction (kernel
+``_FAST``): against the recording of ad47d3b the float32 observations and the episode ends (``done``) were
+identical, the float64 states differed by <= 1.03e-14 and the rewards by <= 2.3e-15.
 """
 
 from __future__ import annotations

@@ -3,8 +3,9 @@ randomization and state copies existed.
 
 ``record()`` runs fixed seeds and actions through the single env (clean, and with ``obs_noise`` + ``scan_noise``,
 with the curriculum on, through resets) and the native vector env (through autoresets) of both kinds;
-``tests/data/crawler_terrain_v0_reference.npz`` holds what the unmodified code (main at bd08785) produced, so
-``test_terrain_randomization`` can show that both envs without ``randomization`` are still bitwise the same.
+``tests/data/crawler_terrain_v0_reference.npz`` holds what the unmodified code (main at bd08785) produced,
+re-recorded once (below), so ``test_terrain_randomization`` can show that both envs without ``randomization`` are
+still bitwise the same.
 Regenerate only on a deliberate, versioned change (``-v1``), or on a change of the kernel's floating-point
 rounding that leaves the tasks as they are (then say what moved): ``python tests/terrain_reference_trajectory.py``.
 Re-recorded once so, for the kernel's FMA contraction (kernel ``_FAST``): against the recording of bd08785 the

@@ -40,8 +40,8 @@ def unculled(tmp_path_factory):
 
 def _batch() -> BatchSimulator:
     """Step-task crawlers (steps 0.05-0.20 m at gaps 0.02-0.35 m, some already at the face) and general terrains
-    (stairs, a drop, a slope, a ditch, a course), 40 crawlers (the serial build: the same compiled crawler step as the
-parallel one, tests/test_terrain_kernel.py, and a quicker compile of the copy)."""
+    (stairs, a drop, a slope, a ditch, a course), 40 crawlers. (Both tests run the serial build: serial == parallel is
+tests/test_terrain_kernel.py's, and the copy compiles quicker.)"""
     n_step = 28
     sim = BatchSimulator(40)
     rng = np.random.default_rng(3)
@@ -76,3 +76,28 @@ def test_culled_kernel_equals_the_unculled_one_bytewise(unculled):
     assert not a[-1].any(), "a crawler diverged"  # status
     moved = a[0][:, 0] - x_start
     assert (moved > 0.3).sum() >= 20  # they drove: into and over the steps, not parked
+
+
+def test_culling_holds_for_belts_accelerating_from_rest_at_every_phase(unculled):
+    """Belts at rest, commanded to +-max_speed: the travel bound must cover the acceleration (max_accel) within each
+    refresh, not just the speed at the refresh. The phases sweep one shoe spacing, so that some shoe of some crawler
+    sits just above the culling threshold at every refresh (a bound of 20 |u| dt fails this)."""
+    n = 512
+    sim = BatchSimulator(n)
+    front = float(sim.orbit.table[:, 0].max())
+    half = n // 2
+    sim.place(step_x=np.r_[np.full(half, 50.0), front + np.linspace(0.05, 0.3, half)],
+              step_height=np.r_[np.zeros(half), np.full(half, 0.15)])  # fmt: skip
+    spacing = sim.orbit.length / sim.n_shoes
+    a = [x.copy() for x in sim.kernel_arrays()]
+    a[1][:, 0] = np.tile(np.linspace(0.0, spacing, 128, endpoint=False), n // 128)  # belt phase
+    a[1][:, 1] = 0.0  # at rest
+    umax = sim.params.motor.max_speed
+    a[1][:, 2] = np.where(np.arange(n) % 2 == 0, umax, -umax)  # belt command
+    b = [x.copy() for x in a]
+    for call in range(12):
+        physics.kernel.advance_serial(20, *a)
+        unculled.advance_serial(20, *b)
+        for x, y in zip(a, b, strict=True):
+            assert x.tobytes() == y.tobytes(), f"culled and unculled kernels differ after call {call}"
+    assert not a[-1].any()

@@ -110,3 +110,45 @@ def test_env_ends_the_episode_on_an_implausible_state():
     assert sim.status[0] == STATUS_IMPLAUSIBLE
     assert terminated and info["diverged"] and not info["is_success"]
     assert np.all(np.isfinite(obs))
+
+
+@pytest.mark.parametrize("column", [0, 1, 2])
+def test_non_finite_belt_state_written_from_outside_is_flagged_not_read(column):
+    """A belt phase, speed or command written as NaN / inf (``set_state`` does not check values) is flagged
+    NON_FINITE with the state frozen, instead of indexing the orbit table with it; the other crawlers go on."""
+    sim = BatchSimulator(8)
+    sim.place(step_x=5.0, step_height=0.0)
+    sim.set_command(0.3)
+    before = sim.state.copy()
+    sim.belt[3, column] = np.nan
+    sim.belt[5, column] = np.inf
+    sim.advance(20, check=False)
+    assert sim.status.tolist() == [0, 0, 0, STATUS_NON_FINITE, 0, STATUS_NON_FINITE, 0, 0]
+    assert sim.state[3].tobytes() == before[3].tobytes() and sim.state[5].tobytes() == before[5].tobytes()
+    assert np.isfinite(sim.state[[0, 1, 2, 4, 6, 7]]).all()
+
+
+def test_belt_phase_out_of_range_is_wrapped_into_the_orbit():
+    """A phase written outside [0, 2 L) (L the orbit length; ``set_state`` does not check values) runs as that phase
+    wrapped into [0, L] (to the rounding of the wrap: the kernel's is FMA-contracted), the same on the serial and the
+    parallel build, never reading past the orbit table."""
+    n = 8
+    sim = BatchSimulator(n)
+    sim.place(step_x=5.0, step_height=0.0)
+    sim.set_command(0.4)
+    sim.advance(200)
+    length = sim.orbit.length
+    raw = sim.belt[:, 0] + np.array([-7.0, -1.0, -0.01, 2.0, 3.5, 50.0, -1e3, 1e3]) * length
+    a = [x.copy() for x in sim.kernel_arrays()]
+    a[1][:, 0] = raw
+    b = [x.copy() for x in a]
+    b[1][:, 0] = raw - length * np.floor(raw / length)  # wrapped before the call
+    c = [x.copy() for x in a]
+    kernel.advance_serial(20, *a)
+    kernel.advance_serial(20, *b)
+    kernel.advance_parallel(20, *c)
+    for x, z in zip(a, c, strict=True):
+        assert x.tobytes() == z.tobytes()
+    assert not a[-1].any() and not b[-1].any()
+    assert ((a[1][:, 0] >= 0.0) & (a[1][:, 0] <= length)).all()
+    np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-9)  # the same motion (wraps differ by ~1e-13 m)

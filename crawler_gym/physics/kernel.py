@@ -421,9 +421,12 @@ def _contact_force(
 # Fast-math without no-NaN/no-inf (the finiteness check must survive) and without reassociation (a sum's order then
 # depends on the vectorization the target chooses). With FMA contraction ("contract": a * b + c rounded once, as
 # accurate or more): measured +6-7 % at make_vec(256), and the recorded trajectories move by <= 1e-14 in the state
-# with the float32 observations unchanged (tests/reference_trajectory.py). The serial and the parallel build run the
-# same compiled ``_advance_one``, so they stay bitwise equal; a CPU without FMA3 (x86 before ~2013) rounds
-# differently.
+# with the float32 observations unchanged (tests/reference_trajectory.py). The serial and the parallel build compile
+# the crawler step twice (an int64 and a uint64 crawler index), each inlined into its caller, and LLVM fuses the same
+# products in both: serial == parallel byte for byte is tested (tests/test_terrain_kernel.py), not implied. The
+# literal Table 2 path of the level law may fuse differently from the general-argument one (measured: <= 1.1e-15
+# relative in 25 of 456 contacts), chosen per crawler, so as reproducible. A CPU without FMA3 (x86 before ~2013),
+# or NUMBA_CPU_NAME=generic, rounds differently (the byte-for-byte reference tests would then fail).
 _FAST = {"nsz", "arcp", "afn", "contract"}
 
 
@@ -465,11 +468,20 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     scale = m_tab / length
     spacing = length / n_pts
     # Table 2's stiffness exponent and lengths in metres (every crawler unless the contact law is changed): the level
-    # law then runs with them as literals (x * 1.0 and the exponent tests fold away; the same numbers).
+    # law then runs with them as literals (x * 1.0 and the exponent tests fold away; the same operations, fused by FMA
+    # contraction a little differently: see ``_FAST``).
     table2 = nexp == 1.5 and unit == 1.0
 
     x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
+    # A belt state written from outside (``set_state``) may be anything: a non-finite one is flagged (the orbit
+    # lookup would index outside its table), a phase outside [0, 2 length) is wrapped into [0, length] first (the
+    # lookup wraps once). The kernel's own phases are in [0, length] and left as they are.
+    if not (math.isfinite(phase) and math.isfinite(u) and math.isfinite(cmd)):
+        status[b] = NON_FINITE
+        return
+    if not 0.0 <= phase < 2.0 * length:
+        phase -= length * math.floor(phase / length)
     sg = segs[b]
     cr = cors[b]
     xb = xis[b]  # this crawler's rows (views): cheaper addressing in the shoe loops
