@@ -130,25 +130,19 @@ def test_non_finite_belt_state_written_from_outside_is_flagged_not_read(column):
 
 def test_belt_phase_out_of_range_is_wrapped_into_the_orbit():
     """A phase written outside [0, 2 L) (L the orbit length; ``set_state`` does not check values) runs as that phase
-    wrapped into [0, L] (to the rounding of the wrap: the kernel's is FMA-contracted), the same on the serial and the
-    parallel build, never reading past the orbit table."""
+    wrapped into [0, L] (``kernel.check_belts`` before the call), never reading past the orbit table."""
     n = 8
-    sim = BatchSimulator(n)
-    sim.place(step_x=5.0, step_height=0.0)
-    sim.set_command(0.4)
-    sim.advance(200)
-    length = sim.orbit.length
-    raw = sim.belt[:, 0] + np.array([-7.0, -1.0, -0.01, 2.0, 3.5, 50.0, -1e3, 1e3]) * length
-    a = [x.copy() for x in sim.kernel_arrays()]
-    a[1][:, 0] = raw
-    b = [x.copy() for x in a]
-    b[1][:, 0] = raw - length * np.floor(raw / length)  # wrapped before the call
-    c = [x.copy() for x in a]
-    kernel.advance_serial(20, *a)
-    kernel.advance_serial(20, *b)
-    kernel.advance_parallel(20, *c)
-    for x, z in zip(a, c, strict=True):
-        assert x.tobytes() == z.tobytes()
-    assert not a[-1].any() and not b[-1].any()
-    assert ((a[1][:, 0] >= 0.0) & (a[1][:, 0] <= length)).all()
-    np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-9)  # the same motion (wraps differ by ~1e-13 m)
+    sims = [BatchSimulator(n), BatchSimulator(n)]
+    for sim in sims:
+        sim.place(step_x=5.0, step_height=0.0)
+        sim.set_command(0.4)
+        sim.advance(200)
+    length = sims[0].orbit.length
+    raw = sims[0].belt[:, 0] + np.array([-7.0, -1.0, -0.01, 2.0, 3.5, 50.0, -1e3, 1e3]) * length
+    sims[0].belt[:, 0] = raw
+    sims[1].belt[:, 0] = raw - length * np.floor(raw / length)  # wrapped before
+    assert sims[0].contact_depths().tobytes() == sims[1].contact_depths().tobytes()
+    for sim in sims:
+        sim.advance(20)
+    assert sims[0].state.tobytes() == sims[1].state.tobytes()
+    assert ((sims[0].belt[:, 0] >= 0.0) & (sims[0].belt[:, 0] <= length)).all()

@@ -474,14 +474,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
     x, z, th, vx, vz, w = state[b, 0], state[b, 1], state[b, 2], state[b, 3], state[b, 4], state[b, 5]
     phase, u, cmd = belt[b, 0], belt[b, 1], belt[b, 2]
-    # A belt state written from outside (``set_state``) may be anything: a non-finite one is flagged (the orbit
-    # lookup would index outside its table), a phase outside [0, 2 length) is wrapped into [0, length] first (the
-    # lookup wraps once). The kernel's own phases are in [0, length] and left as they are.
-    if not (math.isfinite(phase) and math.isfinite(u) and math.isfinite(cmd)):
-        status[b] = NON_FINITE
-        return
-    if not 0.0 <= phase < 2.0 * length:
-        phase -= length * math.floor(phase / length)
+    # The belt state must be finite with the phase in [0, 2 length) (the orbit lookup wraps once): ``check_belts``
+    # makes it so before every call of the simulator (measured: the same test here cost the kernel 3-4 %).
     sg = segs[b]
     cr = cors[b]
     xb = xis[b]  # this crawler's rows (views): cheaper addressing in the shoe loops
@@ -709,6 +703,24 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     belt[b, 1] = u
 
 
+@nb.njit(cache=True)
+def check_belts(belt, cst, status) -> None:
+    """Make every belt state safe for the kernels' orbit lookup (``BatchSimulator`` calls it before each kernel
+    call): a non-finite phase, speed or command (written from outside: ``set_state`` does not check values; the lookup
+    would index outside its table) flags the crawler NON_FINITE, which the kernels then leave frozen; a phase outside
+    [0, 2 length) is wrapped into [0, length] (the lookup wraps once). What the kernels write is left as it is."""
+    for b in range(belt.shape[0]):
+        if status[b] != 0:
+            continue
+        phase = belt[b, 0]
+        if not (math.isfinite(phase) and math.isfinite(belt[b, 1]) and math.isfinite(belt[b, 2])):
+            status[b] = NON_FINITE
+            continue
+        length = cst[b, C_LEN]
+        if not 0.0 <= phase < 2.0 * length:
+            belt[b, 0] = phase - length * math.floor(phase / length)
+
+
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
     """The scratch arrays of ``_advance_one``: ``kin`` (N, 6) and ``cull`` (4, N), N shoes. Allocated by its callers,
@@ -774,6 +786,8 @@ def contact_depths(state, belt, eslot, segs, nseg, cors, cells, ncell, x0, table
         scale = m_tab / length
         spacing = length / n_pts
         rmax = cb[C_RMAX]
+        if not 0.0 <= belt[b, 0] < 2.0 * length:  # a non-finite phase (``check_belts``): depths left at 0
+            continue
         x, z, th = state[b, 0], state[b, 1], state[b, 2]
         c, s = math.cos(th), math.sin(th)
         sg = segs[b]

@@ -481,6 +481,7 @@ class BatchSimulator:
             corners, edge_contact = self.edge_corner[stale].copy(), self.contact[stale, self.n_shoes :].copy()
             self._write_terrains([i for i in stale if self.terrains[i] is None])
             self.edge_corner[stale], self.contact[stale, self.n_shoes :] = corners, edge_contact
+        kernel.check_belts(self.belt, self.cst, self.status)  # a belt state written from outside, made safe
         fn(int(n_substeps), *self.kernel_arrays())
         self.time += n_substeps * self.dt
         if check and np.any(self.status):
@@ -555,6 +556,7 @@ class BatchSimulator:
         """(B, N + E) contact depths of the current state [m] (track shoes, then the edge slots; <= 0: none)."""
         depth = np.zeros((self.batch_size, self.n_shoes + self.edge_slots))
         tb = self.tb
+        kernel.check_belts(self.belt, self.cst, self.status)
         kernel.contact_depths(self.state, self.belt, self.edge_corner, tb.segs, tb.nseg, tb.corners, tb.cells,
                               tb.ncell, tb.x0, self.table, self.feats, self.cst, depth)  # fmt: skip
         return depth
