@@ -56,9 +56,8 @@ from .terrain import (
     S_XIP,
     corner_surface,
     level_shortcut,
-    plain_level,
+    plain_level_at,
     point_query,
-    segment_at,
     segment_window,
     window_top,
 )
@@ -523,8 +522,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
         ztop = window_top(sg, lo, hi)
         # The plain level segment under the CG, if any: the shoes over it are answered as point_query's level
         # shortcut would answer them, without its search (same numbers; most shoe contacts are there).
-        cs = segment_at(sg, lo, hi, x)
-        lv = cs if cs >= 0 and plain_level(sg, cs) else -1
+        lv = plain_level_at(sg, lo, hi, x)
         lax, lbx = (sg[lv, S_AX], sg[lv, S_BX]) if lv >= 0 else (math.inf, -math.inf)
         laz = sg[lv, S_AZ] if lv >= 0 else 0.0
         lnx = sg[lv, S_NX] if lv >= 0 else 0.0
