@@ -1,7 +1,8 @@
 """Shoe culling is exact: the kernel that skips the shoes which cannot touch (above the window's highest vertex, or
 over the plain level segment under the CG and above it, each by more than the belt's travel bound) gives the same
 arrays, byte for byte, as the same kernel with culling switched off, on crawlers that drive into steps, climb, roll
-off drops and reverse at the motor's limits."""
+off drops and reverse at the motor's limits. Likewise the terrain corners skipped by ``_belt_distance_bound``
+(clear of the belt by more than their radius): the reference kernel computes every corner's exact distance."""
 
 from __future__ import annotations
 
@@ -20,17 +21,21 @@ from crawler_gym.physics import terrain as T
 #: The line that sets the culling bound, and what switches culling off (every shoe then takes the full path).
 REACH = "reach = _belt_travel_bound(u, umax, dumax, dt) + CULL_MARGIN if 0.0 <= phase < length else math.inf"
 NO_CULLING = "reach = math.inf"
+#: The test that skips a corner clear of the belt, and what switches it off.
+CORNER_SKIP = "if _belt_distance_bound(qx, qz, feats, bxmin, bxmax, bzmin, bzmax) > rho + CORNER_CLEAR_MARGIN:"
+NO_CORNER_SKIP = "if False:"
 
 
 @pytest.fixture(scope="module")
 def unculled(tmp_path_factory):
-    """The kernel module with culling off, imported from a copy of the physics package."""
+    """The kernel module with culling and the corner skip off, imported from a copy of the physics package."""
     root = tmp_path_factory.mktemp("unculled")
     dest = root / "unculled_physics"
     shutil.copytree(Path(physics.__file__).parent, dest, ignore=shutil.ignore_patterns("__pycache__"))
     src = (dest / "kernel.py").read_text()
     assert src.count(REACH) == 1, "the culling bound's line changed: update REACH"
-    (dest / "kernel.py").write_text(src.replace(REACH, NO_CULLING))
+    assert src.count(CORNER_SKIP) == 1, "the corner skip's line changed: update CORNER_SKIP"
+    (dest / "kernel.py").write_text(src.replace(REACH, NO_CULLING).replace(CORNER_SKIP, NO_CORNER_SKIP))
     sys.path.insert(0, str(root))
     try:
         yield importlib.import_module("unculled_physics.kernel")
@@ -101,3 +106,29 @@ def test_culling_holds_for_belts_accelerating_from_rest_at_every_phase(unculled)
         for x, y in zip(a, b, strict=True):
             assert x.tobytes() == y.tobytes(), f"culled and unculled kernels differ after call {call}"
     assert not a[-1].any()
+
+
+def test_corner_distance_bound_is_below_the_exact_distance():
+    """Around the belt (points from inside it to 0.3 m beyond, all directions): wherever the bound is positive the
+    point is outside and its exact distance (``_belt_closest``) is at least the bound; and the bound is tight enough
+    to matter (it skips most points more than 5 cm out)."""
+    from crawler_gym.physics import kernel as K
+
+    sim = BatchSimulator(1)
+    feats = np.ascontiguousarray(sim.orbit.features)
+    box = K._belt_box(feats)
+    rng = np.random.default_rng(11)
+    cx, cz = 0.5 * (box[0] + box[1]), 0.5 * (box[2] + box[3])
+    half = 0.5 * max(box[1] - box[0], box[3] - box[2]) + 0.3
+    checked = skipped_far = far = 0
+    for qx, qz in zip(rng.uniform(cx - half, cx + half, 4000), rng.uniform(cz - half, cz + half, 4000), strict=True):
+        bound = K._belt_distance_bound(qx, qz, feats, *box)
+        dist = K._belt_closest(qx, qz, feats)[0]
+        if bound > 0.0:
+            assert dist >= bound - 1e-12, (qx, qz, bound, dist)
+            checked += 1
+        if dist > 0.05:
+            far += 1
+            skipped_far += bound > 0.01
+    assert checked > 1000
+    assert skipped_far > 0.8 * far

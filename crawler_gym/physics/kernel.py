@@ -82,6 +82,9 @@ N_OUT = 8
 # at 1 km). Open: 20 substeps (one env control step; the refresh then costs one interpolation per shoe and call).
 SHOE_REFRESH = 20
 CULL_MARGIN = 1e-6
+# A terrain corner is skipped when a lower bound on its distance from the belt exceeds its radius by this [m] (the
+# rounding of the bound and of the exact distance, ~1e-16 m at the belt's size, far below).
+CORNER_CLEAR_MARGIN = 1e-9
 
 # Unsigned offsets into the flat orbit table (rows of 4: x, z, tx, tz).
 U1, U2, U3, U4, U5, U6, U7 = (np.uint64(v) for v in range(1, 8))
@@ -176,6 +179,36 @@ def _edge_slot(eslot, b: int, n_edge: int, cid: int, used: int) -> int:
         if eslot[b, q] < 0 and not (used >> q) & 1:
             return q
     return -1
+
+
+@nb.njit(cache=True, inline="always")
+def _belt_box(feats):
+    """(xmin, xmax, zmin, zmax): a box around the belt surface (body frame less the body offset; an arc's whole
+    circle), for ``_belt_distance_bound``."""
+    xmin = zmin = math.inf
+    xmax = zmax = -math.inf
+    for f in range(feats.shape[0]):
+        if feats[f, 0] == 0.0:  # a segment: its end points
+            for e in (1, 3):
+                xmin, xmax = min(xmin, feats[f, e]), max(xmax, feats[f, e])
+                zmin, zmax = min(zmin, feats[f, e + 1]), max(zmax, feats[f, e + 1])
+        else:
+            r = feats[f, 3]
+            xmin, xmax = min(xmin, feats[f, 1] - r), max(xmax, feats[f, 1] + r)
+            zmin, zmax = min(zmin, feats[f, 2] - r), max(zmax, feats[f, 2] + r)
+    return xmin, xmax, zmin, zmax
+
+
+@nb.njit(cache=True, inline="always")
+def _belt_distance_bound(qx: float, qz: float, feats, xmin: float, xmax: float, zmin: float, zmax: float) -> float:
+    """A lower bound on the distance of body-frame point q (less the body offset) from the belt surface when q is
+    outside it: the belt is convex (the hull of its wheels), so it lies behind each of its straight runs' lines and
+    inside its box, and q is at least as far from it as from any of those lines it is in front of."""
+    bound = max(qx - xmax, xmin - qx, qz - zmax, zmin - qz)
+    for f in range(feats.shape[0]):
+        if feats[f, 0] == 0.0:
+            bound = max(bound, (qx - feats[f, 1]) * feats[f, 5] + (qz - feats[f, 2]) * feats[f, 6])
+    return bound
 
 
 @nb.njit(cache=True, inline="always")
@@ -420,26 +453,23 @@ def _contact_force(
 # Fast-math without no-NaN/no-inf (the finiteness check must survive) and without reassociation (a sum's order then
 # depends on the vectorization the target chooses). With FMA contraction ("contract": a * b + c rounded once, as
 # accurate or more): measured +6-7 % at make_vec(256), and the recorded trajectories move by <= 1e-14 in the state
-# with the float32 observations unchanged (tests/reference_trajectory.py). The serial and the parallel build compile
-# the crawler step twice (an int64 and a uint64 crawler index), each inlined into its caller, and LLVM fuses the same
-# products in both: serial == parallel byte for byte is tested (tests/test_terrain_kernel.py), not implied. The
+# with the float32 observations unchanged (tests/reference_trajectory.py). The serial and the parallel build call the
+# same compiled ``_advance_range`` (int64 bounds in both): serial == parallel byte for byte is tested all the same
+# (tests/test_terrain_kernel.py). The
 # literal Table 2 path of the level law may fuse differently from the general-argument one (measured: <= 1.1e-15
 # relative in 25 of 456 contacts), chosen per crawler, so as reproducible. A CPU without FMA3 (x86 before ~2013),
 # or NUMBA_CPU_NAME=generic, rounds differently (the byte-for-byte reference tests would then fail).
 _FAST = {"nsz", "arcp", "afn", "contract"}
 
 
-# ``parallel=True`` though nothing in it runs in parallel: numba's parallel pipeline builds this function 2.5x faster
-# than its plain one (measured, serial build on a step: 16 vs 40-80 us per 20 substeps), as it already did inside
-# ``advance_parallel``; the serial build gets the same machine code and stays bitwise equal to the parallel one.
+# ``_advance_range`` is built by the parallel pipeline without a prange in it (why: there); numba would warn.
 warnings.filterwarnings(
     "ignore", message="(?s).*parallel=True' was specified but no transformation", category=NumbaPerformanceWarning
 )
 
 
-# error_model "numpy": no zero-divisor checks (a zero divisor gives inf / NaN, which the finiteness check below flags
-# as NON_FINITE, instead of an exception out of the compiled loop).
-@nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
+# Inlined into ``_advance_range``, whose compile options it runs with (fastmath, error model).
+@nb.njit(cache=True, inline="always")
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                  feats, cst, out, status, kin, cull):  # fmt: skip
     if status[b] != 0:
@@ -463,6 +493,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     n_edge = eslot.shape[1]
     n_pts = contact.shape[1] - n_edge  # then one slot per convex terrain corner touching the belt
     rmax = cb[C_RMAX]
+    bxmin, bxmax, bzmin, bzmax = _belt_box(feats)
     m_tab = table.shape[0] - 1
     scale = m_tab / length
     spacing = length / n_pts
@@ -623,6 +654,11 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
                 continue
             qx = c * ccx + s * ccz - ox  # corner centre in the belt geometry's frame
             qz = -s * ccx + c * ccz - oz
+            # Within the belt's reach but clear of it by more than its radius (a corner ahead of the crawler, or
+            # above its belt): no contact, as the exact distance below would find (measured: ~130 ns less a
+            # corner; the margin is far above the distances' rounding).
+            if _belt_distance_bound(qx, qz, feats, bxmin, bxmax, bzmin, bzmax) > rho + CORNER_CLEAR_MARGIN:
+                continue
             dist, bnx, bnz, bpx, bpz, btx, btz = _belt_closest(qx, qz, feats)
             depth = rho - dist
             if depth <= 0.0:
@@ -701,6 +737,29 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     belt[b, 1] = u
 
 
+# One compiled call per range of crawlers, the crawler step inlined into its loop: a compiled call takes a reference
+# on each of its 21 array arguments on entry and drops it on return (numba's reference counts, 42 atomic updates; on
+# shared arrays contended between the threads): measured ~240 ns a crawler per call when it was a call per crawler
+# (a batch of 256 frozen crawlers: 62 -> 2.4 us a call, serial; a call of 0 substeps, parallel: 35 -> 20 us).
+# ``parallel=True`` though nothing in it runs in parallel: numba's parallel pipeline builds the crawler step 2.5x
+# faster than its plain one (measured, serial build on a step: 16 vs 40-80 us per 20 substeps). error_model "numpy":
+# no zero-divisor checks (a zero divisor gives inf / NaN, which the finiteness check flags as NON_FINITE, instead of
+# an exception out of the compiled loop).
+@nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
+def _advance_range(b0, b1, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr,
+                   table, feats, cst, out, status, kin, cull):  # fmt: skip
+    """``_advance_one`` for crawlers ``b0 .. b1 - 1``."""
+    for b in range(b0, b1):
+        _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
+                     feats, cst, out, status, kin, cull)  # fmt: skip
+
+
+# ``advance_parallel`` splits the batch into at most this many ranges, shared out among the threads. Open: enough for
+# 64 threads; 256 crawlers then go 4 a call (~250 ns of call overhead per range; the thread count itself is not
+# read inside the kernel: ``numba.get_num_threads`` there would stop numba caching the compiled kernel).
+MAX_RANGES = 64
+
+
 @nb.njit(cache=True)
 def check_belts(belt, cst, status) -> None:
     """Make every belt state safe for the kernels' orbit lookup (``BatchSimulator`` calls it before each kernel
@@ -722,8 +781,8 @@ def check_belts(belt, cst, status) -> None:
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
     """The scratch arrays of ``_advance_one``: ``kin`` (N, 6) and ``cull`` (4, N), N shoes. Allocated by its callers,
-    not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``'s
-    prange numba hoists the allocation out of the loop, one per thread."""
+    not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); ``advance_parallel``
+    allocates one pair per range of crawlers."""
     n_pts = contact.shape[1] - eslot.shape[1]
     return np.empty((n_pts, 6)), np.empty((4, n_pts))
 
@@ -731,11 +790,14 @@ def _scratch(contact, eslot):
 @nb.njit(cache=True, parallel=True)
 def advance_parallel(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
                      feats, cst, out, status):  # fmt: skip
-    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores."""
-    for b in nb.prange(state.shape[0]):
+    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores (contiguous ranges)."""
+    n = state.shape[0]
+    n_ranges = min(n, MAX_RANGES)
+    for r in nb.prange(n_ranges):
         kin, cull = _scratch(contact, eslot)
-        _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status, kin, cull)  # fmt: skip
+        q = np.int64(r)  # prange's index is unsigned; int64 * int64 stays an integer
+        _advance_range(q * n // n_ranges, (q + 1) * n // n_ranges, n_sub, state, belt, xis, contact, cnrm, eslot, segs,
+                       nseg, cors, cells, ncell, x0, zr, table, feats, cst, out, status, kin, cull)  # fmt: skip
 
 
 @nb.njit(cache=True)
@@ -743,9 +805,8 @@ def advance_serial(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, co
                    feats, cst, out, status):  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps on one thread (no thread start-up cost for small batches)."""
     kin, cull = _scratch(contact, eslot)
-    for b in range(state.shape[0]):
-        _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status, kin, cull)  # fmt: skip
+    _advance_range(0, state.shape[0], n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell,
+                   x0, zr, table, feats, cst, out, status, kin, cull)  # fmt: skip
 
 
 @nb.njit(cache=True)
@@ -757,8 +818,8 @@ def advance_record(n_rec, every, state, belt, xis, contact, cnrm, eslot, segs, n
     record.)"""
     kin, cull = _scratch(contact, eslot)
     for i in range(n_rec):
-        _advance_one(0, every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status, kin, cull)  # fmt: skip
+        _advance_range(0, 1, every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr,
+                       table, feats, cst, out, status, kin, cull)  # fmt: skip
         if status[0] != 0:
             return i
         for q in range(6):
