@@ -455,10 +455,10 @@ def _contact_force(
 # accurate or more): measured +6-7 % at make_vec(256), and the recorded trajectories move by <= 1e-14 in the state
 # with the float32 observations unchanged (tests/reference_trajectory.py). The serial and the parallel build call the
 # same compiled ``_advance_range`` (int64 bounds in both): serial == parallel byte for byte is tested all the same
-# (tests/test_terrain_kernel.py). The
-# literal Table 2 path of the level law may fuse differently from the general-argument one (measured: <= 1.1e-15
-# relative in 25 of 456 contacts), chosen per crawler, so as reproducible. A CPU without FMA3 (x86 before ~2013),
-# or NUMBA_CPU_NAME=generic, rounds differently (the byte-for-byte reference tests would then fail).
+# (tests/test_terrain_kernel.py). The literal Table 2 path of the level law may fuse differently from the
+# general-argument one (measured: <= 1.1e-15 relative in 25 of 456 contacts), chosen per crawler, so as reproducible.
+# A CPU without FMA3 (x86 before ~2013), or NUMBA_CPU_NAME=generic, rounds differently (the byte-for-byte reference
+# tests would then fail).
 _FAST = {"nsz", "arcp", "afn", "contract"}
 
 
@@ -655,8 +655,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
             qx = c * ccx + s * ccz - ox  # corner centre in the belt geometry's frame
             qz = -s * ccx + c * ccz - oz
             # Within the belt's reach but clear of it by more than its radius (a corner ahead of the crawler, or
-            # above its belt): no contact, as the exact distance below would find (measured: ~130 ns less a
-            # corner; the margin is far above the distances' rounding).
+            # above its belt): no contact, as the exact distance below would find (measured: the serial kernel
+            # 3.6 % faster on make_vec(256) states after 60 and 600 random steps; bitwise).
             if _belt_distance_bound(qx, qz, feats, bxmin, bxmax, bzmin, bzmax) > rho + CORNER_CLEAR_MARGIN:
                 continue
             dist, bnx, bnz, bpx, bpz, btx, btz = _belt_closest(qx, qz, feats)
@@ -738,8 +738,8 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
 
 # One compiled call per range of crawlers, the crawler step inlined into its loop: a compiled call takes a reference
-# on each of its 21 array arguments on entry and drops it on return (numba's reference counts, 42 atomic updates; on
-# shared arrays contended between the threads): measured ~240 ns a crawler per call when it was a call per crawler
+# on each of its 21 array arguments on entry and drops it on return (numba's reference counts: 42 atomic updates):
+# measured ~240 ns a crawler per call when it was a call per crawler
 # (a batch of 256 frozen crawlers: 62 -> 2.4 us a call, serial; a call of 0 substeps, parallel: 35 -> 20 us).
 # ``parallel=True`` though nothing in it runs in parallel: numba's parallel pipeline builds the crawler step 2.5x
 # faster than its plain one (measured, serial build on a step: 16 vs 40-80 us per 20 substeps). error_model "numpy":
