@@ -50,6 +50,12 @@ tests/test_terrain_kernel.py's, and the copy compiles quicker.)"""
     n_step = 28
     sim = BatchSimulator(40)
     rng = np.random.default_rng(3)
+    # Every third crawler with its CG moved (the belt then sits at a body offset: the culling positions and the
+    # corner skip's belt frame must follow it).
+    moved = np.arange(0, 40, 3)
+    g = sim.params.geometry
+    sim.set_crawler(moved, cg_forward=g.cg_forward + rng.uniform(-0.05, 0.05, len(moved)),
+                    cg_up=g.cg_up + rng.uniform(-0.02, 0.03, len(moved)))  # fmt: skip
     front = float(sim.orbit.table[:, 0].max())
     sim.place(step_x=front + rng.uniform(0.02, 0.35, n_step), step_height=rng.uniform(0.05, 0.20, n_step),
               idx=np.arange(n_step))  # fmt: skip
@@ -108,14 +114,20 @@ def test_culling_holds_for_belts_accelerating_from_rest_at_every_phase(unculled)
     assert not a[-1].any()
 
 
-def test_corner_distance_bound_is_below_the_exact_distance():
+@pytest.mark.parametrize("geometry", [{}, {"idler_radius": 0.0}, {"idler_radius": 0.075},
+                                      {"front_raise": -0.0675}])  # fmt: skip
+def test_corner_distance_bound_is_below_the_exact_distance(geometry):
     """Around the belt (points from inside it to 0.3 m beyond, all directions): wherever the bound is positive the
     point is outside and its exact distance (``_belt_closest``) is at least the bound; and the bound is tight enough
-    to matter (it skips most points more than 5 cm out)."""
-    from crawler_gym.physics import kernel as K
+    to matter (it skips most points more than 5 cm out). The nominal belt, one without the idler, one with a large
+    idler, and one whose front sprocket bottom is level with the rear one's (the idler then on their common tangent)."""
+    import dataclasses
 
-    sim = BatchSimulator(1)
-    feats = np.ascontiguousarray(sim.orbit.features)
+    from crawler_gym.physics import geometry as G
+    from crawler_gym.physics import kernel as K
+    from crawler_gym.physics.parameters import CrawlerGeometry
+
+    feats = np.ascontiguousarray(G.belt_features(dataclasses.replace(CrawlerGeometry(), **geometry)))
     box = K._belt_box(feats)
     rng = np.random.default_rng(11)
     cx, cz = 0.5 * (box[0] + box[1]), 0.5 * (box[2] + box[3])

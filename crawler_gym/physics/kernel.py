@@ -452,13 +452,13 @@ def _contact_force(
 
 # Fast-math without no-NaN/no-inf (the finiteness check must survive) and without reassociation (a sum's order then
 # depends on the vectorization the target chooses). With FMA contraction ("contract": a * b + c rounded once, as
-# accurate or more): measured +6-7 % at make_vec(256), and the recorded trajectories move by <= 1e-14 in the state
-# with the float32 observations unchanged (tests/reference_trajectory.py). The serial and the parallel build call the
-# same compiled ``_advance_range`` (int64 bounds in both): serial == parallel byte for byte is tested all the same
-# (tests/test_terrain_kernel.py). The literal Table 2 path of the level law may fuse differently from the
-# general-argument one (measured: <= 1.1e-15 relative in 25 of 456 contacts), chosen per crawler, so as reproducible.
-# A CPU without FMA3 (x86 before ~2013), or NUMBA_CPU_NAME=generic, rounds differently (the byte-for-byte reference
-# tests would then fail).
+# accurate or more): measured +6-7 % at make_vec(256), and the recorded trajectories move by <= 1e-14 in the state with
+# the float32 observations unchanged (tests/reference_trajectory.py). The serial, the parallel and the recording build
+# call the same compiled ``_advance_range`` (int64 bounds in all three: one compilation of the crawler step, not three);
+# serial == parallel byte for byte is tested all the same (tests/test_terrain_kernel.py). The literal Table 2 path of
+# the level law may fuse differently from the general-argument one (measured: <= 1.1e-15 relative in 25 of 456
+# contacts), chosen per crawler, so as reproducible. A CPU without FMA3 (x86 before ~2013), or NUMBA_CPU_NAME=generic,
+# rounds differently (the byte-for-byte reference tests would then fail).
 _FAST = {"nsz", "arcp", "afn", "contract"}
 
 
@@ -738,7 +738,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
 
 # One compiled call per range of crawlers, the crawler step inlined into its loop: a compiled call takes a reference
-# on each of its 21 array arguments on entry and drops it on return (numba's reference counts: 42 atomic updates):
+# on each of its 20 array arguments on entry and drops it on return (numba's reference counts: 40 atomic updates):
 # measured ~240 ns a crawler per call when it was a call per crawler
 # (a batch of 256 frozen crawlers: 62 -> 2.4 us a call, serial; a call of 0 substeps, parallel: 35 -> 20 us).
 # ``parallel=True`` though nothing in it runs in parallel: numba's parallel pipeline builds the crawler step 2.5x
@@ -781,8 +781,8 @@ def check_belts(belt, cst, status) -> None:
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
     """The scratch arrays of ``_advance_one``: ``kin`` (N, 6) and ``cull`` (4, N), N shoes. Allocated by its callers,
-    not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); ``advance_parallel``
-    allocates one pair per range of crawlers."""
+    not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``'s
+    prange body (one pair per range of crawlers, or per thread where numba hoists it)."""
     n_pts = contact.shape[1] - eslot.shape[1]
     return np.empty((n_pts, 6)), np.empty((4, n_pts))
 
@@ -805,8 +805,8 @@ def advance_serial(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, co
                    feats, cst, out, status):  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps on one thread (no thread start-up cost for small batches)."""
     kin, cull = _scratch(contact, eslot)
-    _advance_range(0, state.shape[0], n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell,
-                   x0, zr, table, feats, cst, out, status, kin, cull)  # fmt: skip
+    _advance_range(np.int64(0), np.int64(state.shape[0]), n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg,
+                   cors, cells, ncell, x0, zr, table, feats, cst, out, status, kin, cull)  # fmt: skip
 
 
 @nb.njit(cache=True)
@@ -818,8 +818,8 @@ def advance_record(n_rec, every, state, belt, xis, contact, cnrm, eslot, segs, n
     record.)"""
     kin, cull = _scratch(contact, eslot)
     for i in range(n_rec):
-        _advance_range(0, 1, every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr,
-                       table, feats, cst, out, status, kin, cull)  # fmt: skip
+        _advance_range(np.int64(0), np.int64(1), every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells,
+                       ncell, x0, zr, table, feats, cst, out, status, kin, cull)  # fmt: skip
         if status[0] != 0:
             return i
         for q in range(6):
