@@ -6,6 +6,7 @@ off drops and reverse at the motor's limits. Likewise the terrain corners skippe
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import shutil
 import sys
@@ -15,8 +16,10 @@ import numpy as np
 import pytest
 
 import crawler_gym.physics as physics
-from crawler_gym.physics import BatchSimulator
+from crawler_gym.physics import BatchSimulator, kernel
+from crawler_gym.physics import geometry as G
 from crawler_gym.physics import terrain as T
+from crawler_gym.physics.parameters import CrawlerGeometry
 
 #: The line that sets the culling bound, and what switches culling off (every shoe then takes the full path).
 REACH = "reach = _belt_travel_bound(u, umax, dumax, dt) + CULL_MARGIN if 0.0 <= phase < length else math.inf"
@@ -80,7 +83,7 @@ def test_culled_kernel_equals_the_unculled_one_bytewise(unculled):
         cmd = np.where(rng.random(40) < 0.8, umax, rng.choice([-umax, 0.3 * umax], 40)) if call % 10 else -umax
         for arrs in (a, b):
             arrs[1][:, 2] = cmd  # belt command column
-        physics.kernel.advance_serial(20, *a)
+        kernel.advance_serial(20, *a)
         unculled.advance_serial(20, *b)
         for x, y in zip(a, b, strict=True):
             assert x.tobytes() == y.tobytes(), f"culled and unculled kernels differ after call {call}"
@@ -107,7 +110,7 @@ def test_culling_holds_for_belts_accelerating_from_rest_at_every_phase(unculled)
     a[1][:, 2] = np.where(np.arange(n) % 2 == 0, umax, -umax)  # belt command
     b = [x.copy() for x in a]
     for call in range(12):
-        physics.kernel.advance_serial(20, *a)
+        kernel.advance_serial(20, *a)
         unculled.advance_serial(20, *b)
         for x, y in zip(a, b, strict=True):
             assert x.tobytes() == y.tobytes(), f"culled and unculled kernels differ after call {call}"
@@ -121,21 +124,15 @@ def test_corner_distance_bound_is_below_the_exact_distance(geometry):
     point is outside and its exact distance (``_belt_closest``) is at least the bound; and the bound is tight enough
     to matter (it skips most points more than 5 cm out). The nominal belt, one without the idler, one with a large
     idler, and one whose front sprocket bottom is level with the rear one's (the idler then on their common tangent)."""
-    import dataclasses
-
-    from crawler_gym.physics import geometry as G
-    from crawler_gym.physics import kernel as K
-    from crawler_gym.physics.parameters import CrawlerGeometry
-
     feats = np.ascontiguousarray(G.belt_features(dataclasses.replace(CrawlerGeometry(), **geometry)))
-    box = K._belt_box(feats)
+    box = kernel._belt_box(feats)
     rng = np.random.default_rng(11)
     cx, cz = 0.5 * (box[0] + box[1]), 0.5 * (box[2] + box[3])
     half = 0.5 * max(box[1] - box[0], box[3] - box[2]) + 0.3
     checked = skipped_far = far = 0
     for qx, qz in zip(rng.uniform(cx - half, cx + half, 4000), rng.uniform(cz - half, cz + half, 4000), strict=True):
-        bound = K._belt_distance_bound(qx, qz, feats, *box)
-        dist = K._belt_closest(qx, qz, feats)[0]
+        bound = kernel._belt_distance_bound(qx, qz, feats, *box)
+        dist = kernel._belt_closest(qx, qz, feats)[0]
         if bound > 0.0:
             assert dist >= bound - 1e-12, (qx, qz, bound, dist)
             checked += 1

@@ -738,9 +738,9 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 
 
 # One compiled call per range of crawlers, the crawler step inlined into its loop: a compiled call takes a reference
-# on each of its 20 array arguments on entry and drops it on return (numba's reference counts: 40 atomic updates):
-# measured ~240 ns a crawler per call when it was a call per crawler
-# (a batch of 256 frozen crawlers: 62 -> 2.4 us a call, serial; a call of 0 substeps, parallel: 35 -> 20 us).
+# on each of its 20 array arguments on entry and drops it on return (numba's reference counts: 40 atomic updates),
+# measured ~240 ns a crawler per call when it was a call per crawler (a batch of 256 frozen crawlers: 62 -> 2.4 us a
+# call, serial; a call of 0 substeps, parallel: 35 -> 20 us).
 # ``parallel=True`` though nothing in it runs in parallel: numba's parallel pipeline builds the crawler step 2.5x
 # faster than its plain one (measured, serial build on a step: 16 vs 40-80 us per 20 substeps). error_model "numpy":
 # no zero-divisor checks (a zero divisor gives inf / NaN, which the finiteness check flags as NON_FINITE, instead of
