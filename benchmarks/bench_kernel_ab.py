@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import shutil
 import statistics
 import sys
@@ -26,6 +27,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import crawler_gym  # noqa: F401  (registers the ids)
@@ -54,6 +56,14 @@ def check_run_args(ap: argparse.ArgumentParser, args: argparse.Namespace) -> Non
     for name in ("num_envs", "repeats", "calls"):
         if getattr(args, name) < 1:
             ap.exit(2, f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}\n")
+
+
+def threaded(advance_parallel):
+    """``advance_parallel`` called as the serial build is, ``(n_sub, *arrays)``: with numba's thread count appended
+    where it takes one (the work-stealing kernel; a checkout from before it takes none)."""
+    if "n_threads" not in inspect.signature(advance_parallel.py_func).parameters:
+        return advance_parallel
+    return lambda n_sub, *arrays: advance_parallel(n_sub, *arrays, numba.get_num_threads())
 
 
 def start_state(n: int) -> list[np.ndarray]:
@@ -87,7 +97,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
             return (time.perf_counter() - t0) / calls, arrs
 
         rows = {"other serial": other.advance_serial, "this serial": this_kernel.advance_serial,
-                "other parallel": other.advance_parallel, "this parallel": this_kernel.advance_parallel}  # fmt: skip
+                "other parallel": threaded(other.advance_parallel),
+                "this parallel": threaded(this_kernel.advance_parallel)}  # fmt: skip
         ends = {name: run(fn, 2)[1] for name, fn in rows.items()}  # also compiles / loads both
         same = all(np.array_equal(a, b) for a, b in zip(ends["other serial"], ends["this serial"], strict=True))
         times: dict[str, list[float]] = {name: [] for name in rows}

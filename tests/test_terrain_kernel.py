@@ -3,6 +3,7 @@ contact state across a change of surface (issue 10 item 4)."""
 
 import math
 
+import numba as nb
 import numpy as np
 import pytest
 
@@ -149,9 +150,12 @@ def test_mixed_terrain_batch_equals_single_runs_and_serial_equals_parallel():
     assert np.ptp(batch.state[: len(ters), 1]) > 0.05  # the terrains really differ
 
 
-def test_large_mixed_batch_parallel_equals_serial_bytewise():
+@pytest.mark.parametrize("n_threads", [1, 2, 3, 200])
+def test_large_mixed_batch_parallel_equals_serial_bytewise(n_threads: int):
     """More crawlers than a thread's share (each thread reuses its scratch arrays from crawler to crawler): the
-    parallel kernel gives the serial kernel's arrays byte for byte, through resets of the scratch contents."""
+    parallel kernel gives the serial kernel's arrays byte for byte, through resets of the scratch contents, for any
+    number of work-stealing segments (``n_threads``: 1, the machine's 2, uneven thirds, more than ranges): every
+    crawler advanced exactly once per call, whichever thread took it."""
     ters = _mixed_terrains() * 17  # 136 crawlers, every terrain in both threads' halves
     n = len(ters)
     batch = BatchSimulator(n)
@@ -162,11 +166,38 @@ def test_large_mixed_batch_parallel_equals_serial_bytewise():
     start = [a.copy() for a in batch.kernel_arrays()]
     par, ser = [a.copy() for a in start], [a.copy() for a in start]
     for _ in range(30):
-        kernel.advance_parallel(20, *par)
+        kernel.advance_parallel(20, *par, n_threads)
         kernel.advance_serial(20, *ser)
     for a, b in zip(par, ser, strict=True):
         assert a.tobytes() == b.tobytes()
     assert not np.array_equal(par[0], start[0])  # they moved
+
+
+@nb.njit(cache=True)
+def _claims_in_order(lo: int, hi: int, from_back):
+    """The ranges ``kernel._claim`` hands out for segment [lo, hi) to the claims in ``from_back``'s order, -1 for
+    none left."""
+    tickets = np.zeros(2, np.int64)
+    got = np.empty(from_back.shape[0], np.int64)
+    for q in range(from_back.shape[0]):
+        got[q] = kernel._claim(tickets, 1, lo, hi, from_back[q])
+    return got
+
+
+@pytest.mark.parametrize("lo, hi", [(0, 1), (3, 4), (5, 21), (0, 64)])
+def test_claims_from_both_ends_hand_out_each_range_once(lo: int, hi: int):
+    """Front and back claims in any order hand out every range of the segment exactly once (front ones ascending
+    from ``lo``, back ones descending from ``hi - 1``), then only -1."""
+    rng = np.random.default_rng(lo + hi)
+    for _ in range(20):
+        from_back = rng.random(2 * (hi - lo) + 3) < rng.random()
+        got = _claims_in_order(lo, hi, from_back)
+        taken = got[got >= 0]
+        assert sorted(taken.tolist()) == list(range(lo, hi))
+        assert (got[len(taken):] == -1).all()  # none after the last
+        front, back = got[(got >= 0) & ~from_back], got[(got >= 0) & from_back]
+        assert (np.diff(front) == 1).all() and (front[:1] == lo).all()
+        assert (np.diff(back) == -1).all() and (back[:1] == hi - 1).all()
 
 
 def _resting(normal_before: tuple[float, float], xi0: float = 1e-3, smooth: bool = True) -> tuple[BatchSimulator, int]:

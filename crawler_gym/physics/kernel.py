@@ -38,7 +38,9 @@ import warnings
 
 import numba as nb
 import numpy as np
+from numba.core import cgutils, types
 from numba.core.errors import NumbaPerformanceWarning
+from numba.extending import intrinsic
 
 from .terrain import (
     DEPTH_WINDOW,
@@ -754,10 +756,43 @@ def _advance_range(b0, b1, n_sub, state, belt, xis, contact, cnrm, eslot, segs, 
                      feats, cst, out, status, kin, cull)  # fmt: skip
 
 
-# ``advance_parallel`` splits the batch into at most this many ranges, shared out among the threads. Open: enough for
-# 64 threads; 256 crawlers then go 4 a call (~250 ns of call overhead per range; the thread count itself is not
-# read inside the kernel: ``numba.get_num_threads`` there would stop numba caching the compiled kernel).
+# ``advance_parallel`` splits the batch into at most this many ranges of crawlers. Open: enough for 64 threads; 256
+# crawlers then go 4 a call (~250 ns of call overhead per range; at the end of a call one thread may finish a range,
+# ~30 us of work, while the other waits).
 MAX_RANGES = 64
+
+
+# An intrinsic (the compiled code's own atomic instruction), not numba's thread-pool functions: those are reached
+# through pointers numba cannot cache (``numba.get_num_threads`` or ``get_thread_id`` in a kernel: "Cannot cache ...
+# dynamic globals"; the first import would compile it for minutes).
+@intrinsic
+def _fetch_add(typingctx, counters, idx, inc):
+    """``counters[idx] += inc`` as one atomic read-modify-write (no bounds check); returns the value before it."""
+    if not (isinstance(counters, types.Array) and counters.dtype == types.int64 and counters.ndim == 1):
+        return None
+
+    def codegen(context, builder, signature, args):
+        arr = context.make_array(signature.args[0])(context, builder, args[0])
+        i = context.cast(builder, args[1], signature.args[1], types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, signature.args[0], arr, [i])
+        step = context.cast(builder, args[2], signature.args[2], types.int64)
+        return builder.atomic_rmw("add", ptr, step, "monotonic")
+
+    return types.int64(counters, idx, inc), codegen
+
+
+@nb.njit(cache=True, inline="always")
+def _claim(tickets, seg: int, lo: int, hi: int, from_back: bool) -> int:
+    """The next range of segment ``seg`` (ranges ``lo .. hi - 1``) to advance, or -1 when all are taken: from its
+    front (lo, lo + 1, ...: its own thread) or from its back (hi - 1, ...: a thread that has finished its own).
+    ``tickets[seg]`` counts the front's claims in its low 32 bits and the back's in its high ones, so one atomic add
+    both draws a ticket and tells how many were drawn before it from either end."""
+    old = _fetch_add(tickets, seg, (1 << 32) if from_back else 1)
+    front = old & 0xFFFFFFFF
+    back = old >> 32
+    if front + back >= hi - lo:
+        return -1
+    return hi - 1 - back if from_back else lo + front
 
 
 @nb.njit(cache=True)
@@ -781,23 +816,45 @@ def check_belts(belt, cst, status) -> None:
 @nb.njit(cache=True, inline="always")
 def _scratch(contact, eslot):
     """The scratch arrays of ``_advance_one``: ``kin`` (N, 6) and ``cull`` (4, N), N shoes. Allocated by its callers,
-    not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``'s
-    prange body (one pair per range of crawlers, or per thread where numba hoists it)."""
+    not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``,
+    one pair per thread."""
     n_pts = contact.shape[1] - eslot.shape[1]
     return np.empty((n_pts, 6)), np.empty((4, n_pts))
 
 
 @nb.njit(cache=True, parallel=True)
 def advance_parallel(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status):  # fmt: skip
-    """Advance all crawlers ``n_sub`` substeps, crawlers spread over the cores (contiguous ranges)."""
+                     feats, cst, out, status, n_threads):  # fmt: skip
+    """Advance all crawlers ``n_sub`` substeps, crawlers spread over ``n_threads`` threads (``numba.get_num_threads()``)
+    with work stealing: the batch's ranges of crawlers are split into one contiguous segment per thread; a thread
+    advances its own segment from the front, then takes what is left of the others' from their backs.
+
+    Why not numba's own split of the prange: it hands each thread a fixed share up front, so a call lasts as long as
+    the slower core needs for its share. On this 2-core host the two cores' speeds swing apart for seconds at a time
+    (a pinned spin loop on each: 0.6-1.9x the other's rate; on average 12 % of the pair's work was lost to waiting).
+    Why segments and not one shared queue of ranges: a thread then advances the same crawlers call after call, whose
+    rows stay in its core's cache (measured: ranges taken in turns by either thread, 10-16 % slower on a quiet host).
+    Which thread advances a crawler does not change its numbers (a crawler's step reads and writes only its own rows):
+    serial == parallel byte for byte."""
     n = state.shape[0]
     n_ranges = min(n, MAX_RANGES)
-    for r in nb.prange(n_ranges):
+    n_seg = max(1, min(n_threads, n_ranges))
+    tickets = np.zeros(n_seg, np.int64)
+    # One worker per thread (numba gives each thread a contiguous share of the prange: with n_seg <= threads, one
+    # each; were a thread given two, the second would find its segment done by others: still every range once).
+    for worker in nb.prange(n_seg):
         kin, cull = _scratch(contact, eslot)
-        q = np.int64(r)  # prange's index is unsigned; int64 * int64 stays an integer
-        _advance_range(q * n // n_ranges, (q + 1) * n // n_ranges, n_sub, state, belt, xis, contact, cnrm, eslot, segs,
-                       nseg, cors, cells, ncell, x0, zr, table, feats, cst, out, status, kin, cull)  # fmt: skip
+        t = np.int64(worker)  # prange's index is unsigned
+        for k in range(n_seg):  # its own segment first (k = 0), then the next ones' backs
+            v = (t + k) % n_seg
+            lo = v * n_ranges // n_seg
+            hi = (v + 1) * n_ranges // n_seg
+            r = _claim(tickets, v, lo, hi, k > 0)
+            while r >= 0:
+                _advance_range(r * n // n_ranges, (r + 1) * n // n_ranges, n_sub, state, belt, xis, contact, cnrm,
+                               eslot, segs, nseg, cors, cells, ncell, x0, zr, table, feats, cst, out, status, kin,
+                               cull)  # fmt: skip
+                r = _claim(tickets, v, lo, hi, k > 0)
 
 
 @nb.njit(cache=True)

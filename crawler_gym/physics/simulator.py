@@ -469,7 +469,6 @@ class BatchSimulator:
         """Advance every crawler ``n_substeps`` substeps of ``dt`` (one compiled call)."""
         if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
             raise ValueError(f"n_substeps must be an int >= 1, got {n_substeps!r}")
-        fn = kernel.advance_parallel if self.batch_size >= PARALLEL_MIN_BATCH else kernel.advance_serial
         if _differ(self.scen, self._key_scen, self.fric, self._key_fric):
             # scen / fric written directly (e.g. a restored env state): pack those step terrains again
             rows = (self.scen != self._key_scen).any(axis=1) | (self.fric != self._key_fric).any(axis=(1, 2))
@@ -482,7 +481,10 @@ class BatchSimulator:
             self._write_terrains([i for i in stale if self.terrains[i] is None])
             self.edge_corner[stale], self.contact[stale, self.n_shoes :] = corners, edge_contact
         kernel.check_belts(self.belt, self.cst, self.status)  # a belt state written from outside, made safe
-        fn(int(n_substeps), *self.kernel_arrays())
+        if self.batch_size >= PARALLEL_MIN_BATCH:
+            kernel.advance_parallel(int(n_substeps), *self.kernel_arrays(), nb.get_num_threads())
+        else:
+            kernel.advance_serial(int(n_substeps), *self.kernel_arrays())
         self.time += n_substeps * self.dt
         if check and np.any(self.status):
             raise_diverged(self.status)
