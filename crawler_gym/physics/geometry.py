@@ -115,6 +115,12 @@ def belt_features(g: CrawlerGeometry) -> np.ndarray:
         cyc.pop()
     if len(cyc) < 2 or len(set(cyc)) != len(cyc):
         raise ValueError("CrawlerGeometry: the wheels must not lie inside one another")
+    if 0 not in cyc:  # the orbit starts on the rear sprocket (the lower run's end), so it must carry the belt
+        raise ValueError(
+            "CrawlerGeometry: the rear sprocket must be on the belt, not inside the hull of the other wheels (got "
+            f"rear_radius={g.rear_radius:g}, idler_radius={g.idler_radius:g}, idler_forward={g.idler_forward:g}, "
+            f"front_radius={g.front_radius:g}, front_raise={g.front_raise:g})"
+        )
     segs = []
     for a, b in zip(cyc, cyc[1:] + cyc[:1], strict=True):
         (xa, za, ra), (xb, zb, rb) = ws[a], ws[b]
