@@ -173,7 +173,7 @@ def test_large_mixed_batch_parallel_equals_serial_bytewise(n_threads: int):
     assert not np.array_equal(par[0], start[0])  # they moved
 
 
-@nb.njit(cache=True)
+@nb.njit  # not cached: numba would not see a change of ``kernel._claim`` (another file) and keep a stale build
 def _claims_in_order(lo: int, hi: int, from_back):
     """The ranges ``kernel._claim`` hands out for segment [lo, hi) to the claims in ``from_back``'s order, -1 for
     none left."""
@@ -194,7 +194,7 @@ def test_claims_from_both_ends_hand_out_each_range_once(lo: int, hi: int):
         got = _claims_in_order(lo, hi, from_back)
         taken = got[got >= 0]
         assert sorted(taken.tolist()) == list(range(lo, hi))
-        assert (got[len(taken):] == -1).all()  # none after the last
+        assert (got[len(taken) :] == -1).all()  # none after the last
         front, back = got[(got >= 0) & ~from_back], got[(got >= 0) & from_back]
         assert (np.diff(front) == 1).all() and (front[:1] == lo).all()
         assert (np.diff(back) == -1).all() and (back[:1] == hi - 1).all()

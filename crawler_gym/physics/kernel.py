@@ -768,7 +768,8 @@ MAX_RANGES = 64
 @intrinsic
 def _fetch_add(typingctx, counters, idx, inc):
     """``counters[idx] += inc`` as one atomic read-modify-write (no bounds check); returns the value before it."""
-    if not (isinstance(counters, types.Array) and counters.dtype == types.int64 and counters.ndim == 1):
+    if not (isinstance(counters, types.Array) and counters.dtype == types.int64 and counters.ndim == 1
+            and counters.mutable and isinstance(idx, types.Integer) and isinstance(inc, types.Integer)):  # fmt: skip
         return None
 
     def codegen(context, builder, signature, args):
@@ -817,7 +818,7 @@ def check_belts(belt, cst, status) -> None:
 def _scratch(contact, eslot):
     """The scratch arrays of ``_advance_one``: ``kin`` (N, 6) and ``cull`` (4, N), N shoes. Allocated by its callers,
     not per crawler (measured: a call of 0 substeps on 256 crawlers, serial, 128 -> 90 us); in ``advance_parallel``,
-    one pair per thread."""
+    one pair per thread's share of the prange (numba allocates it there)."""
     n_pts = contact.shape[1] - eslot.shape[1]
     return np.empty((n_pts, 6)), np.empty((4, n_pts))
 
@@ -830,18 +831,24 @@ def advance_parallel(n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, 
     advances its own segment from the front, then takes what is left of the others' from their backs.
 
     Why not numba's own split of the prange: it hands each thread a fixed share up front, so a call lasts as long as
-    the slower core needs for its share. On this 2-core host the two cores' speeds swing apart for seconds at a time
-    (a pinned spin loop on each: 0.6-1.9x the other's rate; on average 12 % of the pair's work was lost to waiting).
-    Why segments and not one shared queue of ranges: a thread then advances the same crawlers call after call, whose
-    rows stay in its core's cache (measured: ranges taken in turns by either thread, 10-16 % slower on a quiet host).
+    the slower core needs for its share, and on a shared host one core's speed can drop for seconds at a time while
+    the other's does not (README, Benchmarks: measured there). Why segments and not one shared queue of ranges: a
+    thread then advances the same crawlers call after call, whose rows stay in its core's cache (a shared queue
+    measured slower on a quiet host).
     Which thread advances a crawler does not change its numbers (a crawler's step reads and writes only its own rows):
     serial == parallel byte for byte."""
     n = state.shape[0]
     n_ranges = min(n, MAX_RANGES)
     n_seg = max(1, min(n_threads, n_ranges))
-    tickets = np.zeros(n_seg, np.int64)
+    # Zeroed by a plain loop: under parallel=True, np.zeros would be a parallel loop of its own (a second start and
+    # join of the threads a call, and a loop numba could one day fuse with the one below, zeroing a segment's count
+    # after another thread had drawn from it).
+    tickets = np.empty(n_seg, np.int64)
+    for v in range(n_seg):
+        tickets[v] = 0
     # One worker per thread (numba gives each thread a contiguous share of the prange: with n_seg <= threads, one
-    # each; were a thread given two, the second would find its segment done by others: still every range once).
+    # each; were a thread given two, its first worker would drain every segment before the second starts: still
+    # every range once).
     for worker in nb.prange(n_seg):
         kin, cull = _scratch(contact, eslot)
         t = np.int64(worker)  # prange's index is unsigned
