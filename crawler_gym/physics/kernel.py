@@ -473,7 +473,7 @@ warnings.filterwarnings(
 # Inlined into ``_advance_range``, whose compile options it runs with (fastmath, error model).
 @nb.njit(cache=True, inline="always")
 def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                 feats, cst, out, status, kin, cull):  # fmt: skip
+                 feats, cst, out, status, kin, cull, box):  # fmt: skip
     if status[b] != 0:
         return
     cb = cst[b]
@@ -495,7 +495,7 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
     n_edge = eslot.shape[1]
     n_pts = contact.shape[1] - n_edge  # then one slot per convex terrain corner touching the belt
     rmax = cb[C_RMAX]
-    bxmin, bxmax, bzmin, bzmax = _belt_box(feats)
+    bxmin, bxmax, bzmin, bzmax = box  # ``_belt_box(feats)``, one per batch: taken once per call of the range
     m_tab = table.shape[0] - 1
     scale = m_tab / length
     spacing = length / n_pts
@@ -751,9 +751,10 @@ def _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, c
 def _advance_range(b0, b1, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr,
                    table, feats, cst, out, status, kin, cull):  # fmt: skip
     """``_advance_one`` for crawlers ``b0 .. b1 - 1``."""
+    box = _belt_box(feats)  # the batch's one belt geometry (per-crawler CG offsets are applied to the query point)
     for b in range(b0, b1):
         _advance_one(b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table,
-                     feats, cst, out, status, kin, cull)  # fmt: skip
+                     feats, cst, out, status, kin, cull, box)  # fmt: skip
 
 
 # ``advance_parallel`` splits the batch into at most this many ranges of crawlers. Open: enough for 64 threads; 256
