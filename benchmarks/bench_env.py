@@ -24,9 +24,10 @@ import gymnasium as gym
 import numpy as np
 
 import crawler_gym  # noqa: F401  (registers CrawlerStep-v0)
+from crawler_gym.protocol import DEFAULT_NUM_ENVS
 
 ENV_ID = "crawler_gym:CrawlerStep-v0"
-TARGETS = {"CrawlerStep-v0 (gym.make)": 5.0, "make_vec(256)": 40.0}
+TARGETS = {"CrawlerStep-v0 (gym.make)": 5.0, f"make_vec({DEFAULT_NUM_ENVS})": 40.0}
 
 
 def single_runner(env_id: str, steps: int, seed: int = 0) -> tuple[Callable[[], float], float, int]:
@@ -51,8 +52,9 @@ def single_runner(env_id: str, steps: int, seed: int = 0) -> tuple[Callable[[], 
     return run, float(unwrapped.dt), substeps
 
 
-def vector_runner(num_envs: int, steps: int, seed: int = 0,
-                  env_id: str = ENV_ID) -> tuple[Callable[[], float], float, int]:  # fmt: skip
+def vector_runner(
+    num_envs: int, steps: int, seed: int = 0, env_id: str = ENV_ID
+) -> tuple[Callable[[], float], float, int]:
     """A timed run of ``steps`` random steps of ``gym.make_vec(env_id, num_envs)`` (it autoresets itself); returns
     (run -> seconds, control period [s], substeps per step)."""
     envs = gym.make_vec(env_id, num_envs=num_envs)
@@ -74,7 +76,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--single-steps", type=int, default=5000, help="steps per timed run of the single envs")
     ap.add_argument("--vec-steps", type=int, default=200, help="steps per timed run of the vector envs")
-    ap.add_argument("--vec-sizes", type=int, nargs="+", default=[64, 256])
+    ap.add_argument("--vec-sizes", type=int, nargs="+", default=[64, DEFAULT_NUM_ENVS])
     args = ap.parse_args(argv)
 
     rows: dict[str, tuple[Callable[[], float], float, int, int, int]] = {}  # run, dt, substeps, steps, envs
@@ -101,8 +103,10 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
         results[name] = {"env_steps_s": sps, "sim_s_per_wall_s": sps * dt, "substeps_s": sps * sub, "dt": dt}
     ref = results.get("Hopper-v5 (MuJoCo)", {}).get("sim_s_per_wall_s")
 
-    print(f"median of {args.repeats} runs; control period: crawler {rows[next(iter(rows))][1] * 1e3:.0f} ms"
-          + (f", Hopper {results['Hopper-v5 (MuJoCo)']['dt'] * 1e3:.0f} ms" if ref else ""))  # fmt: skip
+    print(
+        f"median of {args.repeats} runs; control period: crawler {rows[next(iter(rows))][1] * 1e3:.0f} ms"
+        + (f", Hopper {results['Hopper-v5 (MuJoCo)']['dt'] * 1e3:.0f} ms" if ref else "")
+    )
     header = f"{'env':28s} {'env-steps/s':>12s} {'sim-s/wall-s':>13s} {'substeps/s':>12s} {'x Hopper':>9s}  target"
     print(header)
     print("-" * len(header))

@@ -3,7 +3,7 @@
     python benchmarks/bench_randomization.py [--repeats 5] [--single-steps 3000] [--vec-steps 100] [--vec-size 256]
 
 Pairs ``CrawlerStep-v0`` / ``CrawlerStepRandomized-v0``, ``CrawlerStairs-v0`` / ``CrawlerStairsRandomized-v0`` and
-``CrawlerTerrain-v0`` / ``CrawlerTerrainRandomized-v0`` (issue 7's "everything together" ranges: per-episode
+``CrawlerTerrain-v0`` / ``CrawlerTerrainRandomized-v0`` (the "everything together" ranges: per-episode
 physics draws applied through ``set_crawler`` and each crawler's own rest pose, a 0-3 step latency queue,
 per-component sensor noise), each as a single env (``gym.make``, resets at episode ends) and a native vector env
 (``gym.make_vec``, autoresets), the same uniform random actions for both members of a pair, median of interleaved
@@ -23,16 +23,18 @@ import gymnasium as gym
 import numpy as np
 
 import crawler_gym  # noqa: F401  (registers the ids)
+from crawler_gym.protocol import DEFAULT_NUM_ENVS
 
 try:  # run as a script from the repository root or as a module
-    from bench_env import single_runner
-    from bench_terrain_envs import vector_runner
+    from bench_env import single_runner, vector_runner
 except ImportError:  # pragma: no cover
-    from benchmarks.bench_env import single_runner
-    from benchmarks.bench_terrain_envs import vector_runner
+    from benchmarks.bench_env import single_runner, vector_runner
 
-PAIRS = (("CrawlerStep-v0", "CrawlerStepRandomized-v0"), ("CrawlerStairs-v0", "CrawlerStairsRandomized-v0"),
-         ("CrawlerTerrain-v0", "CrawlerTerrainRandomized-v0"))  # fmt: skip
+PAIRS = (
+    ("CrawlerStep-v0", "CrawlerStepRandomized-v0"),
+    ("CrawlerStairs-v0", "CrawlerStairsRandomized-v0"),
+    ("CrawlerTerrain-v0", "CrawlerTerrainRandomized-v0"),
+)
 
 
 def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
@@ -40,14 +42,14 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--single-steps", type=int, default=3000)
     ap.add_argument("--vec-steps", type=int, default=100)
-    ap.add_argument("--vec-size", type=int, default=256)
+    ap.add_argument("--vec-size", type=int, default=DEFAULT_NUM_ENVS)
     args = ap.parse_args(argv)
     rows: dict[tuple[str, str], tuple[Callable[[], float], int]] = {}
     for pair in PAIRS:
         for env_id in pair:
             run, _, _ = single_runner(env_id, args.single_steps)
             rows[(env_id, "gym.make")] = (run, args.single_steps)
-            run, _ = vector_runner(env_id, args.vec_size, args.vec_steps)
+            run, _, _ = vector_runner(args.vec_size, args.vec_steps, env_id=env_id)
             rows[(env_id, f"make_vec({args.vec_size})")] = (run, args.vec_steps * args.vec_size)
     times: dict[tuple[str, str], list[float]] = {key: [] for key in rows}
     for _ in range(args.repeats):

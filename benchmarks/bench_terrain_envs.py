@@ -4,7 +4,7 @@
 
 Same method as ``bench_env.py`` (uniform random actions drawn beforehand, resets at episode ends, median of
 interleaved repeats): rows for the single env (``gym.make``) and the native vector env (``gym.make_vec``) of each
-id; ``x Hopper`` is simulated seconds per wall second relative to Hopper-v5's (issue 8's target for the terrain env:
+id; ``x Hopper`` is simulated seconds per wall second relative to Hopper-v5's (the terrain envs' target:
 ``make_vec(256)`` >= 20x). Random actions make short episodes, so resets (a new terrain packed per sub-env) weigh
 more than in training.
 """
@@ -16,6 +16,7 @@ import statistics
 from collections.abc import Callable
 
 import crawler_gym  # noqa: F401  (registers the ids)
+from crawler_gym.protocol import DEFAULT_NUM_ENVS
 
 try:  # run as a script from the repository root or as a module
     from bench_env import single_runner, vector_runner
@@ -30,7 +31,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--single-steps", type=int, default=3000)
     ap.add_argument("--vec-steps", type=int, default=100)
-    ap.add_argument("--vec-sizes", type=int, nargs="+", default=[256])
+    ap.add_argument("--vec-sizes", type=int, nargs="+", default=[DEFAULT_NUM_ENVS])
     args = ap.parse_args(argv)
     rows: dict[str, tuple[Callable[[], float], float, int]] = {}
     for env_id in IDS:

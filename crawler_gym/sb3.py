@@ -1,6 +1,6 @@
 """Stable-Baselines3 adapter: ``CrawlerVecEnv``, an SB3 ``VecEnv`` over the native ``CrawlerStepVectorEnv``.
 
-SB3 takes its own ``VecEnv``, not a gymnasium ``VectorEnv`` (SB3 issue #1745), and wrapping ``num_envs``
+SB3 takes its own ``VecEnv``, not a gymnasium ``VectorEnv``, and wrapping ``num_envs``
 single envs in a ``DummyVecEnv`` would step the physics one crawler at a time. ``CrawlerVecEnv`` steps all
 crawlers in one ``BatchSimulator`` call and translates the API:
 
@@ -37,12 +37,13 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from .envs.crawler_step import MAX_EPISODE_STEPS
 from .envs.crawler_step_vector import CrawlerStepVectorEnv
+from .envs.step_task import CRAWLER_STEP_MAX_EPISODE_STEPS
 
 
-def _unbatch(infos: dict[str, Any], n: int, skip: tuple[str, ...] = (),
-             keep: frozenset[str] | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def _unbatch(
+    infos: dict[str, Any], n: int, skip: tuple[str, ...] = (), keep: frozenset[str] | None = None
+) -> list[dict[str, Any]]:
     """A gymnasium vector info dict (arrays with ``_key`` masks) as ``n`` per-env dicts of Python scalars; ``keep``:
     only these keys (None: all)."""
     out: list[dict[str, Any]] = [{} for _ in range(n)]
@@ -72,8 +73,8 @@ class CrawlerVecEnv(VecEnv):
             ``CrawlerStepVectorEnv`` (``CrawlerStep-v0``).
         info_keys: the native env's info keys that the per-env step infos carry (besides SB3's
             ``terminal_observation`` and ``TimeLimit.truncated``); None: all of them. Per-env dicts of every key
-            (~20 Python scalars each) cost ~0.5 ms a step at 256 envs, a third of the physics; ``training.train``
-            passes the keys its callbacks read. Reset infos always carry every key.
+            (~20 Python scalars each) are a sizeable part of a step at large batches, so ``training.train`` passes
+            the keys its callbacks read. Reset infos always carry every key.
         env_kwargs: ``CrawlerStepVectorEnv`` / ``CrawlerStepEnv`` arguments (reward weights, ranges,
             ``randomization``, ``autoreset_mode``, ...).
     """
@@ -93,10 +94,10 @@ class CrawlerVecEnv(VecEnv):
         self._info_keys = None if info_keys is None else frozenset(info_keys)
         if env is None and env_id is not None:
             env = _make_native(env_id, num_envs, max_episode_steps, env_kwargs)
-        self.venv = env if env is not None else CrawlerStepVectorEnv(
-            num_envs, max_episode_steps=MAX_EPISODE_STEPS if max_episode_steps is None else max_episode_steps,
-            **env_kwargs,
-        )
+        if env is None:
+            steps = CRAWLER_STEP_MAX_EPISODE_STEPS if max_episode_steps is None else max_episode_steps
+            env = CrawlerStepVectorEnv(num_envs, max_episode_steps=steps, **env_kwargs)
+        self.venv = env
         super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: np.ndarray | None = None
         if seed is not None:
@@ -191,11 +192,14 @@ def _make_native(env_id: str, num_envs: int, max_episode_steps: int | None, kwar
         raise ValueError(f"env_id {env_id!r} is not registered ({exc})") from None
     entry = spec.vector_entry_point
     if not isinstance(entry, str) or not entry.startswith("crawler_gym.envs."):
-        raise ValueError(f"env_id {env_id!r} is not a crawler_gym env with a native vector env (vector entry point "
-                         f"in crawler_gym.envs), got {entry!r}")  # fmt: skip
+        raise ValueError(
+            f"env_id {env_id!r} is not a crawler_gym env with a native vector env (vector entry point "
+            f"in crawler_gym.envs), got {entry!r}"
+        )
     steps = spec.max_episode_steps if max_episode_steps is None else max_episode_steps
-    return gym.make_vec(name, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                        max_episode_steps=steps, **kwargs)  # fmt: skip
+    return gym.make_vec(
+        name, num_envs=num_envs, vectorization_mode="vector_entry_point", max_episode_steps=steps, **kwargs
+    )
 
 
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs: Any) -> CrawlerVecEnv:

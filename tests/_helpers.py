@@ -77,8 +77,16 @@ def run_bytes(env: Any, actions: np.ndarray, reset_on_end: bool = True) -> bytes
     for a in actions:
         obs, reward, terminated, truncated, info = env.step(a)
         sim = env.unwrapped.sim
-        out += [obs.tobytes(), np.float64(reward).tobytes(), bytes([terminated, truncated]), repr(info).encode(),
-                sim.state.tobytes(), sim.contact.tobytes(), sim.edge_corner.tobytes(), sim.xi.tobytes()]  # fmt: skip
+        out += [
+            obs.tobytes(),
+            np.float64(reward).tobytes(),
+            bytes([terminated, truncated]),
+            repr(info).encode(),
+            sim.state.tobytes(),
+            sim.contact.tobytes(),
+            sim.edge_corner.tobytes(),
+            sim.xi.tobytes(),
+        ]
         if (terminated or truncated) and reset_on_end:
             obs, info = env.reset()  # the reset draws from the (copied) generator
             out += [obs.tobytes(), repr(info).encode()]
@@ -177,8 +185,9 @@ def check_draws_reproducible_and_in_range(
     env_id: str, ranges: Any, draw_order: tuple[str, ...], n_seeds: int
 ) -> tuple[Any, list[dict], list[dict]]:
     """Two envs ``env_id`` draw the same per seed, different seeds draw differently, every ``draw_order`` name is
-    reported, and the draws of resets with seeds ``0 .. n_seeds - 1`` lie in ``ranges`` (the issue 7 ranges: no
-    speed draw, latency 0-3 steps). Returns (the first env, the draws of seeds 0-5, the draws of the range check)."""
+    reported, and the draws of resets with seeds ``0 .. n_seeds - 1`` lie in ``ranges`` (the "everything together"
+    ranges: no speed draw, latency 0-3 steps). Returns (the first env, the draws of seeds 0-5, the draws of the
+    range check)."""
     a, b = gym.make(env_id), gym.make(env_id)
     infos = [rand_info(a.reset(seed=s)[1]) for s in range(6)]
     assert infos == [rand_info(b.reset(seed=s)[1]) for s in range(6)]
@@ -186,8 +195,15 @@ def check_draws_reproducible_and_in_range(
     assert sorted(infos[0]) == sorted(f"rand_{n}" for n in draw_order)
     drawn = [rand_info(a.reset(seed=s)[1]) for s in range(n_seeds)]
     for info in drawn:
-        for name in ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale",
-                     "cg_forward_offset", "cg_up_offset"):  # fmt: skip
+        for name in (
+            "mass_scale",
+            "inertia_scale",
+            "contact_k_scale",
+            "contact_b_scale",
+            "max_accel_scale",
+            "cg_forward_offset",
+            "cg_up_offset",
+        ):
             lo, hi = getattr(ranges, name)
             assert lo <= info[f"rand_{name}"] <= hi
         assert info["rand_max_speed_scale"] == 1.0 and isinstance(info["rand_latency_steps"], int)

@@ -32,9 +32,16 @@ def test_level_rules():
 
 def test_levels_rise_after_successes_and_fall_after_failures_on_autoreset():
     """Easy flights driven at 0.3 m/s succeed (level up on each autoreset); sub-env 1 backs away (level down)."""
-    env = CrawlerTerrainVectorEnv(2, kind="stairs", curriculum=True, max_init_level=3, n_steps_range=(1, 1),
-                                  rise_range=(0.05, 0.10), run_range=(0.3, 0.3),
-                                  start_gap_range=(0.1, 0.1))  # fmt: skip
+    env = CrawlerTerrainVectorEnv(
+        2,
+        kind="stairs",
+        curriculum=True,
+        max_init_level=3,
+        n_steps_range=(1, 1),
+        rise_range=(0.05, 0.10),
+        run_range=(0.3, 0.3),
+        start_gap_range=(0.1, 0.1),
+    )
     _, info = env.reset(seed=0)
     start = env.levels.copy()
     np.testing.assert_allclose(info["rise"], 0.05 + 0.05 * start / 9, atol=1e-12)  # the level fixes the rise
@@ -43,8 +50,13 @@ def test_levels_rise_after_successes_and_fall_after_failures_on_autoreset():
     for _ in range(3000):
         _, _, term, trunc, infos = env.step(act)
         for i in np.flatnonzero(term | trunc):
-            seen[i].append((bool(infos["final_info"]["is_success"][i]), int(infos["final_info"]["level"][i]),
-                            int(infos["level"][i])))  # fmt: skip
+            seen[i].append(
+                (
+                    bool(infos["final_info"]["is_success"][i]),
+                    int(infos["final_info"]["level"][i]),
+                    int(infos["level"][i]),
+                )
+            )
         if len(seen[0]) >= 3 and len(seen[1]) >= 3:
             break
     for ok, old, new in seen[0][:3]:
@@ -118,9 +130,16 @@ def test_training_with_a_curriculum_logs_its_levels(tmp_path):
     from crawler_gym.training import train
 
     smoke = Path(__file__).resolve().parent.parent / "configs" / "ppo_smoke.yaml"
-    cfg = train.load_config(smoke, {"env_id": "CrawlerStairs-v0", "env_kwargs": {"curriculum": True},
-                                    "max_episode_steps": 60, "total_timesteps": 2048,
-                                    "eval": {"env_kwargs": {"curriculum": False}, "n_eval_episodes": 4}})  # fmt: skip
+    cfg = train.load_config(
+        smoke,
+        {
+            "env_id": "CrawlerStairs-v0",
+            "env_kwargs": {"curriculum": True},
+            "max_episode_steps": 60,
+            "total_timesteps": 2048,
+            "eval": {"env_kwargs": {"curriculum": False}, "n_eval_episodes": 4},
+        },
+    )
     summary = train.train(cfg, tmp_path / "run")
     history = summary["curriculum_mean_level"]
     assert [t for t, _ in history] == [1024, 2048]  # 8 envs x 128 steps a rollout

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import crawler_gym
-from crawler_gym.envs.crawler_step import MAX_EPISODE_STEPS, OBS_HIGH, OBS_LOW, CrawlerStepEnv
+from crawler_gym.envs.crawler_step import CRAWLER_STEP_MAX_EPISODE_STEPS, OBS_HIGH, OBS_LOW, CrawlerStepEnv
 from crawler_gym.physics import CONCRETE, TILE, simulate
 from crawler_gym.policies import ConstantSpeedPolicy
 
@@ -42,7 +42,7 @@ def test_make_without_importing_crawler_gym_first():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == [str(MAX_EPISODE_STEPS), "CrawlerStepEnv"]
+    assert out.stdout.split() == [str(CRAWLER_STEP_MAX_EPISODE_STEPS), "CrawlerStepEnv"]
 
 
 def test_registration_is_guarded_against_reimport():
@@ -51,7 +51,7 @@ def test_registration_is_guarded_against_reimport():
         importlib.reload(crawler_gym)
     assert not [w for w in caught if "CrawlerStep" in str(w.message)]
     spec = gym.spec("CrawlerStep-v0")
-    assert spec.max_episode_steps == MAX_EPISODE_STEPS == 1500
+    assert spec.max_episode_steps == CRAWLER_STEP_MAX_EPISODE_STEPS == 1500
     assert spec.vector_entry_point == "crawler_gym.envs.crawler_step_vector:CrawlerStepVectorEnv"
 
 

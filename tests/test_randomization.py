@@ -88,8 +88,10 @@ def test_draws_are_reproducible_per_seed_and_reported():
 
 def test_widening_one_range_leaves_the_other_draws_of_a_seed():
     narrow = draw_randomization(DomainRandomization(mass_scale=(0.9, 1.1)), np.random.default_rng(5))
-    wide = draw_randomization(DomainRandomization(mass_scale=(0.9, 1.1), latency_steps=(0, 4),
-                                                  contact_k_scale=(0.5, 2.0)), np.random.default_rng(5))  # fmt: skip
+    wide = draw_randomization(
+        DomainRandomization(mass_scale=(0.9, 1.1), latency_steps=(0, 4), contact_k_scale=(0.5, 2.0)),
+        np.random.default_rng(5),
+    )
     assert narrow["mass_scale"] == wide["mass_scale"] and list(narrow) == list(wide) == list(DRAW_ORDER)
 
 
@@ -205,19 +207,32 @@ def test_scalar_obs_noise_and_per_component_noise_add_in_quadrature():
 
 
 # --------------------------------------------------------------------------------------- the registered variant
-def test_registered_variant_has_issue_7_ranges():
+def test_registered_variant_has_the_everything_together_ranges():
     spec = gym.spec("CrawlerStepRandomized-v0")
     assert spec.entry_point == gym.spec("CrawlerStep-v0").entry_point and spec.max_episode_steps == 1500
     assert spec.vector_entry_point == gym.spec("CrawlerStep-v0").vector_entry_point
     r = gym.make(RAND_ID).unwrapped.config.randomization
     assert r == EVERYTHING_TOGETHER
     assert (r.mass_scale, r.inertia_scale, r.contact_k_scale, r.contact_b_scale, r.max_accel_scale) == (
-        (0.8, 1.2), (0.8, 1.2), (0.5, 2.0), (0.5, 2.0), (0.7, 1.3))  # fmt: skip
+        (0.8, 1.2),
+        (0.8, 1.2),
+        (0.5, 2.0),
+        (0.5, 2.0),
+        (0.7, 1.3),
+    )
     assert r.latency_steps == (0, 3) and r.max_speed_scale == (1.0, 1.0)
     assert round(3 * gym.make(RAND_ID).unwrapped.dt, 9) == 0.06  # 3 steps = 60 ms at 50 Hz
-    assert r.obs_noise_std == {"pitch": 0.02, "pitch_rate": 0.1, "forward_velocity": 0.05, "vertical_velocity": 0.05,
-                               "belt_command": 0.0, "belt_speed": 0.02, "step_distance": 0.01, "step_height": 0.005,
-                               "cg_height": 0.01}  # fmt: skip
+    assert r.obs_noise_std == {
+        "pitch": 0.02,
+        "pitch_rate": 0.1,
+        "forward_velocity": 0.05,
+        "vertical_velocity": 0.05,
+        "belt_command": 0.0,
+        "belt_speed": 0.02,
+        "step_distance": 0.01,
+        "step_height": 0.005,
+        "cg_height": 0.01,
+    }
     assert max(abs(v) for v in r.cg_forward_offset + r.cg_up_offset) <= 0.01
 
 
@@ -295,8 +310,13 @@ def test_randomized_vector_infos_match_sync_vector_env(mode):
     from test_vector_env import assert_same, assert_same_infos
 
     native = gym.make_vec(RAND_ID, num_envs=3, max_episode_steps=12, autoreset_mode=mode)
-    sync = gym.make_vec(RAND_ID, num_envs=3, vectorization_mode="sync", max_episode_steps=12,
-                        vector_kwargs={"autoreset_mode": AutoresetMode(mode)})  # fmt: skip
+    sync = gym.make_vec(
+        RAND_ID,
+        num_envs=3,
+        vectorization_mode="sync",
+        max_episode_steps=12,
+        vector_kwargs={"autoreset_mode": AutoresetMode(mode)},
+    )
     a, b = native.reset(seed=3), sync.reset(seed=3)
     assert_same(a[0], b[0])
     assert_same_infos(a[1], b[1])

@@ -152,5 +152,8 @@ def test_nested_params_dict_errors_name_the_nested_field(params, match):
 def test_nested_params_dict_equals_the_dataclass():
     env = CrawlerStepEnv(params={"geometry": {"mass": 22.0}, "ground_friction": [0.7, 0.6], "contact": {}})
     p = env.config.params
-    assert p == replace(DEFAULT_PARAMS, geometry=replace(DEFAULT_PARAMS.geometry, mass=22.0),
-                        ground_friction=replace(DEFAULT_PARAMS.ground_friction, mu_s=0.7, mu_d=0.6))  # fmt: skip
+    assert p == replace(
+        DEFAULT_PARAMS,
+        geometry=replace(DEFAULT_PARAMS.geometry, mass=22.0),
+        ground_friction=replace(DEFAULT_PARAMS.ground_friction, mu_s=0.7, mu_d=0.6),
+    )

@@ -41,8 +41,9 @@ def _assert_equal(a, b):
             assert x.tobytes() == y.tobytes(), key
 
 
-@pytest.mark.parametrize("env_id", ["crawler_gym:CrawlerStep-v0", "crawler_gym:CrawlerStepRandomized-v0",
-                                    "crawler_gym:CrawlerStairs-v0"])  # fmt: skip
+@pytest.mark.parametrize(
+    "env_id", ["crawler_gym:CrawlerStep-v0", "crawler_gym:CrawlerStepRandomized-v0", "crawler_gym:CrawlerStairs-v0"]
+)
 @pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
 def test_returned_arrays_stay_as_returned_and_share_no_memory(env_id, mode):
     n = 6

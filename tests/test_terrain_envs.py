@@ -56,8 +56,14 @@ def test_vector_env_matches_sync_vector_env_of_single_envs(env_id):
     kw = {"curriculum": True, "max_init_level": 5}
     native = gym.make_vec(env_id, num_envs=n, max_episode_steps=15, **kw)
     assert isinstance(native.unwrapped, CrawlerTerrainVectorEnv)
-    sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync", max_episode_steps=15,
-                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, **kw)  # fmt: skip
+    sync = gym.make_vec(
+        env_id,
+        num_envs=n,
+        vectorization_mode="sync",
+        max_episode_steps=15,
+        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
+        **kw,
+    )
     assert isinstance(sync, SyncVectorEnv)
     a_obs, a_info = native.reset(seed=3)
     b_obs, b_info = sync.reset(seed=3)
@@ -192,8 +198,9 @@ def test_reset_options_are_applied_and_validated():
     _, a = course.reset(seed=0, options={"course_seed": 7, "difficulty": 0.4})
     _, b = course.reset(seed=99, options={"course_seed": 7, "difficulty": 0.4})
     assert a == b
-    np.testing.assert_array_equal(course.unwrapped.task.terrains[0].vertices,
-                                  terrain_mod.procedural_course(7, 0.4, 5.0).vertices)  # fmt: skip
+    np.testing.assert_array_equal(
+        course.unwrapped.task.terrains[0].vertices, terrain_mod.procedural_course(7, 0.4, 5.0).vertices
+    )
 
 
 @pytest.mark.parametrize(
@@ -266,8 +273,16 @@ def test_smoke_training_through_crawler_gym_training(tmp_path, name):
 
     with open(Path(__file__).resolve().parent.parent / "configs" / f"ppo_{name}.yaml") as fh:
         cfg = yaml.safe_load(fh)
-    cfg.update(n_envs=8, total_timesteps=2048, n_steps=128, batch_size=256, n_epochs=2, max_episode_steps=200,
-               progress_bar=False, verbose=0)  # fmt: skip
+    cfg.update(
+        n_envs=8,
+        total_timesteps=2048,
+        n_steps=128,
+        batch_size=256,
+        n_epochs=2,
+        max_episode_steps=200,
+        progress_bar=False,
+        verbose=0,
+    )
     cfg["policy_kwargs"] = {"net_arch": [32, 32], "activation_fn": "tanh"}
     cfg["eval"].update(n_envs=4, n_eval_episodes=4, eval_freq=1024)
     cfg["checkpoint"] = {"save_freq": 1024}
@@ -297,8 +312,12 @@ def test_terrain_sweep_writes_csv_and_png_and_separates_easy_from_hard(tmp_path)
 def test_terrain_sweep_cli_bad_input_exits_2(tmp_path, capsys):
     from crawler_gym.evaluation import terrain_sweeps as ts
 
-    for argv in (["--env", "stairs", "--episodes", "0"], ["--env", "stairs", "--values", "0.9"],
-                 ["--env", "course", "--policy", "constant:fast"], ["--env", "rubble"]):  # fmt: skip
+    for argv in (
+        ["--env", "stairs", "--episodes", "0"],
+        ["--env", "stairs", "--values", "0.9"],
+        ["--env", "course", "--policy", "constant:fast"],
+        ["--env", "rubble"],
+    ):
         with pytest.raises(SystemExit) as exc:
             ts.main([*argv, "--out", str(tmp_path)])
         assert exc.value.code == 2

@@ -126,16 +126,20 @@ def test_bad_draw_options_raise(options, match):
     [
         ({"mass": (0.8, 1.2)}, r"^randomization: unknown field 'mass'; allowed: mass_scale, inertia_scale, "),
         ({"mass_scale": (1.2, 0.8)}, r"^randomization.mass_scale\[1\] must be in \[1.2, 20\], got 0.8$"),
-        ({"obs_noise_std": {"step_distance": 0.01}},
-         r"^randomization.obs_noise_std: unknown observation 'step_distance'; allowed: pitch, .*, height_scan$"),
+        (
+            {"obs_noise_std": {"step_distance": 0.01}},
+            r"^randomization.obs_noise_std: unknown observation 'step_distance'; allowed: pitch, .*, height_scan$",
+        ),
         (EVERYTHING_TOGETHER, r"^randomization.obs_noise_std: unknown observation 'step_distance'"),
         ({"obs_bias_std": {"height_scan": -1}}, r"^randomization.obs_bias_std\['height_scan'\] must be in \[0, 10\]"),
         ("strong", r"^randomization must be a DomainRandomization, a dict of its fields or None, got str$"),
     ],
 )
 def test_bad_randomization_arguments_raise_one_line(randomization, match):
-    for make in (lambda: CrawlerTerrainEnv(randomization=randomization),
-                 lambda: CrawlerTerrainVectorEnv(2, kind="course", randomization=randomization)):  # fmt: skip
+    for make in (
+        lambda: CrawlerTerrainEnv(randomization=randomization),
+        lambda: CrawlerTerrainVectorEnv(2, kind="course", randomization=randomization),
+    ):
         with pytest.raises(ValueError, match=match) as exc:
             make()
         assert "\n" not in str(exc.value)
@@ -146,8 +150,9 @@ def test_randomizations_convert_between_the_envs_where_the_components_exist():
     has is refused by the other (no silent drop)."""
     shared = DomainRandomization(mass_scale=(0.9, 1.1), latency_steps=(0, 2), obs_noise_std={"pitch": 0.02})
     env = CrawlerTerrainEnv(randomization=shared)
-    assert env.config.randomization == TerrainDomainRandomization(mass_scale=(0.9, 1.1), latency_steps=(0, 2),
-                                                                  obs_noise_std={"pitch": 0.02})  # fmt: skip
+    assert env.config.randomization == TerrainDomainRandomization(
+        mass_scale=(0.9, 1.1), latency_steps=(0, 2), obs_noise_std={"pitch": 0.02}
+    )
     back = CrawlerStepEnv(randomization=env.config.randomization).config.randomization
     assert type(back) is DomainRandomization and back == shared
     with pytest.raises(ValueError, match=r"unknown observation 'height_scan'; allowed: pitch, .*, cg_height$"):
@@ -191,8 +196,18 @@ def test_a_crawler_with_a_shifted_cg_still_succeeds_on_the_top_landing():
     """The 0.12 m/s climb of test_terrain_envs' easy flight, by a crawler whose CG sits 1 cm forward and 5 mm up:
     the success test uses its own belt outline, so it ends as a success on the top landing."""
     env = gym.make("CrawlerStairs-v0", randomization=ON)
-    env.reset(seed=0, options={"n_steps": 3, "rise": 0.12, "run": 0.35, "start_gap": 0.2, "mass_scale": 1.0,
-                               "cg_forward_offset": 0.01, "cg_up_offset": 0.005})  # fmt: skip
+    env.reset(
+        seed=0,
+        options={
+            "n_steps": 3,
+            "rise": 0.12,
+            "run": 0.35,
+            "start_gap": 0.2,
+            "mass_scale": 1.0,
+            "cg_forward_offset": 0.01,
+            "cg_up_offset": 0.005,
+        },
+    )
     for _ in range(2000):
         _, _, term, trunc, info = env.step(np.array([0.2], dtype=np.float32))
         if term or trunc:
@@ -236,27 +251,46 @@ def test_bias_is_constant_within_an_episode_one_for_the_whole_scan_and_drawn_per
 
 
 def test_scalar_noise_arguments_and_per_component_noise_add_in_quadrature():
-    env = CrawlerTerrainEnv(obs_noise=0.03, scan_noise=0.02, scan_points=4,
-                            randomization={"obs_noise_std": {"pitch": 0.04, "belt_command": 0.01,
-                                                             "height_scan": math.sqrt(0.0012)}})  # fmt: skip
+    env = CrawlerTerrainEnv(
+        obs_noise=0.03,
+        scan_noise=0.02,
+        scan_points=4,
+        randomization={"obs_noise_std": {"pitch": 0.04, "belt_command": 0.01, "height_scan": math.sqrt(0.0012)}},
+    )
     expected = np.array([0.05, 0.03, 0.03, 0.03, 0.01, 0.03, 0.03, 0.04, 0.04, 0.04, 0.04])
     np.testing.assert_allclose(env.task.noise_std, expected, rtol=1e-12)
 
 
 # --------------------------------------------------------------------------------------- the registered variants
 @pytest.mark.parametrize(("env_id", "base"), list(zip(RAND_IDS, IDS, strict=True)))
-def test_registered_variants_have_issue_7_ranges(env_id, base):
+def test_registered_variants_have_the_everything_together_ranges(env_id, base):
     spec, plain = gym.spec(env_id), gym.spec(base)
     assert spec.entry_point == plain.entry_point and spec.vector_entry_point == plain.vector_entry_point
     assert spec.max_episode_steps == plain.max_episode_steps and spec.kwargs["kind"] == plain.kwargs["kind"]
     r = gym.make(env_id).unwrapped.config.randomization
     assert r == EVERYTHING_TOGETHER_TERRAIN and type(r) is TerrainDomainRandomization
-    for name in ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale",
-                 "max_speed_scale", "cg_forward_offset", "cg_up_offset", "latency_steps"):  # fmt: skip
+    for name in (
+        "mass_scale",
+        "inertia_scale",
+        "contact_k_scale",
+        "contact_b_scale",
+        "max_accel_scale",
+        "max_speed_scale",
+        "cg_forward_offset",
+        "cg_up_offset",
+        "latency_steps",
+    ):
         assert getattr(r, name) == getattr(EVERYTHING_TOGETHER, name), name
-    assert r.obs_noise_std == {"pitch": 0.02, "pitch_rate": 0.1, "forward_velocity": 0.05, "vertical_velocity": 0.05,
-                               "belt_command": 0.0, "belt_speed": 0.02, "cg_height": 0.01,
-                               "height_scan": 0.01}  # fmt: skip
+    assert r.obs_noise_std == {
+        "pitch": 0.02,
+        "pitch_rate": 0.1,
+        "forward_velocity": 0.05,
+        "vertical_velocity": 0.05,
+        "belt_command": 0.0,
+        "belt_speed": 0.02,
+        "cg_height": 0.01,
+        "height_scan": 0.01,
+    }
     assert not any(r.obs_bias_std.values())
 
 
@@ -273,8 +307,10 @@ def test_gymnasium_and_sb3_check_env_are_clean_for_the_randomized_variants(env_i
 
 
 def test_randomized_spec_json_round_trip():
-    env = gym.make("CrawlerTerrainRandomized-v0", randomization={**{"obs_bias_std": {"height_scan": 0.01}},
-                                                                 "latency_steps": (1, 2)})  # fmt: skip
+    env = gym.make(
+        "CrawlerTerrainRandomized-v0",
+        randomization={**{"obs_bias_std": {"height_scan": 0.01}}, "latency_steps": (1, 2)},
+    )
     again = gym.make(EnvSpec.from_json(env.spec.to_json()))
     assert again.unwrapped.config == env.unwrapped.config
     assert type(again.unwrapped.config.randomization) is TerrainDomainRandomization
@@ -314,8 +350,13 @@ def test_randomized_vector_infos_match_sync_vector_env(mode):
 
     env_id = "CrawlerStairsRandomized-v0"
     native = gym.make_vec(env_id, num_envs=3, max_episode_steps=12, autoreset_mode=mode)
-    sync = gym.make_vec(env_id, num_envs=3, vectorization_mode="sync", max_episode_steps=12,
-                        vector_kwargs={"autoreset_mode": AutoresetMode(mode)})  # fmt: skip
+    sync = gym.make_vec(
+        env_id,
+        num_envs=3,
+        vectorization_mode="sync",
+        max_episode_steps=12,
+        vector_kwargs={"autoreset_mode": AutoresetMode(mode)},
+    )
     a, b = native.reset(seed=3), sync.reset(seed=3)
     _assert_same(a[0], b[0])
     _assert_same_infos(a[1], b[1])

@@ -48,8 +48,11 @@ def test_single_env_copies_continue_mid_episode_bitwise(env_id, how):
 
 
 def test_get_state_set_state_plans_from_a_state_on_a_stair_edge():
-    env = CrawlerTerrainEnv(kind="stairs", randomization={"latency_steps": (2, 2), "mass_scale": (0.9, 1.1),
-                                                          "obs_noise_std": {"height_scan": 0.01}}, **KW)  # fmt: skip
+    env = CrawlerTerrainEnv(
+        kind="stairs",
+        randomization={"latency_steps": (2, 2), "mass_scale": (0.9, 1.1), "obs_noise_std": {"height_scan": 0.01}},
+        **KW,
+    )
     env.reset(seed=5, options={"rise": 0.15, "start_gap": 0.1})
     on_the_edge(env)
     sim = env.sim
@@ -127,8 +130,9 @@ def test_vector_get_state_set_state_per_sub_env_and_broadcast(env_id):
     u.set_state(before)
     again = [np.concatenate([np.ravel(x) for x in envs.step(a)[:4]]).tobytes() for a in acts[30:]]
     assert ref == again
-    fresh = CrawlerTerrainVectorEnv(4, max_episode_steps=45, autoreset_mode=AutoresetMode.NEXT_STEP,
-                                    **gym.spec(env_id).kwargs, **KW)  # fmt: skip
+    fresh = CrawlerTerrainVectorEnv(
+        4, max_episode_steps=45, autoreset_mode=AutoresetMode.NEXT_STEP, **gym.spec(env_id).kwargs, **KW
+    )
     fresh.set_state(before)  # never reset: every sub-env's terrain comes from the state
     assert [np.concatenate([np.ravel(x) for x in fresh.step(a)[:4]]).tobytes() for a in acts[30:]] == ref
     with pytest.raises(ValueError, match=r"indices must be distinct sub-env indices in \[0, 3\]"):

@@ -110,9 +110,12 @@ def test_matches_sync_vector_env_of_single_envs_including_infos():
     n, steps = 3, 45
     native = gym.make_vec(ENV_ID, num_envs=n, max_episode_steps=20)
     sync = gym.make_vec(
-        ENV_ID, num_envs=n, vectorization_mode="sync", max_episode_steps=20,
+        ENV_ID,
+        num_envs=n,
+        vectorization_mode="sync",
+        max_episode_steps=20,
         vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
-    )  # fmt: skip
+    )
     assert isinstance(sync, SyncVectorEnv)
     a_obs, a_info = native.reset(seed=5)
     b_obs, b_info = sync.reset(seed=5)

@@ -165,8 +165,14 @@ def test_next_step_matches_sync_vector_env_including_infos(obs_noise):
 
     n = 3
     native = make(n, steps=15, obs_noise=obs_noise)
-    sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", max_episode_steps=15, obs_noise=obs_noise,
-                        vector_kwargs={"autoreset_mode": NEXT})  # fmt: skip
+    sync = gym.make_vec(
+        ENV_ID,
+        num_envs=n,
+        vectorization_mode="sync",
+        max_episode_steps=15,
+        obs_noise=obs_noise,
+        vector_kwargs={"autoreset_mode": NEXT},
+    )
     assert isinstance(sync, SyncVectorEnv)
     a_obs, a_info = native.reset(seed=8)
     b_obs, b_info = sync.reset(seed=8)

@@ -24,7 +24,9 @@ same conventions, implemented here once:
 A subclass builds its config and task and implements the hooks ``_parse_options`` (one sub-env's reset options),
 ``_reset_scenarios`` (draw and apply new scenarios of some sub-envs) and ``_render_frame``; ``_on_seed`` and
 ``_after_task_step`` are optional, and so are ``_EXTRA_STATE_KEYS`` with ``_extra_state`` /
-``_check_extra_state`` / ``_set_extra_state`` for per-sub-env state of its own (the terrain env's curriculum).
+``_check_extra_state`` / ``_set_extra_state`` for per-sub-env state of its own (the terrain env's curriculum):
+the hooks of the single envs' ``CrawlerEnv`` (``base.py``), whose action and state checks and generator copies
+this class uses too.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..physics import BatchSimulator
-from .crawler_step import check_action, check_state, generator_from_state, generator_state
+from .base import check_action, check_state, generator_from_state, generator_state
 
 
 class BatchedVectorEnv(VectorEnv):
@@ -88,8 +90,11 @@ class BatchedVectorEnv(VectorEnv):
         self.num_envs = n = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
         self.render_mode = render_mode
-        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps,
-                         "autoreset_mode": self.autoreset_mode}  # fmt: skip
+        self.metadata = {
+            **type(self).metadata,
+            "render_fps": self.config.render_fps,
+            "autoreset_mode": self.autoreset_mode,
+        }
         self.single_observation_space, self.single_action_space = self._make_spaces()
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
@@ -311,8 +316,17 @@ class BatchedVectorEnv(VectorEnv):
         """How ``_info_blocks`` lays out the step infos: one (rows, num_envs) block per dtype (float64 first, bool
         second), each key a row; the keys in the single env's info order. Built once per env: the keys of
         ``episode_values`` and their dtypes are fixed by the config."""
-        keys = ["x_position", "z_position", "pitch", "belt_speed", "time",
-                *(f"reward_{t}" for t in self.REWARD_TERMS), "is_success", *self.FAIL_FLAGS, *values]  # fmt: skip
+        keys = [
+            "x_position",
+            "z_position",
+            "pitch",
+            "belt_speed",
+            "time",
+            *(f"reward_{t}" for t in self.REWARD_TERMS),
+            "is_success",
+            *self.FAIL_FLAGS,
+            *values,
+        ]
         real, flag = np.dtype(np.float64), np.dtype(np.bool_)
         dtypes = [real] * (5 + len(self.REWARD_TERMS)) + [flag] * (1 + len(self.FAIL_FLAGS))
         dtypes += [v.dtype for v in values.values()]
@@ -380,10 +394,15 @@ class BatchedVectorEnv(VectorEnv):
         ``"curriculum"``). The rows (task, steps, ended, obs) have the single env's ``get_state`` layout for its
         ``"task"``."""
         ids = self._indices(indices)
-        return {"config": self.config, "task": self.task.get_state(ids),
-                "rng": [generator_state(self._rngs[i]) for i in ids], "steps": self._steps[ids].copy(),
-                "ended": self._ended[ids].copy(), "obs": self._obs[ids].copy(),
-                **self._extra_state(ids)}  # fmt: skip
+        return {
+            "config": self.config,
+            "task": self.task.get_state(ids),
+            "rng": [generator_state(self._rngs[i]) for i in ids],
+            "steps": self._steps[ids].copy(),
+            "ended": self._ended[ids].copy(),
+            "obs": self._obs[ids].copy(),
+            **self._extra_state(ids),
+        }
 
     def set_state(self, state: Mapping[str, Any], indices: Sequence[int] | np.ndarray | None = None) -> None:
         """Restore a ``get_state`` result into sub-envs ``indices`` (default all). A state of one sub-env is

@@ -12,8 +12,8 @@ trajectory of ``gym.make("crawler_gym:CrawlerStep-v0")`` reset with seed ``s + i
   its generator only, so they do not depend on ``num_envs`` or on the other sub-envs' episode ends.
 - ``reset(options=...)`` takes the single env's options, applied to every sub-env (or a list of ``num_envs``
   option dicts, one per sub-env). Autoresets draw new scenarios without options.
-- Time limit: the vector env truncates itself after ``max_episode_steps`` steps (make_vec passes the registered
-  1500), as ``TimeLimit`` does for the single env.
+- Time limit: the vector env truncates itself after ``max_episode_steps`` steps (default and registered:
+  ``CRAWLER_STEP_MAX_EPISODE_STEPS`` = 1500), as ``TimeLimit`` does for the single env.
 - Autoreset: the keyword argument ``autoreset_mode`` (an ``AutoresetMode`` or its value string), see
   https://farama.org/Vector-Autoreset-Mode:
 
@@ -47,8 +47,9 @@ trajectory of ``gym.make("crawler_gym:CrawlerStep-v0")`` reset with seed ``s + i
   ``CrawlerStepEnv``); ``copy.deepcopy`` and pickle copy the whole vector env.
 - Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
 
-The seeding, reset, autoreset, infos and rendering machinery is ``BatchedVectorEnv``'s
-(``batched_vector_env.py``), shared with ``CrawlerTerrainVectorEnv``; this module supplies the task's hooks.
+The seeding, reset, autoreset, infos, state and rendering machinery is ``BatchedVectorEnv``'s
+(``batched_vector_env.py``), shared with ``CrawlerTerrainVectorEnv``; this module supplies the hooks of the task
+(``CrawlerStepTask``, ``step_task.py``), as ``CrawlerStepEnv`` does for the single env's ``CrawlerEnv``.
 """
 
 from __future__ import annotations
@@ -60,15 +61,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 from .batched_vector_env import BatchedVectorEnv
-from .crawler_step import (
-    FAIL_FLAGS,
-    MAX_EPISODE_STEPS,
-    REWARD_TERMS,
-    CrawlerStepConfig,
-    CrawlerStepTask,
-    make_spaces,
-    parse_options,
-)
+from .config import FAIL_FLAGS, REWARD_TERMS
+from .step_task import CRAWLER_STEP_MAX_EPISODE_STEPS, CrawlerStepConfig, CrawlerStepTask, make_spaces, parse_options
 
 
 class CrawlerStepVectorEnv(BatchedVectorEnv):
@@ -84,7 +78,7 @@ class CrawlerStepVectorEnv(BatchedVectorEnv):
         self,
         num_envs: int = 1,
         *,
-        max_episode_steps: int = MAX_EPISODE_STEPS,
+        max_episode_steps: int = CRAWLER_STEP_MAX_EPISODE_STEPS,
         autoreset_mode: AutoresetMode | str = DEFAULT_AUTORESET_MODE,
         render_mode: str | None = None,
         width: int = 640,
@@ -95,8 +89,14 @@ class CrawlerStepVectorEnv(BatchedVectorEnv):
         self._check_num_envs(num_envs)
         self._check_max_episode_steps(max_episode_steps, max_episode_steps)
         self.config = CrawlerStepConfig.from_kwargs(config, "CrawlerStepVectorEnv")
-        self._setup(num_envs, max_episode_steps=max_episode_steps, autoreset_mode=autoreset_mode,
-                    render_mode=render_mode, width=width, height=height)  # fmt: skip
+        self._setup(
+            num_envs,
+            max_episode_steps=max_episode_steps,
+            autoreset_mode=autoreset_mode,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+        )
 
     # ----------------------------------------------------------------------------------------------- hooks
     def _make_spaces(self) -> tuple[Any, Any]:

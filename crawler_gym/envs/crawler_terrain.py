@@ -14,8 +14,10 @@ on a terrain of its own per episode (``crawler_gym.physics.terrain``):
   (``course_start + course_length`` = 6 m from the start); progress reward.
 
 Both are registered from the entry points of this module with the ``kind`` keyword (as gymnasium registers
-``BipedalWalkerHardcore-v3``). The task is ``TerrainTask`` (``terrain_task.py``), batch-first: this single env is
-its batch of one and ``CrawlerTerrainVectorEnv`` its batch of ``num_envs`` (one physics call).
+``BipedalWalkerHardcore-v3``). The task is ``TerrainTask`` (``terrain_task.py``, with its config
+``TerrainTaskConfig``), batch-first: this single env is its batch of one (a ``CrawlerEnv``, ``base.py``) and
+``CrawlerTerrainVectorEnv`` its batch of ``num_envs`` (a ``BatchedVectorEnv``, one physics call), as for
+``CrawlerStep-v0``.
 
 ## Action Space
 
@@ -66,9 +68,10 @@ options: stairs ``n_steps``, ``rise``, ``run``, ``start_gap``, ``level``; course
 1. Termination (success): stairs: the whole belt beyond the last face, on the top landing, level and settled
    (the step env's climb criterion, ``climb_criterion``, at the top); course: CG x >= the goal.
 2. Termination (failure): tipped (``|pitch| > 80 deg``), backed away (CG 0.3 m behind its start) or diverged
-   (non-finite or impossible physics state, or more terrain corners under the belt than its ``EDGE_SLOTS``).
+   (non-finite or impossible physics state, or more terrain corners under the belt than its
+   ``TERRAIN_EDGE_SLOTS`` = 6 edge contact slots).
 3. Truncation: ``max_episode_steps`` 2000 (stairs, 40 s: the 0.12 m/s baseline needs ~30 s for 5 long steps)
-   or 3000 (course, 60 s: 6 m at 0.12 m/s is 50 s).
+   or 3000 (course, 60 s: 6 m at 0.12 m/s is 50 s): ``TERRAIN_MAX_EPISODE_STEPS_BY_KIND``.
 
 ## Curriculum
 
@@ -118,10 +121,10 @@ its own belt outline), an actuation latency in whole control steps (the belt com
 action arrives) and a per-episode sensor bias, and it sets a sensor noise std per component. The height scan's
 noise model: one independent normal per sample and step (std ``obs_noise_std["height_scan"]``), plus one
 per-episode bias shared by all samples (``obs_bias_std["height_scan"]``, a mounting / calibration error). Off by
-default (both envs bitwise what they were, tested against a recording). Every draw is in ``info`` as
-``rand_<name>`` (vector env: arrays with masks) and ``reset(options={<name>: value})`` fixes it.
-``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` register issue 7's "everything together"
-ranges with the height scan's noise (``randomization.EVERYTHING_TOGETHER_TERRAIN``):
+default (nothing more is drawn: both envs' trajectories stay bitwise those of their recording). Every draw is in
+``info`` as ``rand_<name>`` (vector env: arrays with masks) and ``reset(options={<name>: value})`` fixes it.
+``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` register the "everything together" ranges
+(every randomization at once) with the height scan's noise (``randomization.EVERYTHING_TOGETHER_TERRAIN``):
 
 ```python
 >>> env = gym.make("crawler_gym:CrawlerStairsRandomized-v0")
@@ -150,105 +153,98 @@ sub-env's state can be broadcast to all, to roll out candidates side by side).
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from .base import CrawlerEnv
 from .batched_vector_env import BatchedVectorEnv
-from .crawler_step import SingleEnvRenderMixin, check_action, check_state, generator_from_state, generator_state
+from .config import FAIL_FLAGS, REWARD_TERMS
 from .curriculum import initial_level, next_level
-from .terrain_task import FAIL_FLAGS, REWARD_TERMS, TerrainTask, TerrainTaskConfig, make_spaces, parse_options
+from .terrain_task import (
+    TERRAIN_EDGE_SLOTS,
+    TERRAIN_MAX_EPISODE_STEPS_BY_KIND,
+    TerrainTask,
+    TerrainTaskConfig,
+    make_spaces,
+    parse_options,
+)
 
-#: Registered episode limits [steps] by kind (see Episode End).
-MAX_EPISODE_STEPS = {"stairs": 2000, "course": 3000}
+# What users of the envs read (limits, info keys, the config); the task's code is terrain_task's.
+__all__ = [
+    "FAIL_FLAGS",
+    "REWARD_TERMS",
+    "TERRAIN_EDGE_SLOTS",
+    "TERRAIN_MAX_EPISODE_STEPS_BY_KIND",
+    "CrawlerTerrainEnv",
+    "CrawlerTerrainVectorEnv",
+    "TerrainTask",
+    "TerrainTaskConfig",
+]
 
 
-class CrawlerTerrainEnv(SingleEnvRenderMixin, gym.Env[np.ndarray, np.ndarray]):
-    """One crawler on stairs or a procedural course; see the module docstring."""
+class CrawlerTerrainEnv(CrawlerEnv):
+    """One crawler on stairs or a procedural course; see the module docstring.
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    ``get_state()`` keys: ``"config"`` (the ``TerrainTaskConfig``), ``"task"`` (``TerrainTask.get_state``, one
+    row: physics state, belt, contact displacements and stick / slip states incl. the edge contacts' corners, the
+    terrain, scenario, curriculum level, goal, the randomization's draws and latency queue), ``"rng"`` (a list of
+    one bit-generator state: scenario, curriculum and randomization draws, sensor noise), ``"curriculum"`` (the
+    level and the last episode's outcome that the next reset moves it by) and ``"info"`` (the last info; empty
+    before the first reset)."""
 
-    def __init__(self, *, render_mode: str | None = None, width: int = 640, height: int = 400,
-                 **config: Any) -> None:  # fmt: skip
-        self.config = TerrainTaskConfig.from_kwargs(config, "CrawlerTerrainEnv")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.metadata = {**type(self).metadata, "render_fps": self.config.render_fps}
-        self.observation_space, self.action_space = make_spaces(self.config)
-        self.task = TerrainTask(1, self.config)
-        self.width, self.height = int(width), int(height)
-        self._renderer = None
-        self._last_info: dict[str, Any] = {}
-        self._level: int | None = None
-        self._stepped = False
-        self._success = False
+    _EXTRA_STATE_KEYS = ("curriculum",)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        opts = parse_options(options, self.config)
+    def __init__(self, *, render_mode: str | None = None, width: int = 640, height: int = 400, **config: Any) -> None:
+        """``config``: any ``TerrainTaskConfig`` field by name (the Arguments table of the module docstring)."""
+        cfg = TerrainTaskConfig.from_kwargs(config, "CrawlerTerrainEnv")
+        super().__init__(cfg, render_mode=render_mode, width=width, height=height)
+        self._level: int | None = None  # the curriculum level (None: none yet, or the curriculum is off)
+        self._stepped = False  # the episode has stepped: the next reset moves the level
+        self._success = False  # ... up (success) or down (failure, time-out)
+
+    # ----------------------------------------------------------------------------------------------- hooks
+    def _make_spaces(self) -> tuple[Any, Any]:
+        return make_spaces(self.config)
+
+    def _make_task(self) -> TerrainTask:
+        return TerrainTask(1, self.config)
+
+    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+        return parse_options(options, self.config)
+
+    def _draw_scenario(self, seed: int | None, options: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         c = self.config
         if c.curriculum:  # the level of this episode first (it shapes the scenario)
             if self._level is None or seed is not None:
                 self._level = initial_level(self.np_random, c.max_init_level)
             elif self._stepped:
                 self._level = next_level(self._level, self._success, c.n_levels, self.np_random)
-        row, draws = self.task.draw(self.np_random, opts, self._level or 0)
-        self.task.reset(np.zeros(1, dtype=int), row[None], draws[None])
-        self._level = int(row[-1]) if c.curriculum else None
-        self._stepped, self._success = False, False
-        obs = self.task.observe((self.np_random,) if self.task.noisy else None)[0]
-        info = self.task.scenario_info(0)
-        self._last_info = info
-        if self.render_mode == "human":
-            self.render()
-        return obs, info
+        return self.task.draw(self.np_random, options, self._level or 0)
 
-    def step(self, action: np.ndarray):
-        if not self._last_info:
-            raise RuntimeError("CrawlerTerrainEnv: call reset() before step()")
-        act = check_action(action, (1,))
-        reward, terminated, success, terms, flags = self.task.step(act)
-        obs = self.task.observe((self.np_random,) if self.task.noisy else None)[0]
-        info = self.task.step_info(0, success, terms, flags)
+    def _after_reset(self, row: np.ndarray) -> None:
+        self._level = int(row[-1]) if self.config.curriculum else None
+        self._stepped, self._success = False, False
+
+    def _after_step(self, success: bool) -> None:
         self._stepped = True
-        self._success = bool(success[0])
-        self._last_info = info
-        if self.render_mode == "human":
-            self.render()
-        return obs, float(reward[0]), bool(terminated[0]), False, info
+        self._success = success
 
     # ---------------------------------------------------------------------------------------------- state
-    def get_state(self) -> dict[str, Any]:
-        """Everything the rest of the episode depends on, as copies, for planning / model-predictive control:
-        ``set_state`` of it (on this env or another one of the same config) continues bitwise as this env would.
+    def _extra_state(self) -> dict[str, Any]:
+        return {"curriculum": {"level": self._level, "stepped": self._stepped, "success": self._success}}
 
-        Keys: ``"config"`` (the ``TerrainTaskConfig``), ``"task"`` (``TerrainTask.get_state``, one row: physics
-        state, belt, contact displacements and stick / slip states incl. the edge contacts' corners, the terrain,
-        scenario, curriculum level, goal, the randomization's draws and latency queue), ``"rng"`` (a list of one
-        bit-generator state: scenario, curriculum and randomization draws, sensor noise), ``"curriculum"`` (the
-        level and the last episode's outcome that the next reset moves it by) and ``"info"`` (the last info;
-        empty before the first reset). Wrappers keep their own state (e.g. ``TimeLimit``'s step count): to copy
-        a wrapped env whole, ``copy.deepcopy`` it (or pickle it)."""
-        return {"config": self.config, "task": self.task.get_state(), "rng": [generator_state(self.np_random)],
-                "curriculum": {"level": self._level, "stepped": self._stepped, "success": self._success},
-                "info": copy.deepcopy(self._last_info)}  # fmt: skip
-
-    def set_state(self, state: Mapping[str, Any]) -> None:
-        """Restore a ``get_state`` result (of this env's config); raises ``ValueError`` naming what does not fit."""
-        check_state(state, ("config", "task", "rng", "curriculum", "info"), self.config, 1)
+    def _check_extra_state(self, state: Mapping[str, Any]) -> None:
         cur = state["curriculum"]
         if not isinstance(cur, Mapping) or sorted(cur) != ["level", "stepped", "success"]:
             raise ValueError(f"state['curriculum'] must be a dict with the keys level, stepped, success, got {cur!r}")
-        self.task.set_state(state["task"])
-        self._np_random = generator_from_state(state["rng"][0])
+
+    def _set_extra_state(self, state: Mapping[str, Any]) -> None:
+        cur = state["curriculum"]
         self._level = None if cur["level"] is None else int(cur["level"])
         self._stepped, self._success = bool(cur["stepped"]), bool(cur["success"])
-        self._last_info = copy.deepcopy(dict(state["info"]))
 
 
 class CrawlerTerrainVectorEnv(BatchedVectorEnv):
@@ -265,19 +261,36 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
     FAIL_FLAGS = FAIL_FLAGS
     _WARN_NO_RENDER_MODE = True
 
-    def __init__(self, num_envs: int = 1, *, max_episode_steps: int | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP, render_mode: str | None = None,
-                 width: int = 640, height: int = 400, **config: Any) -> None:  # fmt: skip
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 400,
+        **config: Any,
+    ) -> None:
+        """``config``: any ``TerrainTaskConfig`` field by name, as for ``CrawlerTerrainEnv``; ``max_episode_steps``
+        None: the kind's registered limit (``TERRAIN_MAX_EPISODE_STEPS_BY_KIND``)."""
         self._check_num_envs(num_envs)
         self.config = TerrainTaskConfig.from_kwargs(config, "CrawlerTerrainVectorEnv")
-        steps = MAX_EPISODE_STEPS[self.config.kind] if max_episode_steps is None else max_episode_steps
+        kind_steps = TERRAIN_MAX_EPISODE_STEPS_BY_KIND[self.config.kind]
+        steps = kind_steps if max_episode_steps is None else max_episode_steps
         self._check_max_episode_steps(steps, max_episode_steps)
         n = int(num_envs)
         self._stepped = np.zeros(n, dtype=bool)
         self._success = np.zeros(n, dtype=bool)
         self._fresh = np.ones(n, dtype=bool)  # no level yet (or reseeded): the curriculum draws a first one
-        self._setup(num_envs, max_episode_steps=steps, autoreset_mode=autoreset_mode, render_mode=render_mode,
-                    width=width, height=height)  # fmt: skip
+        self._setup(
+            num_envs,
+            max_episode_steps=steps,
+            autoreset_mode=autoreset_mode,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+        )
 
     @property
     def levels(self) -> np.ndarray:
@@ -328,8 +341,13 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
     def _extra_state(self, ids: np.ndarray) -> dict[str, Any]:
         """``"curriculum"``: per index ``fresh`` (no level yet), ``stepped`` / ``success`` (what the next reset
         moves the level by); the level itself is in the task's rows."""
-        return {"curriculum": {"fresh": self._fresh[ids].copy(), "stepped": self._stepped[ids].copy(),
-                               "success": self._success[ids].copy()}}  # fmt: skip
+        return {
+            "curriculum": {
+                "fresh": self._fresh[ids].copy(),
+                "stepped": self._stepped[ids].copy(),
+                "success": self._success[ids].copy(),
+            }
+        }
 
     def _check_extra_state(self, state: Mapping[str, Any]) -> None:
         cur = state["curriculum"]

@@ -42,8 +42,10 @@ def next_level(level: int, success: bool, n_levels: int, rng: np.random.Generato
 
 def update_levels(levels: np.ndarray, success: np.ndarray, n_levels: int, rngs) -> np.ndarray:
     """Batch form of ``next_level``: (K,) levels and outcomes, one generator per row."""
-    return np.array([next_level(int(lv), bool(s), n_levels, r) for lv, s, r in zip(levels, success, rngs, strict=True)],
-                    dtype=np.int64)  # fmt: skip
+    return np.array(
+        [next_level(int(lv), bool(s), n_levels, r) for lv, s, r in zip(levels, success, rngs, strict=True)],
+        dtype=np.int64,
+    )
 
 
 def _make_callback_class():

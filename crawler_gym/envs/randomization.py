@@ -54,11 +54,11 @@ its own pose); ``info["rand_<name>"]`` reports every value of the episode.
 
 - ``obs_noise_std[name]``: the standard deviation of zero-mean Gaussian noise drawn afresh at every observation,
   per component, in that component's unit (rad, rad/s, m/s, fraction of max speed, m). It adds in quadrature to
-  the env's older scalar ``obs_noise`` (which applies to every component but the command).
+  the env's scalar ``obs_noise`` (which applies to every component but the command).
 - ``obs_bias_std[name]``: the standard deviation of a per-episode constant bias of that component.
 - The terrain envs' height scan (``height_scan``, all ``scan_points`` samples): white noise, one independent
   normal per sample and observation, of std ``obs_noise_std["height_scan"]`` [m] (legged_gym's
-  ``height_measurements`` noise, Gaussian here like the other components), in quadrature with the env's older
+  ``height_measurements`` noise, Gaussian here like the other components), in quadrature with the env's
   ``scan_noise``; and one per-episode bias for the whole scan, of std ``obs_bias_std["height_scan"]`` [m]: a
   range sensor's or depth camera's mounting-height / calibration error shifts every reading alike (per-sample
   biases would be a fixed distortion of the terrain's shape, which no such error makes). The CG-height reading
@@ -71,16 +71,16 @@ its own pose); ``info["rand_<name>"]`` reports every value of the episode.
 
 ## Ranges of the registered ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``) and terrain variants
 
-Issue 7's "everything together" world: sensor noise std pitch 0.02 rad, pitch rate 0.1 rad/s, body velocities
-0.05 m/s, belt speed 2 % of max, step distance 0.01 m, step height 0.005 m, CG height 0.01 m; latency 0-3 steps
-(0-60 ms at 50 Hz); max_accel x0.7-1.3; mass and pitch inertia x0.8-1.2; contact k and b x0.5-2; friction as in
-``CrawlerStep-v0`` (drawn per episode there already); CG offset +/- 1 cm forward and +/- 0.5 cm up (see
-``EVERYTHING_TOGETHER`` for the reason); no bias, no max_speed change.
+The "everything together" world (every randomization at once): sensor noise std pitch 0.02 rad, pitch rate
+0.1 rad/s, body velocities 0.05 m/s, belt speed 2 % of max, step distance 0.01 m, step height 0.005 m, CG height
+0.01 m; latency 0-3 steps (0-60 ms at 50 Hz); max_accel x0.7-1.3; mass and pitch inertia x0.8-1.2; contact k
+and b x0.5-2; friction as in ``CrawlerStep-v0`` (drawn per episode there already); CG offset +/- 1 cm forward and
++/- 0.5 cm up (see ``EVERYTHING_TOGETHER`` for the reason); no bias, no max_speed change.
 
 ``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` (``EVERYTHING_TOGETHER_TERRAIN``): the same
 physics and latency ranges and the same noise of the components both observations share (``cg_height`` 0.01 m
 above the terrain); the step env's range-sensor readings become the height scan's 0.01 m per sample; friction as
-in the plain terrain envs (their terrains' surfaces and the course's friction patches; issue 7: "friction as now").
+in the plain terrain envs (their terrains' surfaces and the course's friction patches, left as they are).
 """
 
 from __future__ import annotations
@@ -96,9 +96,16 @@ from ..physics.parameters import check_range
 
 #: Observation components, in the order of the observation vector (see ``CrawlerStepEnv``).
 OBS_NAMES = (
-    "pitch", "pitch_rate", "forward_velocity", "vertical_velocity", "belt_command", "belt_speed",
-    "step_distance", "step_height", "cg_height",
-)  # fmt: skip
+    "pitch",
+    "pitch_rate",
+    "forward_velocity",
+    "vertical_velocity",
+    "belt_command",
+    "belt_speed",
+    "step_distance",
+    "step_height",
+    "cg_height",
+)
 #: Per-episode factors on the nominal physics values, and their allowed range (a factor of the nominal value).
 SCALES = ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale", "max_speed_scale")
 SCALE_LIMITS = (0.05, 20.0)
@@ -112,13 +119,25 @@ STD_LIMITS = (0.0, 10.0)
 BIAS_NAMES = tuple(f"obs_bias_{n}" for n in OBS_NAMES)
 #: Every drawn name, in the order of the draws (the ``rand_<name>`` info keys and the reset options).
 DRAW_ORDER = (
-    "mass_scale", "inertia_scale", "cg_forward_offset", "cg_up_offset", "contact_k_scale", "contact_b_scale",
-    "max_accel_scale", "max_speed_scale", "latency_steps", *BIAS_NAMES,
-)  # fmt: skip
+    "mass_scale",
+    "inertia_scale",
+    "cg_forward_offset",
+    "cg_up_offset",
+    "contact_k_scale",
+    "contact_b_scale",
+    "max_accel_scale",
+    "max_speed_scale",
+    "latency_steps",
+    *BIAS_NAMES,
+)
 _N_PHYSICS = DRAW_ORDER.index("latency_steps")  # the physics draws come first
 #: The value of each drawn name that leaves the crawler as it is.
-NOMINAL = {**dict.fromkeys(SCALES, 1.0), **dict.fromkeys(OFFSETS, 0.0), "latency_steps": 0,
-           **dict.fromkeys(BIAS_NAMES, 0.0)}  # fmt: skip
+NOMINAL = {
+    **dict.fromkeys(SCALES, 1.0),
+    **dict.fromkeys(OFFSETS, 0.0),
+    "latency_steps": 0,
+    **dict.fromkeys(BIAS_NAMES, 0.0),
+}
 
 
 def _pair(name: str, value: Any, limits: tuple[float, float], integer: bool = False) -> tuple:
@@ -127,8 +146,9 @@ def _pair(name: str, value: Any, limits: tuple[float, float], integer: bool = Fa
     except (TypeError, ValueError):
         lo = hi = None
     kind = "ints" if integer else "numbers"
-    if lo is None or (integer and not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-                                          for v in (lo, hi))):  # fmt: skip
+    if lo is None or (
+        integer and not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in (lo, hi))
+    ):
         raise ValueError(
             f"randomization.{name} must be a (low, high) pair of {kind} within [{limits[0]:g}, {limits[1]:g}], "
             f"got {value!r}"
@@ -142,8 +162,10 @@ def _stds(name: str, value: Any, names: tuple[str, ...]) -> dict[str, float]:
     if value is None:
         value = {}
     if not isinstance(value, Mapping):
-        raise ValueError(f"randomization.{name} must be a dict of observation names ({', '.join(names)}) to "
-                         f"standard deviations, got {value!r}")  # fmt: skip
+        raise ValueError(
+            f"randomization.{name} must be a dict of observation names ({', '.join(names)}) to "
+            f"standard deviations, got {value!r}"
+        )
     for key in value:
         if key not in names:
             raise ValueError(f"randomization.{name}: unknown observation {key!r}; allowed: {', '.join(names)}")
@@ -202,12 +224,18 @@ class DomainRandomization:
         if type(value) is cls:
             return value
         if isinstance(value, DomainRandomization):
-            value = {f.name: ({k: v for k, v in getattr(value, f.name).items() if v}
-                              if f.name in ("obs_noise_std", "obs_bias_std") else getattr(value, f.name))
-                     for f in fields(value)}  # fmt: skip
+            value = {
+                f.name: (
+                    {k: v for k, v in getattr(value, f.name).items() if v}
+                    if f.name in ("obs_noise_std", "obs_bias_std")
+                    else getattr(value, f.name)
+                )
+                for f in fields(value)
+            }
         if not isinstance(value, Mapping):
-            raise ValueError(f"randomization must be a DomainRandomization, a dict of its fields or None, "
-                             f"got {type(value).__name__}")  # fmt: skip
+            raise ValueError(
+                f"randomization must be a DomainRandomization, a dict of its fields or None, got {type(value).__name__}"
+            )
         allowed = [f.name for f in fields(cls)]
         for key in value:
             if key not in allowed:
@@ -232,16 +260,22 @@ class DomainRandomization:
     @property
     def draw_order(self) -> tuple[str, ...]:
         """Every drawn name in the order of the draws: ``DRAW_ORDER`` with this class's bias names."""
-        return (*DRAW_ORDER[:_N_PHYSICS + 1], *(f"obs_bias_{n}" for n in self.OBS_NAMES))
+        return (*DRAW_ORDER[: _N_PHYSICS + 1], *(f"obs_bias_{n}" for n in self.OBS_NAMES))
 
 
 #: Observation names of the terrain envs (``CrawlerStairs-v0``, ``CrawlerTerrain-v0``; see ``terrain_task.py``):
 #: the step env's names where the component is the same quantity (``cg_height`` is above the terrain under the
 #: CG there), then ``height_scan``, which names all ``scan_points`` samples of the forward height scan together.
 TERRAIN_OBS_NAMES = (
-    "pitch", "pitch_rate", "forward_velocity", "vertical_velocity", "belt_command", "belt_speed", "cg_height",
+    "pitch",
+    "pitch_rate",
+    "forward_velocity",
+    "vertical_velocity",
+    "belt_command",
+    "belt_speed",
+    "cg_height",
     "height_scan",
-)  # fmt: skip
+)
 
 
 @dataclass(frozen=True)
@@ -258,7 +292,7 @@ class TerrainDomainRandomization(DomainRandomization):
 _CG_FORWARD_OFFSET = (-0.01, 0.01)
 _CG_UP_OFFSET = (-0.005, 0.005)
 
-#: Issue 7's "everything together" world, registered as ``CrawlerStepRandomized-v0``.
+#: The "everything together" world (every randomization at once), registered as ``CrawlerStepRandomized-v0``.
 EVERYTHING_TOGETHER = DomainRandomization(
     mass_scale=(0.8, 1.2),
     inertia_scale=(0.8, 1.2),
@@ -281,15 +315,17 @@ EVERYTHING_TOGETHER = DomainRandomization(
 )
 
 
-#: Issue 7's "everything together" world for the terrain envs, registered as ``CrawlerStairsRandomized-v0`` and
+#: The "everything together" world for the terrain envs, registered as ``CrawlerStairsRandomized-v0`` and
 #: ``CrawlerTerrainRandomized-v0``: ``EVERYTHING_TOGETHER``'s physics, latency and the noise of the components both
 #: observations share; the step env's range-sensor readings (step distance 0.01 m, step height 0.005 m) become the
 #: height scan's 0.01 m per sample (the same range sensor reading terrain 0.1-1.5 m ahead; a depth camera's error
 #: at that range is of that order too). No bias, as in ``EVERYTHING_TOGETHER``.
 EVERYTHING_TOGETHER_TERRAIN = TerrainDomainRandomization(
     **{f.name: getattr(EVERYTHING_TOGETHER, f.name) for f in fields(DomainRandomization) if f.name[:4] != "obs_"},
-    obs_noise_std={**{n: v for n, v in EVERYTHING_TOGETHER.obs_noise_std.items() if n in TERRAIN_OBS_NAMES},
-                   "height_scan": 0.01},  # m per scan sample
+    obs_noise_std={
+        **{n: v for n, v in EVERYTHING_TOGETHER.obs_noise_std.items() if n in TERRAIN_OBS_NAMES},
+        "height_scan": 0.01,
+    },  # m per scan sample
 )
 
 
@@ -313,8 +349,10 @@ def parse_draw_option(name: str, value: Any) -> float | int:
     """A validated ``reset(options=...)`` value fixing the draw ``name`` (one of ``DRAW_ORDER``)."""
     key = f"options['{name}']"
     if name == "latency_steps":
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
-            LATENCY_LIMITS[0] <= value <= LATENCY_LIMITS[1]
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, np.integer))
+            or not (LATENCY_LIMITS[0] <= value <= LATENCY_LIMITS[1])
         ):
             raise ValueError(f"{key} must be an int in [{LATENCY_LIMITS[0]}, {LATENCY_LIMITS[1]}], got {value!r}")
         return int(value)
@@ -327,9 +365,16 @@ def parse_draw_option(name: str, value: Any) -> float | int:
 
 #: ``BatchSimulator.set_crawler`` value of each physics draw (``DRAW_ORDER[:8]``); offsets add to the nominal
 #: value, scales multiply it.
-PHYSICS_DRAWS = {"mass_scale": "mass", "inertia_scale": "inertia", "cg_forward_offset": "cg_forward",
-                 "cg_up_offset": "cg_up", "contact_k_scale": "k", "contact_b_scale": "b",
-                 "max_accel_scale": "max_accel", "max_speed_scale": "max_speed"}  # fmt: skip
+PHYSICS_DRAWS = {
+    "mass_scale": "mass",
+    "inertia_scale": "inertia",
+    "cg_forward_offset": "cg_forward",
+    "cg_up_offset": "cg_up",
+    "contact_k_scale": "k",
+    "contact_b_scale": "b",
+    "max_accel_scale": "max_accel",
+    "max_speed_scale": "max_speed",
+}
 _NOMINAL_PHYSICS = np.array([NOMINAL[n] for n in DRAW_ORDER[:_N_PHYSICS]])
 
 
@@ -350,10 +395,11 @@ class RandomizedTaskMixin:
     sim: Any
     num: int
 
-    def _init_randomization(self, cfg: DomainRandomization, max_speed: float, components: Sequence[str],
-                            base_noise: np.ndarray) -> None:  # fmt: skip
+    def _init_randomization(
+        self, cfg: DomainRandomization, max_speed: float, components: Sequence[str], base_noise: np.ndarray
+    ) -> None:
         """Set up for ``cfg``; ``components``: the noise name (``cfg.OBS_NAMES``) of each observation column;
-        ``base_noise``: each column's noise std from the env's older scalar arguments (``obs_noise``,
+        ``base_noise``: each column's noise std from the env's scalar arguments (``obs_noise``,
         ``scan_noise``), to which the per-component std adds in quadrature."""
         self.rand_config = cfg
         self.randomized = cfg.enabled
@@ -429,8 +475,9 @@ class RandomizedTaskMixin:
         for j, rng in enumerate(rngs):
             raw[j] += rng.normal(0.0, 1.0, size=raw.shape[1]) * self.noise_std
 
-    def _sensor_errors(self, raw: np.ndarray, rngs: Sequence[np.random.Generator] | None,
-                       ids: np.ndarray | None) -> None:  # fmt: skip
+    def _sensor_errors(
+        self, raw: np.ndarray, rngs: Sequence[np.random.Generator] | None, ids: np.ndarray | None
+    ) -> None:
         """Add the sensor noise (if ``noisy``: ``rngs[j]`` draws row j's) and the episode's bias (if enabled) to
         the raw observations ``raw`` of crawlers ``ids`` (default all), in place."""
         if self.noisy:

@@ -1,13 +1,14 @@
-"""The batch-first task behind ``CrawlerStairs-v0`` and ``CrawlerTerrain-v0`` (see ``crawler_terrain.py``).
+"""The batch-first task behind ``CrawlerStairs-v0`` and ``CrawlerTerrain-v0`` (see ``crawler_terrain.py``): its
+config, spaces, reset options and ``TerrainTask``.
 
 ``TerrainTask(num, config)`` owns one ``BatchSimulator(num)`` whose crawlers each drive on their own
 ``crawler_gym.physics.terrain.Terrain`` (``BatchSimulator.set_terrain``): a flight of stairs (``kind="stairs"``)
 or a seeded procedural course (``kind="course"``). Scenario draws, observation (proprioception plus a forward
 height scan), reward terms and episode ends are written once for the batch; the single env is its batch of one and
 the vector env its batch of ``num_envs``. The curriculum (``curriculum.py``) sets each crawler's level before its
-reset; the level picks the episode's difficulty. The domain randomization (``randomization=``) is the step env's
-code (``randomization.RandomizedTaskMixin``); ``get_state`` / ``set_state`` copy and restore crawlers with their
-terrains.
+reset; the level picks the episode's difficulty. What the step task shares with this one is ``BatchTask``'s
+(``task.py``: bookkeeping, state copies, infos) and ``RandomizedTaskMixin``'s (the domain randomization,
+``randomization=``); ``get_state`` / ``set_state`` add the crawlers' terrains.
 """
 
 from __future__ import annotations
@@ -27,27 +28,24 @@ from ..physics import terrain as terrain_mod
 from ..physics.parameters import check_range
 from ..physics.simulator import climb_criterion
 from ..physics.terrain import CELL_WIDTH, S_AX, S_AZ, S_BX, S_BZ, Terrain
-from .crawler_step import (
-    REWARD_TERMS,
-    REWARD_WEIGHTS,
-    CrawlerStepTask,
-    EnvConfigMixin,
-    EpisodeRules,
-    _range,
-    coerce_dataclass,
-)
-from .randomization import TERRAIN_OBS_NAMES, RandomizedTaskMixin, TerrainDomainRandomization, parse_draw_option
+from ..protocol import START_GAP_RANGE
+from .config import REWARD_TERMS, EnvConfigMixin, EpisodeRules, coerce_dataclass, range_pair
+from .randomization import TERRAIN_OBS_NAMES, TerrainDomainRandomization, parse_draw_option
+from .task import BatchTask
 
+# The reward terms, their weights, the failure flags and the episode ends are the step task's (REWARD_TERMS,
+# REWARD_WEIGHTS, FAIL_FLAGS and EpisodeRules' fields, config.py).
+
+#: The tasks of ``TerrainTaskConfig.kind``.
 KINDS = ("stairs", "course")
-# The reward terms, their weights and the episode ends are the step env's (REWARD_TERMS, REWARD_WEIGHTS and
-# EpisodeRules' fields, imported from crawler_step).
-FAIL_FLAGS = ("tipped", "backed_off", "diverged")
+#: The registered time limits of ``CrawlerStairs-v0`` (``"stairs"``) and ``CrawlerTerrain-v0`` (``"course"``)
+#: [steps]: 40 s, the 0.12 m/s baseline needs ~30 s for 5 long steps; 60 s, 6 m at 0.12 m/s is 50 s.
+TERRAIN_MAX_EPISODE_STEPS_BY_KIND = {"stairs": 2000, "course": 3000}
 #: Per-episode values (reset ``info`` and every step's ``info``), by kind. ``level``: the curriculum level.
 SCENARIO_KEYS = {
     "stairs": ("n_steps", "rise", "run", "start_gap", "level"),
     "course": ("course_seed", "difficulty", "goal_x", "level"),
 }
-_INT_KEYS = ("n_steps", "course_seed", "level")  # the integer-valued scenario keys
 #: Proprioceptive components (the step env's indices 0-5, then the CG height above the terrain under it), named as
 #: the step env names them; the scan's samples are all ``"height_scan"`` (``randomization.TERRAIN_OBS_NAMES``).
 PROPRIO_NAMES = TERRAIN_OBS_NAMES[:7]
@@ -56,16 +54,20 @@ PROPRIO_HIGH = np.array([math.pi, 10.0, 2.0, 2.0, 1.0, 1.0, 1.0])
 PROPRIO_NOISY = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0])
 #: Height-scan readings are clipped to +/- this [m] (a 1.5 m scan over 30 deg slopes spans < 0.9 m).
 SCAN_LIMIT = 1.5
-#: Open: an edge slot per convex corner the belt can touch at once; a 0.25 m stair run puts 3 under the 0.66 m
-#: belt, a course's ditch and step corners up to 4: 6 leaves margin (an overflow ends the episode as diverged).
-EDGE_SLOTS = 6
+#: Edge contact slots per crawler of the terrain tasks (``BatchSimulator(edge_slots=...)``; the step task keeps
+#: the simulator's default ``physics.simulator.EDGE_SLOTS``): one per convex corner the belt can touch at once; a
+#: 0.25 m stair run puts 3 under the 0.66 m belt, a course's ditch and step corners up to 4: 6 leaves margin (an
+#: overflow ends the episode as diverged).
+TERRAIN_EDGE_SLOTS = 6
 #: Where the crawler's CG starts [m] and where the stairs' or course's first feature is measured from.
 START_X = 0.0
 STAIRS_N_LIMITS = (1, 20)
 #: Every drawn name of the domain randomization (``rand_<name>`` infos; each also a reset option).
 DRAW_ORDER = TerrainDomainRandomization().draw_order
-RESET_OPTIONS = {"stairs": ("n_steps", "rise", "run", "start_gap", "level", *DRAW_ORDER),
-                 "course": ("course_seed", "difficulty", "level", *DRAW_ORDER)}  # fmt: skip
+RESET_OPTIONS = {
+    "stairs": ("n_steps", "rise", "run", "start_gap", "level", *DRAW_ORDER),
+    "course": ("course_seed", "difficulty", "level", *DRAW_ORDER),
+}
 
 
 @dataclass(frozen=True)
@@ -75,11 +77,11 @@ class TerrainTaskConfig(EpisodeRules, EnvConfigMixin):
 
     kind: str = "stairs"
     frame_skip: int = 20
-    # Stairs (issue 8: rise 0.10-0.20 m, building codes ~0.18-0.20 m max; run from ~0.25 m).
+    # Stairs (rise 0.10-0.20 m: building codes allow ~0.18-0.20 m at most; run from ~0.25 m).
     n_steps_range: tuple[int, int] = (3, 5)
     rise_range: tuple[float, float] = (0.10, 0.20)
     run_range: tuple[float, float] = (0.25, 0.45)
-    start_gap_range: tuple[float, float] = (0.10, 0.35)
+    start_gap_range: tuple[float, float] = START_GAP_RANGE
     # Course.
     difficulty: float | None = None  # None: drawn uniformly in difficulty_range (or set by the curriculum level)
     difficulty_range: tuple[float, float] = (0.0, 1.0)
@@ -120,12 +122,18 @@ class TerrainTaskConfig(EpisodeRules, EnvConfigMixin):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise ValueError(f"n_steps_range must be an (int, int) pair, got {self.n_steps_range!r}")
         if not STAIRS_N_LIMITS[0] <= n_lo <= n_hi <= STAIRS_N_LIMITS[1]:
-            raise ValueError(f"n_steps_range must satisfy {STAIRS_N_LIMITS[0]} <= low <= high <= "
-                             f"{STAIRS_N_LIMITS[1]}, got {self.n_steps_range!r}")  # fmt: skip
+            raise ValueError(
+                f"n_steps_range must satisfy {STAIRS_N_LIMITS[0]} <= low <= high <= {STAIRS_N_LIMITS[1]}, "
+                f"got {self.n_steps_range!r}"
+            )
         object.__setattr__(self, "n_steps_range", (int(n_lo), int(n_hi)))
-        for name, limits in (("rise_range", (0.001, 0.5)), ("run_range", (0.05, 5.0)), ("start_gap_range", (0.0, 1.0)),
-                             ("difficulty_range", (0.0, 1.0))):  # fmt: skip
-            object.__setattr__(self, name, _range(name, getattr(self, name), limits))
+        for name, limits in (
+            ("rise_range", (0.001, 0.5)),
+            ("run_range", (0.05, 5.0)),
+            ("start_gap_range", (0.0, 1.0)),
+            ("difficulty_range", (0.0, 1.0)),
+        ):
+            object.__setattr__(self, name, range_pair(name, getattr(self, name), limits))
         if self.difficulty is not None:
             object.__setattr__(self, "difficulty", check_range("difficulty", self.difficulty, 0.0, 1.0))
         object.__setattr__(self, "course_length", check_range("course_length", self.course_length, 1.0, 100.0))
@@ -238,40 +246,40 @@ def _observe(state, belt, cmd, inv_umax, ground, scan, obs):
             obs[b, 7 + j] = scan[b, j] - z
 
 
-class TerrainTask(RandomizedTaskMixin):
-    """``num`` crawlers on their own terrains, batch-first; see the module docstring. The domain randomization is
-    ``RandomizedTaskMixin``'s (the step env's ``CrawlerStepTask`` uses the same code)."""
+class TerrainTask(BatchTask):
+    """``num`` crawlers on their own terrains, batch-first; see the module docstring. The state copies and infos
+    are ``BatchTask``'s, the domain randomization ``RandomizedTaskMixin``'s (both shared with the step env's
+    ``CrawlerStepTask``); a crawler's terrain is the ``terrains`` entry of ``get_state``."""
 
-    #: The ``BatchSimulator`` arrays of a crawler's dynamic state (those of ``CrawlerStepTask``: CG state, belt,
-    #: contact displacements and stick / slip states, the edge slots' corners and normals, status, time, the
-    #: per-crawler constants); its terrain is the ``terrains`` entry of ``get_state``.
-    SIM_STATE = CrawlerStepTask.SIM_STATE
     #: The task's per-crawler bookkeeping: CG at the last step, CG x at the start, scenario, curriculum level,
-    #: goal, last action and command, the randomization's arrays, the body-frame outline of the climb criterion.
-    TASK_STATE = ("prev", "x_start", "scenario", "levels", "goal", "_act", "_cmd",
-                  *RandomizedTaskMixin.RANDOMIZATION_STATE, "_outline")  # fmt: skip
+    #: goal, last action and command, the randomization's arrays, the body-frame outline of the climb criterion
+    #: (the physics is ``BatchTask.SIM_STATE``).
+    TASK_STATE = (
+        "prev",
+        "x_start",
+        "scenario",
+        "levels",
+        "goal",
+        "_act",
+        "_cmd",
+        *BatchTask.RANDOMIZATION_STATE,
+        "_outline",
+    )
+    INT_KEYS = ("n_steps", "course_seed", "level")
 
     def __init__(self, num: int, config: TerrainTaskConfig) -> None:
-        self.num = int(num)
-        self.config = c = config
-        self.sim = BatchSimulator(self.num, c.params, edge_slots=EDGE_SLOTS)
-        self.max_speed = c.params.motor.max_speed
+        c = config
+        sim = BatchSimulator(int(num), c.params, edge_slots=TERRAIN_EDGE_SLOTS)
+        super().__init__(num, c, sim, c.obs_size)
         self.keys = SCENARIO_KEYS[c.kind]
         self.scenario = np.zeros((self.num, len(self.keys)))
         self.levels = np.zeros(self.num, dtype=np.int64)
         self.terrains: list[terrain_mod.Terrain | None] = [None] * self.num
         # Stairs: (x of the last face, top height) for the success test; course: goal x.
         self.goal = np.zeros((self.num, 2))
-        self.x_start = np.zeros(self.num)
-        self.prev = np.zeros((self.num, 2))
-        self._act = np.zeros(self.num)
-        self._cmd = np.zeros(self.num)
-        self._weights = np.array([getattr(c, n) for n in REWARD_WEIGHTS])
-        self._max_pitch = math.radians(c.max_pitch_deg)
         self.scan_offsets = c.scan_start + np.linspace(0.0, c.scan_length, c.scan_points)
         self._xs = np.zeros((self.num, c.scan_points + 1))
         self._h = np.zeros((self.num, c.scan_points + 1))
-        self._raw = np.zeros((self.num, c.obs_size))
         low, high = make_spaces(c)[0].low, make_spaces(c)[0].high
         self._low, self._high = low.astype(np.float64), high.astype(np.float64)
         # Sensor noise std per column: the scalar obs_noise / scan_noise and the randomization's per-component std
@@ -368,9 +376,9 @@ class TerrainTask(RandomizedTaskMixin):
     # ---------------------------------------------------------------------------------------------- state
     def get_state(self, ids: np.ndarray | None = None) -> dict[str, Any]:
         """Copies of the per-crawler state of crawlers ``ids`` (default all), rows in that order: the arrays of
-        ``SIM_STATE`` (``"sim.<name>"``) and ``TASK_STATE`` (``CrawlerStepTask.get_state``'s code and layout), and
-        ``"terrains"``: the list of their ``Terrain`` objects (immutable: shared, not copied)."""
-        out: dict[str, Any] = CrawlerStepTask.get_state(self, ids)  # type: ignore[arg-type]  (same layout)
+        ``SIM_STATE`` (``"sim.<name>"``) and ``TASK_STATE`` (``BatchTask.get_state``), and ``"terrains"``: the list
+        of their ``Terrain`` objects (immutable: shared, not copied)."""
+        out = super().get_state(ids)
         sel = range(self.num) if ids is None else np.asarray(ids, dtype=int).reshape(-1)
         out["terrains"] = [self.terrains[int(i)] for i in sel]
         return out
@@ -381,12 +389,17 @@ class TerrainTask(RandomizedTaskMixin):
         contact slots (the edge contacts' corners, stick / slip states and displacements)."""
         ids = np.arange(self.num) if ids is None else np.asarray(ids, dtype=int).reshape(-1)
         ters = state.get("terrains") if isinstance(state, Mapping) else None
-        if (not isinstance(ters, (list, tuple)) or len(ters) not in (1, len(ids))
-                or not all(isinstance(t, Terrain) for t in ters)):  # fmt: skip
-            raise ValueError(f"state['task']['terrains'] must be a list of {len(ids)} (or 1) Terrain objects, "
-                             f"got {type(ters).__name__}")  # fmt: skip
+        if (
+            not isinstance(ters, (list, tuple))
+            or len(ters) not in (1, len(ids))
+            or not all(isinstance(t, Terrain) for t in ters)
+        ):
+            raise ValueError(
+                f"state['task']['terrains'] must be a list of {len(ids)} (or 1) Terrain objects, "
+                f"got {type(ters).__name__}"
+            )
         ters = list(ters) * len(ids) if len(ters) == 1 else list(ters)
-        CrawlerStepTask.set_state(self, {k: v for k, v in state.items() if k != "terrains"}, ids)  # type: ignore[arg-type]
+        super().set_state({k: v for k, v in state.items() if k != "terrains"}, ids)
         sim = self.sim
         new = [j for j, i in enumerate(ids) if sim.terrains[int(i)] is not ters[j]]
         if new:  # set_terrain frees the contact slots: restore them (already validated and written above)
@@ -400,6 +413,9 @@ class TerrainTask(RandomizedTaskMixin):
 
     # -------------------------------------------------------------------------------------- observation
     def observe(self, rngs: Sequence[np.random.Generator] | None = None, ids: np.ndarray | None = None) -> np.ndarray:
+        """(B, 7 + scan_points) float32 observations, or (len(ids), ...) of crawlers ``ids``; ``rngs[j]`` draws the
+        sensor noise of the j-th returned row (needed if ``noisy``). The episode's bias is added too; both before
+        the clip to the observation bounds. The scan reads the simulator's packed terrains (``sim.tb``)."""
         sim = self.sim
         tb = sim.tb
         self._xs[:, 0] = sim.state[:, 0]
@@ -411,9 +427,12 @@ class TerrainTask(RandomizedTaskMixin):
         return np.clip(raw, self._low, self._high).astype(np.float32)
 
     # ----------------------------------------------------------------------------------------------- step
-    def step(self, act: np.ndarray, active: np.ndarray | None = None):
+    def step(
+        self, act: np.ndarray, active: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Apply the clipped normalised commands ``act`` (B,) and advance ``frame_skip`` substeps. Returns reward,
-        terminated, success, terms (B, 5) as ``REWARD_TERMS``, flags (B, 3) as ``FAIL_FLAGS``."""
+        terminated, success, terms (B, 5) as ``REWARD_TERMS``, flags (B, 3) as ``FAIL_FLAGS``; ``active`` as in
+        ``CrawlerStepTask.step`` (inactive rows: zero terms and flags, no success)."""
         sim, c = self.sim, self.config
         self._act[:] = act
         self._cmd[:] = self._act * self.max_speed
@@ -437,8 +456,16 @@ class TerrainTask(RandomizedTaskMixin):
             near = (x > self.goal[:, 0]) & ~diverged  # the CG past the last face: only then the costly test
             if near.any():
                 sel = np.flatnonzero(near)
-                success[sel] = climb_criterion(self._outline[sel], x[sel], z[sel], th[sel], st[sel, 4], st[sel, 5],
-                                               self.goal[sel, 0], self.goal[sel, 1])  # fmt: skip
+                success[sel] = climb_criterion(
+                    self._outline[sel],
+                    x[sel],
+                    z[sel],
+                    th[sel],
+                    st[sel, 4],
+                    st[sel, 5],
+                    self.goal[sel, 0],
+                    self.goal[sel, 1],
+                )
         else:
             success = (x >= self.goal[:, 0]) & ~diverged
         failed = flags.any(axis=1) & ~success
@@ -453,33 +480,8 @@ class TerrainTask(RandomizedTaskMixin):
         if diverged.any():
             bad = np.flatnonzero(diverged if active is None else diverged & active).tolist()
             if bad:
-                gym.logger.warn(f"TerrainTask: diverged (non-finite, impossible energy or out of edge slots) in "
-                                f"batch entries {bad}; ending their episodes")  # fmt: skip
+                gym.logger.warn(
+                    f"TerrainTask: diverged (non-finite, impossible energy or out of edge slots) in batch entries "
+                    f"{bad}; ending their episodes"
+                )
         return terms.sum(axis=1), success | failed, success, terms, flags
-
-    def episode_values(self) -> dict[str, np.ndarray]:
-        """The (B,) per-episode values by ``info`` key: the scenario and, if enabled, the randomization draws."""
-        out = {key: self.scenario[:, k] for k, key in enumerate(self.keys)}
-        for key in _INT_KEYS:
-            if key in out:
-                out[key] = out[key].astype(np.int64)
-        out.update(self._randomization_values())
-        return out
-
-    def scenario_info(self, i: int) -> dict[str, Any]:
-        """Crawler ``i``'s per-episode values as ``episode_values`` has them (ints for counts, seeds, levels)."""
-        info: dict[str, Any] = {k: (int(v) if k in _INT_KEYS else v)
-                                for k, v in zip(self.keys, self.scenario[i].tolist(), strict=True)}  # fmt: skip
-        info.update(self._randomization_info(i))
-        return info
-
-    def step_info(self, i: int, success, terms, flags) -> dict[str, Any]:
-        sim = self.sim
-        info: dict[str, Any] = {"x_position": float(sim.state[i, 0]), "z_position": float(sim.state[i, 1]),
-                                "pitch": float(sim.state[i, 2]), "belt_speed": float(sim.belt[i, 1]),
-                                "time": float(sim.time[i])}  # fmt: skip
-        info.update({f"reward_{t}": float(terms[i, k]) for k, t in enumerate(REWARD_TERMS)})
-        info["is_success"] = bool(success[i])
-        info.update({f: bool(flags[i, k]) for k, f in enumerate(FAIL_FLAGS)})
-        info.update(self.scenario_info(i))
-        return info
