@@ -1,9 +1,9 @@
-"""``crawler-gym`` command line: paper reproduction, rendering, training, evaluation, and the main job.
+"""The crawler-gym command line: paper reproduction, rendering, training, evaluation, and the main job.
 
     crawler-gym reproduce --out DIR       160/165 mm runs (CSV + PNG, the paper's Figs. 13-14), threshold bisection
     crawler-gym render --step-height 0.16 --policy baseline --out DIR
     crawler-gym train --config configs/ppo.yaml --out runs/ppo      (crawler_gym.training.train, same options)
-    crawler-gym evaluate --policy baseline --policy MODEL.zip       (crawler_gym.training.evaluate, same options)
+    crawler-gym evaluate --policy baseline --policy MODEL.zip       (crawler_gym.evaluation.cli, same options)
     crawler-gym evaluate robustness --policy MODEL.zip              (the robustness suite)
     crawler-gym all --out results/        reproduction + evaluation of the baseline and the shipped policy
 
@@ -27,10 +27,11 @@ from .physics import DEFAULT_PARAMS, climb_threshold, geometric_step_limit, simu
 from .physics.geometry import geometric_limit_pitch
 from .physics.parameters import PAPER_CLIMBED_HEIGHT, PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT
 from .policies import shipped_model
+from .protocol import DEFAULT_EPISODES, DEFAULT_NUM_ENVS
 
 PROG = "crawler-gym"
 #: Subcommands whose arguments belong to another module's parser (forwarded as they are).
-FORWARDED = {"train": "crawler_gym.training.train", "evaluate": "crawler_gym.training.evaluate"}
+FORWARDED = {"train": "crawler_gym.training.train", "evaluate": "crawler_gym.evaluation.cli"}
 
 
 def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
@@ -49,9 +50,16 @@ def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
             stem = f"{fig}_trajectory_{h * 1e3:.0f}mm"
             tr.to_csv(out / f"{stem}.csv")
             plot_trajectory(tr, out / f"{stem}.png")
-            rows.append({"step_height_m": h, "climbed": tr.climbed, "climb_time_s": tr.climb_time,
-                         "max_pitch_deg": math.degrees(tr.max_pitch), "csv": f"{stem}.csv",
-                         "png": f"{stem}.png"})  # fmt: skip
+            rows.append(
+                {
+                    "step_height_m": h,
+                    "climbed": tr.climbed,
+                    "climb_time_s": tr.climb_time,
+                    "max_pitch_deg": math.degrees(tr.max_pitch),
+                    "csv": f"{stem}.csv",
+                    "png": f"{stem}.png",
+                }
+            )
             bar.update(1)
         plot_paper_figures(trajs, out / "fig13_14_trajectories.png")
         t0 = time.perf_counter()
@@ -76,18 +84,21 @@ def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
         "wall_s": time.perf_counter() - t_start,
     }
     (out / "reproduction.json").write_text(json.dumps(summary, indent=2))
-    print(f"crawler_gym {__version__}: paper reproduction at constant belt speed "
-          f"{DEFAULT_PARAMS.baseline_speed} m/s")  # fmt: skip
+    print(f"crawler_gym {__version__}: paper reproduction at constant belt speed {DEFAULT_PARAMS.baseline_speed} m/s")
     print(f"{'step [mm]':>10} {'paper':>10} {'simulated':>10} {'max pitch':>10} {'time to climb':>14}")
     for r, paper in zip(rows, ("climbs", "fails"), strict=True):
         got = "climbs" if r["climbed"] else "fails"
         ct = f"{r['climb_time_s']:.1f} s" if r["climb_time_s"] else "-"
         print(f"{r['step_height_m'] * 1e3:>10.0f} {paper:>10} {got:>10} {r['max_pitch_deg']:>9.1f}° {ct:>14}")
-    print(f"constant-speed climb threshold: {thr * 1e3:.2f} mm at dt = {dt * 1e3:g} ms, "
-          f"{thr_half * 1e3:.2f} mm at dt = {dt * 5e2:g} ms (paper: in [160, 165) mm)")  # fmt: skip
-    print(f"static limits: paper {PAPER_STATIC_LIMIT * 1e3:.0f} mm; rigid CG-over-edge limit of this geometry "
-          f"{summary['rigid_static_limit_m'] * 1e3:.1f} mm "
-          f"at {summary['rigid_static_limit_pitch_deg']:.1f}°")  # fmt: skip
+    print(
+        f"constant-speed climb threshold: {thr * 1e3:.2f} mm at dt = {dt * 1e3:g} ms, "
+        f"{thr_half * 1e3:.2f} mm at dt = {dt * 5e2:g} ms (paper: in [160, 165) mm)"
+    )
+    print(
+        f"static limits: paper {PAPER_STATIC_LIMIT * 1e3:.0f} mm; rigid CG-over-edge limit of this geometry "
+        f"{summary['rigid_static_limit_m'] * 1e3:.1f} mm "
+        f"at {summary['rigid_static_limit_pitch_deg']:.1f}°"
+    )
     print(f"written to {out}/ in {summary['wall_s']:.0f} s")
     return summary
 
@@ -129,61 +140,87 @@ def _step_height_type():
 def _render(args: argparse.Namespace) -> None:
     from .envs.rendering import render_episode
 
-    path = render_episode(args.step_height, policy=args.policy, out_dir=args.out, fmt=args.format, seed=args.seed,
-                          max_steps=args.max_steps)  # fmt: skip
+    path = render_episode(
+        args.step_height,
+        policy=args.policy,
+        out_dir=args.out,
+        fmt=args.format,
+        seed=args.seed,
+        max_steps=args.max_steps,
+    )
     print(f"wrote {path}")
 
 
 def _all(args: argparse.Namespace) -> None:
-    from .training import evaluate
+    from .evaluation.evaluate import evaluate_policies
+    from .evaluation.runner import load_policies
 
-    policies = ["baseline"]
+    specs = ["baseline"]
     if shipped_model().exists():
-        policies.append(str(shipped_model()))
+        specs.append(str(shipped_model()))
     else:
         print(f"no shipped model at {shipped_model()}: evaluating the baseline only", file=sys.stderr)
+    reproduce(Path(args.out) / "reproduction", progress=not args.no_progress)
+    try:
+        policies = load_policies(specs)
+    except (OSError, ValueError) as exc:
+        fail(f"{PROG} all", f"--policy: {exc}")
     # Two refinement rounds: a fall inside one 5 mm cell gets 3 + 3 more heights (the 50 % height then comes from
     # the fit, not from the grid).
-    ev = ["--out", str(Path(args.out) / "evaluation"), "--episodes", str(args.episodes), "--num-envs",
-          str(args.num_envs), "--refine", "2"]  # fmt: skip
-    if args.no_progress:
-        ev.append("--no-progress")
-    for pol in policies:
-        ev += ["--policy", pol]
-    reproduce(Path(args.out) / "reproduction", progress=not args.no_progress)
-    evaluate.main(ev)
+    evaluate_policies(
+        policies,
+        out=Path(args.out) / "evaluation",
+        episodes=args.episodes,
+        num_envs=args.num_envs,
+        refine=2,
+        progress=not args.no_progress,
+    )
 
 
 def build_parser() -> ArgumentParser:
     ap = ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     ap.add_argument("--version", action="version", version=f"crawler_gym {__version__}")
     sub = ap.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=ArgumentParser)
-    r = sub.add_parser("reproduce", help="paper Sec. 4: 160/165 mm at constant speed, threshold bisection",
-                       description="Paper Sec. 4 at the constant 0.12 m/s: the 160 mm climb and the 165 mm failure "
-                       "(CSV, PNG, Figs. 13/14 together), the climb threshold at dt and dt / 2.")  # fmt: skip
+    r = sub.add_parser(
+        "reproduce",
+        help="paper Sec. 4: 160/165 mm at constant speed, threshold bisection",
+        description="Paper Sec. 4 at the constant 0.12 m/s: the 160 mm climb and the 165 mm failure "
+        "(CSV, PNG, Figs. 13/14 together), the climb threshold at dt and dt / 2.",
+    )
     r.add_argument("--out", default="results/reproduction", help="output folder")
     r.add_argument("--dt", type=float, default=DEFAULT_PARAMS.dt, help="physics time step [s]")
     r.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    v = sub.add_parser("render", help="render one episode to a GIF or MP4",
-                       description="Render one CrawlerStep-v0 episode to a GIF (Pillow) or MP4 (moviepy).")  # fmt: skip
+    v = sub.add_parser(
+        "render",
+        help="render one episode to a GIF or MP4",
+        description="Render one CrawlerStep-v0 episode to a GIF (Pillow) or MP4 (moviepy).",
+    )
     v.add_argument("--step-height", type=_step_height_type(), default=0.16, help="step height [m]")
     v.add_argument("--policy", default="baseline", help="'baseline' (constant 0.12 m/s) or the path of an SB3 zip")
     v.add_argument("--out", default="results/render", help="output folder")
     v.add_argument("--format", choices=("gif", "mp4"), default="gif", help="file format")
     v.add_argument("--seed", type=int, default=0, help="reset seed (draws the frictions and the start gap)")
-    v.add_argument("--max-steps", type=positive_int("--max-steps"), help="stop after this many control steps "
-                   "(default: the registered 1500, 30 s)")  # fmt: skip
+    v.add_argument(
+        "--max-steps",
+        type=positive_int("--max-steps"),
+        help="stop after this many control steps (default: the registered 1500, 30 s)",
+    )
     sub.add_parser("train", add_help=False, help="train a policy (crawler-gym train --help for its options)")
-    sub.add_parser("evaluate", add_help=False, help="evaluate policies (crawler-gym evaluate --help; "
-                   "crawler-gym evaluate robustness --help)")  # fmt: skip
+    sub.add_parser(
+        "evaluate",
+        add_help=False,
+        help="evaluate policies (crawler-gym evaluate --help; crawler-gym evaluate robustness --help)",
+    )
     a = sub.add_parser(
         "all",
         help="the main job: reproduction and evaluation, every figure and table",
         description="Reproduction and the evaluation of the baseline and the shipped policy.",
     )
     a.add_argument("--out", default="results", help="output folder (reproduction/ and evaluation/ inside)")
-    a.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="episodes per height")
-    a.add_argument("--num-envs", type=positive_int("--num-envs"), default=256, help="crawlers simulated at once")
+    a.add_argument("--episodes", type=positive_int("--episodes"), default=DEFAULT_EPISODES, help="episodes per height")
+    a.add_argument(
+        "--num-envs", type=positive_int("--num-envs"), default=DEFAULT_NUM_ENVS, help="crawlers simulated at once"
+    )
     a.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     return ap
 

@@ -42,8 +42,10 @@ def shipped_model(name: str = "ppo_crawler_step") -> Path:
     if name in RENAMED_MODELS:
         # An error, not a silent alias: the old default's name now means another policy, so a caller of the old
         # tall name should learn that it is now the default rather than keep a name that no folder carries.
-        raise ValueError(f"shipped model {name!r} is now the default {RENAMED_MODELS[name]!r}: "
-                         f"use shipped_model({RENAMED_MODELS[name]!r})")  # fmt: skip
+        raise ValueError(
+            f"shipped model {name!r} is now the default {RENAMED_MODELS[name]!r}: "
+            f"use shipped_model({RENAMED_MODELS[name]!r})"
+        )
     return MODELS_DIR / name / "model.zip"
 
 
@@ -229,8 +231,9 @@ class DelayedActionPolicy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        act, state = self.policy.predict(observation, state=state, episode_start=episode_start,
-                                         deterministic=deterministic)  # fmt: skip
+        act, state = self.policy.predict(
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
+        )
         act = np.asarray(act, dtype=np.float32)
         if self.steps == 0:
             return act, state

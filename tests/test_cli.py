@@ -4,6 +4,7 @@ traceback, help shows units and defaults, train / evaluate are forwarded."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,8 +16,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def run(*args: str, cwd: Path = ROOT, timeout: float = 120) -> subprocess.CompletedProcess:
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy"}
-    return subprocess.run([sys.executable, "-m", "crawler_gym.cli", *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "crawler_gym.cli", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def assert_user_error(res: subprocess.CompletedProcess, *words: str) -> str:
@@ -72,14 +79,61 @@ def test_help_has_units_and_defaults():
     assert "(default: 100)" in out
 
 
+def test_help_names_each_command_once_and_each_default_once():
+    """Each subcommand's usage names it as ``crawler-gym <sub>``; no option shows a default twice (a hand-written
+    "(default: ...)" and the formatter's) or an empty "(default: None)"; no reST markup in the top-level help."""
+    top = run("--help").stdout
+    assert top.startswith("usage: crawler-gym") and "``" not in top
+    for sub in (["evaluate"], ["evaluate", "robustness"], ["evaluate", "seeds"], ["render"], ["reproduce"], ["all"]):
+        res = run(*sub, "--help")
+        assert res.returncode == 0, res.stderr
+        out = " ".join(res.stdout.split())
+        assert out.startswith(f"usage: crawler-gym {' '.join(sub)} "), out[:80]
+        assert "``" not in out
+        assert "(default: None)" not in out and "(default: False)" not in out
+        assert not re.search(r"\(default: [^)]*\) \(default:", out), out
+    out = " ".join(run("evaluate", "--help").stdout.split())
+    assert "repeatable (default: baseline) --heights" in out  # the hand-written default, once
+
+
+def test_python_m_training_evaluate_is_the_evaluate_command():
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    res = subprocess.run(
+        [sys.executable, "-m", "training.evaluate", "--help"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout == run("evaluate", "--help").stdout
+
+
+@pytest.mark.xfail(reason="crawler_gym/training/train.py names its parser 'python -m training.train'", strict=False)
+def test_train_usage_names_crawler_gym_train():
+    assert run("train", "--help").stdout.startswith("usage: crawler-gym train ")
+
+
 def test_train_is_forwarded():
     res = run("train", "--help")
     assert res.returncode == 0 and "--config" in res.stdout and "--total-timesteps" in res.stdout
 
 
 def test_evaluate_runs_and_shows_a_progress_bar(tmp_path):
-    res = run("evaluate", "--heights", "0.16:0.165:0.005", "--episodes", "4", "--num-envs", "8",
-              "--no-friction-sweep", "--no-profile", "--out", str(tmp_path))  # fmt: skip
+    res = run(
+        "evaluate",
+        "--heights",
+        "0.16:0.165:0.005",
+        "--episodes",
+        "4",
+        "--num-envs",
+        "8",
+        "--no-friction-sweep",
+        "--no-profile",
+        "--out",
+        str(tmp_path),
+    )
     assert res.returncode == 0, res.stderr
     assert "baseline: 162.5 mm (95 % CI 160.0-165.0 mm)" in res.stdout
     assert "height sweep" in res.stderr  # the tqdm bar's description
@@ -88,14 +142,18 @@ def test_evaluate_runs_and_shows_a_progress_bar(tmp_path):
 
 def test_readme_examples_run():
     """The README's environment examples (a random agent, the shipped model on 64 crawlers) run as written."""
-    import re
-
     text = (ROOT / "README.md").read_text()
     section = text[text.index("## The environment") : text.index("## The paper, reproduced")]
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
     assert len(blocks) == 2
     for code in blocks:
-        res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300,
-                             env={**os.environ, "NUMBA_NUM_THREADS": "1"})  # fmt: skip
+        res = subprocess.run(
+            [sys.executable, "-c", code],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env={**os.environ, "NUMBA_NUM_THREADS": "1"},
+        )
         assert res.returncode == 0, res.stderr
     assert "climbed 175 mm: 100% of 64 random start gaps" in res.stdout  # the shipped policy holds 175 mm

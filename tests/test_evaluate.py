@@ -1,4 +1,5 @@
-"""training.evaluate: Wilson intervals, the --heights parser, the sweep files against a hand-run count."""
+"""The evaluation (``crawler-gym evaluate``): Wilson intervals, the --heights parser, the sweep files against a
+hand-run count."""
 
 import contextlib
 import csv
@@ -11,9 +12,11 @@ import numpy as np
 import pytest
 
 import crawler_gym  # noqa: F401  (registers CrawlerStep-v0)
+from crawler_gym.evaluation import cli as evaluate
+from crawler_gym.evaluation.cli import parse_heights
+from crawler_gym.evaluation.runner import Scenario, run_episodes, start_gaps
+from crawler_gym.evaluation.statistics import height_at_rate, wilson_interval
 from crawler_gym.policies import ConstantSpeedPolicy
-from crawler_gym.training import evaluate
-from crawler_gym.training.evaluate import height_at_rate, parse_heights, wilson_interval
 
 
 # ------------------------------------------------------------------------------------------------- Wilson
@@ -222,14 +225,14 @@ def test_sweep_agrees_with_a_hand_run_count(sweep):
 
 
 def test_start_gaps_are_shared_and_within_the_env_range():
-    a, b = evaluate.start_gaps(50, seed=3), evaluate.start_gaps(50, seed=3)
-    assert np.array_equal(a, b) and not np.array_equal(a, evaluate.start_gaps(50, seed=4))
+    a, b = start_gaps(50, seed=3), start_gaps(50, seed=3)
+    assert np.array_equal(a, b) and not np.array_equal(a, start_gaps(50, seed=4))
     assert a.min() >= 0.10 and a.max() <= 0.35
 
 
 def test_printed_tables_sit_under_their_own_headers(sweep):
-    """The friction table follows the friction header (it used to be the height table again), and the 50 % height
-    line reports the logistic fit with its interval."""
+    """The friction table follows the friction header (not the height table again), and the 50 % height line
+    reports the logistic fit with its interval."""
     _, summary, text = sweep
     lines = text.splitlines()
     i_f = next(i for i, ln in enumerate(lines) if ln.startswith("success vs step friction at 160 mm"))
@@ -282,14 +285,14 @@ def test_load_policy_reads_algo_and_frame_stack_from_the_run_config(tmp_path):
 
     run = tmp_path / "run"
     run.mkdir()
-    RecurrentPPO("MlpLstmPolicy", make_sb3_vec_env(1), n_steps=8, batch_size=8,
-                 policy_kwargs={"lstm_hidden_size": 8}).save(run / "model.zip")  # fmt: skip
+    RecurrentPPO(
+        "MlpLstmPolicy", make_sb3_vec_env(1), n_steps=8, batch_size=8, policy_kwargs={"lstm_hidden_size": 8}
+    ).save(run / "model.zip")
     (run / "config.yaml").write_text(yaml.safe_dump({"algo": "RecurrentPPO"}))
     pol = load_policy(run)
     assert type(pol.model).__name__ == "RecurrentPPO" and pol.frame_stack is None
     # The runner carries the LSTM state across steps: a short evaluation runs and ends every episode.
-    res = evaluate.run_episodes(pol, [evaluate.Scenario(0.10, (1.44, 1.2), (0.6, 0.5), g) for g in (0.1, 0.2)],
-                                num_envs=2)  # fmt: skip
+    res = run_episodes(pol, [Scenario(0.10, (1.44, 1.2), (0.6, 0.5), g) for g in (0.1, 0.2)], num_envs=2)
     assert set(res["outcome"]) <= {"success", "tipped", "backed_off", "diverged", "time_limit"}
     assert all(res["steps"] > 0)
     with pytest.raises(ValueError, match="algo must name"):
@@ -297,8 +300,21 @@ def test_load_policy_reads_algo_and_frame_stack_from_the_run_config(tmp_path):
 
 
 def test_gap_grid_replaces_random_gaps(tmp_path, capsys):
-    summary = evaluate.main(["--heights", "0.16:0.165:0.005", "--gaps", "0.10:0.30:0.1", "--no-friction-sweep",
-                             "--no-profile", "--no-progress", "--num-envs", "6", "--out", str(tmp_path)])  # fmt: skip
+    summary = evaluate.main(
+        [
+            "--heights",
+            "0.16:0.165:0.005",
+            "--gaps",
+            "0.10:0.30:0.1",
+            "--no-friction-sweep",
+            "--no-profile",
+            "--no-progress",
+            "--num-envs",
+            "6",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     eps = _read(tmp_path / "episodes.csv")
     assert sorted(float(e["start_gap_m"]) for e in eps) == pytest.approx([0.1, 0.1, 0.2, 0.2, 0.3, 0.3])
     assert summary["settings"]["episodes"] == 3 and summary["settings"]["start_gap"]["grid_m"] == pytest.approx(
@@ -312,9 +328,23 @@ def test_gap_grid_replaces_random_gaps(tmp_path, capsys):
 def test_refine_adds_heights_inside_a_one_cell_fall(tmp_path, capsys):
     """The constant speed falls from 100 % to 0 % inside 160-165 mm: one refinement round adds 161.25, 162.5 and
     163.75 mm (same gaps), and the interval shrinks to one of the new cells around the 162.4-162.7 mm threshold."""
-    summary = evaluate.main(["--heights", "0.155:0.17:0.005", "--episodes", "4", "--refine", "1",
-                             "--no-friction-sweep", "--no-profile", "--no-progress", "--num-envs", "12",
-                             "--out", str(tmp_path)])  # fmt: skip
+    summary = evaluate.main(
+        [
+            "--heights",
+            "0.155:0.17:0.005",
+            "--episodes",
+            "4",
+            "--refine",
+            "1",
+            "--no-friction-sweep",
+            "--no-profile",
+            "--no-progress",
+            "--num-envs",
+            "12",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     table = summary["policies"]["baseline"]["table"]
     assert [t["step_height_m"] for t in table] == pytest.approx([0.155, 0.16, 0.16125, 0.1625, 0.16375, 0.165, 0.17])
     h = summary["policies"]["baseline"]["height_50"]
@@ -327,16 +357,16 @@ def test_refine_adds_heights_inside_a_one_cell_fall(tmp_path, capsys):
 def test_run_episodes_returns_each_episodes_randomization_draws():
     """``draws=True``: the reset infos' draws per scenario, across batches; a draw fixed by a scenario's options
     comes back as fixed, and the nominal env has none."""
-    from crawler_gym.evaluation.runner import Scenario, run_episodes
-
     scen = [Scenario(0.10, (1.44, 1.2), (0.6, 0.5), 0.1, {"mass_scale": 0.9} if i == 3 else {}) for i in range(5)]
-    res = run_episodes(ConstantSpeedPolicy(0.3), scen, num_envs=2, env_id="CrawlerStepRandomized-v0", seed=4,
-                       draws=True)  # fmt: skip
+    res = run_episodes(
+        ConstantSpeedPolicy(0.3), scen, num_envs=2, env_id="CrawlerStepRandomized-v0", seed=4, draws=True
+    )
     mass = res["draws"]["mass_scale"]
     assert mass.shape == (5,) and np.all((mass >= 0.8) & (mass <= 1.2)) and mass[3] == 0.9
     assert len(set(mass.round(12))) == 5  # every episode its own draw (three batches, seeds 4, 6, 8)
-    again = run_episodes(ConstantSpeedPolicy(0.3), scen, num_envs=2, env_id="CrawlerStepRandomized-v0", seed=4,
-                         draws=True)  # fmt: skip
+    again = run_episodes(
+        ConstantSpeedPolicy(0.3), scen, num_envs=2, env_id="CrawlerStepRandomized-v0", seed=4, draws=True
+    )
     np.testing.assert_array_equal(again["draws"]["mass_scale"], mass)
     nominal = run_episodes(ConstantSpeedPolicy(0.3), scen[:1], num_envs=1, draws=True)
     assert nominal["draws"] == {} and "draws" not in run_episodes(ConstantSpeedPolicy(0.3), scen[:1], num_envs=1)

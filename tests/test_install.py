@@ -44,8 +44,11 @@ def wheel(tmp_path_factory) -> Path:
     isolation = [] if _setuptools_major() < 77 else ["--no-build-isolation"]
     res = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", *isolation, "--quiet", "-w", str(tmp), "."],
-        cwd=src, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        cwd=src,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 0, res.stderr
     assert "License classifiers are deprecated" not in res.stderr and "license" not in res.stderr.lower(), res.stderr
     (whl,) = tmp.glob("crawler_gym-*.whl")
@@ -71,8 +74,10 @@ def test_installed_wheel_finds_the_shipped_model_from_outside_the_repo(wheel, tm
     target = tmp_path / "site"
     res = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "--quiet", "--target", str(target), str(wheel)],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 0, res.stderr
     assert not (target / "training").exists()
     # -S: no site processing, so neither the dev checkout's editable hook nor its .pth files are active; the
@@ -84,8 +89,9 @@ def test_installed_wheel_finds_the_shipped_model_from_outside_the_repo(wheel, tm
         "m = p.shipped_model()\n"
         "print(crawler_gym.__file__); print(m); print(m.is_file()); print(u.find_spec('training') is None)\n"
     )
-    res = subprocess.run([sys.executable, "-S", "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
-                         timeout=120)  # fmt: skip
+    res = subprocess.run(
+        [sys.executable, "-S", "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
+    )
     assert res.returncode == 0, res.stderr
     mod_file, model, exists, no_training = res.stdout.split("\n")[:4]
     assert Path(mod_file).is_relative_to(target) and Path(model).is_relative_to(target)

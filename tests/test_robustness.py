@@ -19,11 +19,29 @@ from crawler_gym.policies import ConstantSpeedPolicy, DelayedActionPolicy
 @pytest.fixture(scope="module")
 def suite(tmp_path_factory):
     out = tmp_path_factory.mktemp("robustness")
-    summary = robustness.main([
-        "--policy", "baseline", "--heights", "0.155,0.165", "--gaps", "0.10:0.30:0.2", "--seeds", "0,1",
-        "--perturbations", "none,mass_x0.8,latency_60ms,rand_max_accel", "--speeds", "0.12:0.12:0.1",
-        "--tolerance", "0.003", "--num-envs", "16", "--out", str(out), "--no-progress",
-    ])  # fmt: skip
+    summary = robustness.main(
+        [
+            "--policy",
+            "baseline",
+            "--heights",
+            "0.155,0.165",
+            "--gaps",
+            "0.10:0.30:0.2",
+            "--seeds",
+            "0,1",
+            "--perturbations",
+            "none,mass_x0.8,latency_60ms,rand_max_accel",
+            "--speeds",
+            "0.12:0.12:0.1",
+            "--tolerance",
+            "0.003",
+            "--num-envs",
+            "16",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     return out, summary
 
 
@@ -37,19 +55,37 @@ def test_files_and_columns(suite):
     for name in ("robustness.csv", "reference.csv", "robustness.json", "robustness.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     with open(out / "robustness.csv", newline="") as fh:
-        assert next(csv.reader(fh)) == list(robustness.ROBUSTNESS_COLUMNS) == [
-            "perturbation", "policy", "step_height_m", "episodes", "successes", "success_rate", "ci_low", "ci_high",
-            "reference_height_m", "reference_speed_m_s",
-        ]  # fmt: skip
+        assert (
+            next(csv.reader(fh))
+            == list(robustness.ROBUSTNESS_COLUMNS)
+            == [
+                "perturbation",
+                "policy",
+                "step_height_m",
+                "episodes",
+                "successes",
+                "success_rate",
+                "ci_low",
+                "ci_high",
+                "reference_height_m",
+                "reference_speed_m_s",
+            ]
+        )
     with open(out / "reference.csv", newline="") as fh:
         assert next(csv.reader(fh)) == ["perturbation", "speed_m_s", "height_m", "episodes_per_height"]
     per = {r["perturbation"]: int(r["episodes_per_height"]) for r in _read(out / "reference.csv")}
     assert per == {"none": 2, "mass_x0.8": 2, "latency_60ms": 2, "rand_max_accel": 4}  # 1 seed unless drawn
     rows = _read(out / "robustness.csv")
     assert [(r["perturbation"], float(r["step_height_m"])) for r in rows] == [
-        ("none", 0.155), ("none", 0.165), ("mass_x0.8", 0.155), ("mass_x0.8", 0.165), ("latency_60ms", 0.155),
-        ("latency_60ms", 0.165), ("rand_max_accel", 0.155), ("rand_max_accel", 0.165),
-    ]  # fmt: skip
+        ("none", 0.155),
+        ("none", 0.165),
+        ("mass_x0.8", 0.155),
+        ("mass_x0.8", 0.165),
+        ("latency_60ms", 0.155),
+        ("latency_60ms", 0.165),
+        ("rand_max_accel", 0.155),
+        ("rand_max_accel", 0.165),
+    ]
     for r in rows:
         k, n = int(r["successes"]), int(r["episodes"])
         assert n == 4  # 2 gaps x 2 seeds
@@ -59,7 +95,9 @@ def test_files_and_columns(suite):
     assert js["table"] == json.loads(json.dumps(summary["table"]))
     worlds = {w["name"]: w for w in js["worlds"]}
     assert set(worlds) == {"none", "mass_x0.8", "latency_60ms", "rand_max_accel"}
-    assert worlds["mass_x0.8"]["env_kwargs"] == {"randomization": {"mass_scale": [0.8, 0.8]}}  # contract B
+    assert worlds["mass_x0.8"]["env_kwargs"] == {
+        "randomization": {"mass_scale": [0.8, 0.8]}
+    }  # a fixed value: a degenerate range
     assert worlds["latency_60ms"]["env_kwargs"]["randomization"]["latency_steps"] == [3, 3]  # 60 ms at 50 Hz
 
 

@@ -1,21 +1,20 @@
-"""Regression guards on each shipped model (issue 7 item 6): on the fixed start-gap grid of the issue (26 gaps
+"""Regression guards on each shipped model: on the protocol's start-gap grid (``protocol.GAP_GRID``, 26 gaps
 0.10-0.35 m, 1 cm apart, the paper's concrete step on tile), each model must still climb a height it held when it was
-shipped. The measured tables are in docs/results/ (benchmarks/recipes.py grid); these are their floors, a few
-seconds each, with a margin of a few episodes for BLAS/numba rounding differences between machines."""
+shipped. The tables it was shipped with are in docs/results/ (benchmarks/recipes.py grid); these are their floors, a
+few seconds each, with a margin of a few episodes for BLAS/numba rounding differences between machines."""
 
 from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 import yaml
 
 from crawler_gym.evaluation.runner import Scenario, run_episodes
 from crawler_gym.policies import MODELS_DIR, load_policy
-
-GAPS = np.round(np.arange(0.10, 0.35 + 1e-9, 0.01), 4)
-PAPER_STEP, PAPER_GROUND = (1.44, 1.2), (0.6, 0.5)
+from crawler_gym.protocol import GAP_GRID as GAPS
+from crawler_gym.protocol import PAPER_GROUND_FRICTION as PAPER_GROUND
+from crawler_gym.protocol import PAPER_STEP_FRICTION as PAPER_STEP
 
 #: (model folder, env id the model is evaluated on, step height [m], least successes of the 26 gaps, measured).
 GUARDS = [
@@ -26,12 +25,13 @@ GUARDS = [
     # The robust policy on the nominal world (deterministic) near its top, and on the randomized world at the height
     # of the goal "each perturbation alone >= 80 % at 170 mm" (seed 0: the same 26 draws every run).
     ("crawler_step_robust", "CrawlerStep-v0", 0.185, 23, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
-    ("crawler_step_robust", "CrawlerStepRandomized-v0", 0.17, 19, "21/26 (seed 0; the previous robust policy 18/26)"),
+    ("crawler_step_robust", "CrawlerStepRandomized-v0", 0.17, 19, "21/26 (seed 0)"),
 ]
 
 
-@pytest.mark.parametrize(("name", "env_id", "height", "least", "measured"), GUARDS,
-                         ids=[f"{g[0]}-{g[2] * 1e3:g}mm" for g in GUARDS])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "env_id", "height", "least", "measured"), GUARDS, ids=[f"{g[0]}-{g[2] * 1e3:g}mm" for g in GUARDS]
+)
 def test_shipped_model_holds_its_height_on_the_gap_grid(name, env_id, height, least, measured):
     folder = MODELS_DIR / name
     for f in ("model.zip", "vecnormalize.pkl", "config.yaml", "training_summary.json"):
@@ -85,8 +85,11 @@ def test_each_policy_is_shipped_once_and_the_old_tall_name_says_where_it_went():
 
     from crawler_gym.policies import RENAMED_MODELS, shipped_model
 
-    digests = {d.name: hashlib.sha256((d / "model.zip").read_bytes()).hexdigest() for d in MODELS_DIR.iterdir()
-               if (d / "model.zip").is_file()}  # fmt: skip
+    digests = {
+        d.name: hashlib.sha256((d / "model.zip").read_bytes()).hexdigest()
+        for d in MODELS_DIR.iterdir()
+        if (d / "model.zip").is_file()
+    }
     assert len(set(digests.values())) == len(digests), digests  # no model shipped under two names
     for old, new in RENAMED_MODELS.items():
         assert old not in digests and new in digests

@@ -168,8 +168,13 @@ def _fake_run(folder, steps, success, progress, summary=None, nested=True):
     import json
 
     (folder / "eval").mkdir(parents=True)
-    np.savez(folder / "eval" / "evaluations.npz", timesteps=np.array(steps), results=np.zeros((len(steps), 4)),
-             ep_lengths=np.ones((len(steps), 4)), successes=np.array(success, dtype=float))  # fmt: skip
+    np.savez(
+        folder / "eval" / "evaluations.npz",
+        timesteps=np.array(steps),
+        results=np.zeros((len(steps), 4)),
+        ep_lengths=np.ones((len(steps), 4)),
+        successes=np.array(success, dtype=float),
+    )
     (folder / "checkpoints").mkdir()
     prog = {str(k): ({"wall_time_s": v, "fingerprint": "x"} if nested else v) for k, v in progress.items()}
     (folder / "checkpoints" / "progress.json").write_text(json.dumps(prog))
@@ -180,8 +185,13 @@ def _fake_run(folder, steps, success, progress, summary=None, nested=True):
 def test_learning_curve_reads_the_run_folder(tmp_path):
     from crawler_gym.evaluation.seeds import learning_curve
 
-    _fake_run(tmp_path / "a", [100, 200, 300], [[0, 0, 0, 1], [0, 1, 1, 1], [1, 1, 1, 1]], {200: 20.0},
-              {"num_timesteps": 400, "wall_time_s": 50.0})  # fmt: skip
+    _fake_run(
+        tmp_path / "a",
+        [100, 200, 300],
+        [[0, 0, 0, 1], [0, 1, 1, 1], [1, 1, 1, 1]],
+        {200: 20.0},
+        {"num_timesteps": 400, "wall_time_s": 50.0},
+    )
     c = learning_curve(tmp_path / "a")
     assert c["env_steps"].tolist() == [100, 200, 300]
     assert c["success"].tolist() == [0.25, 0.75, 1.0]
@@ -204,11 +214,27 @@ def test_seeds_command_aggregates_runs(tmp_path):
     shutil.copytree(shipped_model().parent, run)
     _fake_run(run, [1000, 2000], [[0, 1], [1, 1]], {1000: 5.0}, {"num_timesteps": 2000, "wall_time_s": 9.0})
     out = tmp_path / "out"
-    summary = seeds.main([
-        "--group", "const=baseline,baseline", "--group", f"ppo={run}", "--heights", "0.155:0.17:0.005",
-        "--success-heights", "0.165", "--gaps", "0.10:0.30:0.1", "--reps", "2000", "--num-envs", "16",
-        "--out", str(out), "--no-progress",
-    ])  # fmt: skip
+    summary = seeds.main(
+        [
+            "--group",
+            "const=baseline,baseline",
+            "--group",
+            f"ppo={run}",
+            "--heights",
+            "0.155:0.17:0.005",
+            "--success-heights",
+            "0.165",
+            "--gaps",
+            "0.10:0.30:0.1",
+            "--reps",
+            "2000",
+            "--num-envs",
+            "16",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     for name in ("seeds.csv", "aggregate.csv", "seeds.json", "learning_curves.png"):
         assert (out / name).is_file(), name
     with open(out / "aggregate.csv", newline="") as fh:

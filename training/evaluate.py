@@ -1,8 +1,9 @@
-"""``python -m training.evaluate``: forwards to ``crawler_gym.training.evaluate`` (see its docstring)."""
+"""``python -m training.evaluate``: the ``crawler-gym evaluate`` command (``crawler_gym.evaluation.cli``, see its
+docstring)."""
 
 import sys
 
-from crawler_gym.training.evaluate import main
+from crawler_gym.evaluation.cli import main
 
 if __name__ == "__main__":
     try:

@@ -5,10 +5,8 @@ perturbed world with its own best constant-speed height as the reference.
         [--heights 0.165,0.17,0.175] [--gaps 0.10:0.35:0.01] [--seeds 0,1] [--perturbations all] \\
         [--speeds 0.1:0.6:0.05] [--out results/robustness]
 
-A perturbation is a world: env constructor kwargs (the env's domain randomization ``randomization=``, fixed values
-as degenerate ranges; the scalar ``obs_noise``; or ``params=``) and optionally an actuation delay of whole control
-steps applied on the evaluation side (``crawler_gym.policies.DelayedActionPolicy``; the default suite uses the
-env's own ``latency_steps``). For every world:
+A perturbation is a world (``evaluation.worlds``: env kwargs and an optional evaluation-side action delay). For
+every world:
 
 - the policies meet every start gap of ``--gaps`` (a grid over the env's 0.10-0.35 m) at every ``--heights``
   value, once per ``--seeds`` entry (the seed drives the sensor noise and any randomization draws), at the
@@ -28,15 +26,41 @@ import json
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..physics import DEFAULT_PARAMS, CrawlerParams
-from .runner import DEFAULT_ENV_ID, NamedPolicy, Scenario, env_config, progress_bar, run_episodes
-from .sweeps import DEFAULT_GROUND_FRICTION, DEFAULT_STEP_FRICTION, table_row, write_csv
+from ..cli_args import ArgumentParser, parse_list, parse_range, positive_int
+from ..physics import DEFAULT_PARAMS
+from ..protocol import DEFAULT_ENV_ID, DEFAULT_NUM_ENVS, PAPER_GROUND_FRICTION, PAPER_STEP_FRICTION
+from .runner import GAP_GRID_SPEC, NamedPolicy, Scenario, env_config, load_policies, progress_bar, run_episodes
+from .sweeps import table_row, write_csv
+from .worlds import Perturbation, control_steps, default_suite, has_random_draws, scaled_params, select
+
+#: The name the training recipes import (``worlds.has_random_draws``).
+_has_random_draws = has_random_draws
+# The worlds live in .worlds; the suite's callers import their names from here too.
+__all__ = [
+    "DEFAULT_GAPS",
+    "DEFAULT_HEIGHTS",
+    "DEFAULT_SPEEDS",
+    "REFERENCE_BRACKET",
+    "REFERENCE_COLUMNS",
+    "REFERENCE_TOLERANCE",
+    "ROBUSTNESS_COLUMNS",
+    "Perturbation",
+    "build_parser",
+    "constant_speed_reference",
+    "control_steps",
+    "default_suite",
+    "format_table",
+    "has_random_draws",
+    "main",
+    "run_suite",
+    "scaled_params",
+    "select",
+]
 
 ROBUSTNESS_COLUMNS = (
     "perturbation",
@@ -52,129 +76,13 @@ ROBUSTNESS_COLUMNS = (
 )
 REFERENCE_COLUMNS = ("perturbation", "speed_m_s", "height_m", "episodes_per_height")
 DEFAULT_HEIGHTS = (0.165, 0.170, 0.175)
-DEFAULT_GAPS = "0.10:0.35:0.01"
+DEFAULT_GAPS = GAP_GRID_SPEC
 DEFAULT_SPEEDS = "0.1:0.6:0.05"
+#: The ``LO:HI:STEP`` form of ``--heights`` in its error message.
+HEIGHTS_RANGE_EXAMPLE = "0.165:0.175:0.005"
 #: Bracket of the constant-speed reference search [m] and its resolution.
 REFERENCE_BRACKET = (0.10, 0.25)
 REFERENCE_TOLERANCE = 0.0025
-
-
-# -------------------------------------------------------------------------------------------------- worlds
-@dataclass(frozen=True)
-class Perturbation:
-    """One perturbed world: env kwargs plus an evaluation-side action delay [control steps]."""
-
-    name: str
-    description: str
-    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
-    action_delay_steps: int = 0
-
-    def to_dict(self) -> dict[str, Any]:
-        kw = {}
-        for k, v in self.env_kwargs.items():
-            if isinstance(v, CrawlerParams):
-                v = _params_diff(v)
-            elif hasattr(v, "__dataclass_fields__"):
-                v = {f: getattr(v, f) for f in v.__dataclass_fields__}
-            kw[k] = v
-        return {"name": self.name, "description": self.description, "env_kwargs": kw,
-                "action_delay_steps": self.action_delay_steps}  # fmt: skip
-
-
-def _params_diff(p: CrawlerParams) -> dict[str, Any]:
-    """The fields of ``p`` that differ from ``DEFAULT_PARAMS`` (for the JSON record of a world)."""
-    out = {}
-    for group in ("geometry", "contact", "motor"):
-        a, b = getattr(p, group), getattr(DEFAULT_PARAMS, group)
-        for name in a.__dataclass_fields__:
-            if getattr(a, name) != getattr(b, name):
-                out[f"{group}.{name}"] = getattr(a, name)
-    return {"params": out}
-
-
-def scaled_params(base: CrawlerParams = DEFAULT_PARAMS, mass: float = 1.0, contact_k: float = 1.0,
-                  max_accel: float = 1.0) -> CrawlerParams:  # fmt: skip
-    """``base`` with its mass, contact stiffness k and motor max_accel multiplied (validated by the dataclasses)."""
-    return replace(
-        base,
-        geometry=replace(base.geometry, mass=base.geometry.mass * mass),
-        contact=replace(base.contact, k=base.contact.k * contact_k),
-        motor=replace(base.motor, max_accel=base.motor.max_accel * max_accel),
-    )
-
-
-def control_steps(seconds: float, env_id: str = DEFAULT_ENV_ID) -> int:
-    """A delay [s] in whole control steps of ``env_id`` (rounded)."""
-    return int(round(seconds / env_config(env_id).control_dt))
-
-
-def default_suite(env_id: str = DEFAULT_ENV_ID) -> list[Perturbation]:
-    """The worlds of issue 7, through the env's domain randomization (contract B, ``randomization=``):
-
-    - ``none``: the nominal world;
-    - fixed perturbations (the issue's table): sensor noise 0.01 / 0.03 (the scalar ``obs_noise``: that std in
-      each component's unit), max_accel x0.7, mass x0.8, contact k x2, a 60 ms actuation latency;
-    - each range of ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``) alone, drawn per episode: the sensor
-      noise, the latency (0-60 ms), max_accel x0.7-1.3, mass and inertia x0.8-1.2, contact k and b x0.5-2, the CG
-      offsets;
-    - ``all_together``: ``EVERYTHING_TOGETHER`` itself."""
-    from ..envs.randomization import EVERYTHING_TOGETHER as E
-
-    delay = control_steps(0.060, env_id)
-
-    def fixed(name: str, description: str, **rand: Any) -> Perturbation:
-        return Perturbation(name, description, {"randomization": rand})
-
-    return [
-        Perturbation("none", "nominal world"),
-        Perturbation("obs_noise_0.01", "sensor noise std 0.01 (each component's unit)", {"obs_noise": 0.01}),
-        Perturbation("obs_noise_0.03", "sensor noise std 0.03 (each component's unit)", {"obs_noise": 0.03}),
-        fixed("max_accel_x0.7", "motor max_accel x0.7", max_accel_scale=(0.7, 0.7)),
-        fixed("mass_x0.8", "mass x0.8 (inertia unchanged)", mass_scale=(0.8, 0.8)),
-        fixed("contact_k_x2", "contact stiffness k x2", contact_k_scale=(2.0, 2.0)),
-        fixed("latency_60ms", f"actuation latency {delay} control steps (60 ms)", latency_steps=(delay, delay)),
-        fixed("rand_sensor_noise", "EVERYTHING_TOGETHER's per-component sensor noise", obs_noise_std=E.obs_noise_std),
-        fixed(
-            "rand_latency",
-            f"latency {E.latency_steps[0]}-{E.latency_steps[1]} control steps",
-            latency_steps=E.latency_steps,
-        ),  # fmt: skip
-        fixed("rand_max_accel", "max_accel x{:g}-{:g}".format(*E.max_accel_scale), max_accel_scale=E.max_accel_scale),
-        fixed(
-            "rand_mass_inertia",
-            "mass and inertia x{:g}-{:g}".format(*E.mass_scale),
-            mass_scale=E.mass_scale,
-            inertia_scale=E.inertia_scale,
-        ),  # fmt: skip
-        fixed(
-            "rand_contact",
-            "contact k and b x{:g}-{:g}".format(*E.contact_k_scale),
-            contact_k_scale=E.contact_k_scale,
-            contact_b_scale=E.contact_b_scale,
-        ),  # fmt: skip
-        fixed(
-            "rand_cg",
-            "CG offset {:+g}..{:+g} m forward, {:+g}..{:+g} m up".format(*E.cg_forward_offset, *E.cg_up_offset),
-            cg_forward_offset=E.cg_forward_offset,
-            cg_up_offset=E.cg_up_offset,
-        ),  # fmt: skip
-        Perturbation(
-            "all_together", "CrawlerStepRandomized-v0's ranges (EVERYTHING_TOGETHER)", {"randomization": E}
-        ),  # fmt: skip
-    ]
-
-
-def select(suite: Sequence[Perturbation], names: str) -> list[Perturbation]:
-    """``all`` or a comma list of world names (one-line ``ValueError`` naming the unknown ones)."""
-    if names.strip() == "all":
-        return list(suite)
-    wanted = [n.strip() for n in names.split(",") if n.strip()]
-    known = {p.name: p for p in suite}
-    bad = [n for n in wanted if n not in known]
-    if bad or not wanted:
-        raise ValueError(f"--perturbations: unknown {', '.join(bad) or '(none given)'}; allowed: all or "
-                         f"{', '.join(known)}")  # fmt: skip
-    return [known[n] for n in wanted]
 
 
 # ---------------------------------------------------------------------------------------------- policies
@@ -190,17 +98,6 @@ class _SpeedPerScenario:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return self._batch.copy(), state
-
-
-def _has_random_draws(world: Perturbation) -> bool:
-    """Whether episodes of ``world`` differ between seeds for a policy that ignores its observations: a physics
-    or latency range that is not a single value (sensor noise and bias do not matter to such a policy)."""
-    from ..envs.randomization import DomainRandomization
-
-    rnd = DomainRandomization.coerce(world.env_kwargs.get("randomization"))
-    names = ("mass_scale", "inertia_scale", "contact_k_scale", "contact_b_scale", "max_accel_scale",
-             "max_speed_scale", "cg_forward_offset", "cg_up_offset", "latency_steps")  # fmt: skip
-    return any(getattr(rnd, n)[0] != getattr(rnd, n)[1] for n in names)
 
 
 def _delayed(policy: Any, steps: int) -> Any:
@@ -219,8 +116,16 @@ def _scenarios(heights: Sequence[float], gaps: np.ndarray, seeds: Sequence[int])
     return [(float(h), float(g), int(s)) for h in heights for s in seeds for g in gaps]
 
 
-def _run(policy, cells: list[tuple[float, float, int]], world: Perturbation, env_id: str, num_envs: int,
-         step_friction, ground_friction, bar) -> np.ndarray:  # fmt: skip
+def _run(
+    policy,
+    cells: list[tuple[float, float, int]],
+    world: Perturbation,
+    env_id: str,
+    num_envs: int,
+    step_friction,
+    ground_friction,
+    bar,
+) -> np.ndarray:
     """Success of ``policy`` on (height, gap, seed) cells in ``world``; one runner call per seed (the seed is the
     vector env's reset seed, so each seed's episodes get their own noise and draws)."""
     success = np.zeros(len(cells), dtype=bool)
@@ -231,8 +136,15 @@ def _run(policy, cells: list[tuple[float, float, int]], world: Perturbation, env
         pol = policy
         if isinstance(policy, _SpeedPerScenario):
             pol = _SpeedPerScenario(policy.actions[idx])
-        res = run_episodes(_delayed(pol, world.action_delay_steps), scen, num_envs=num_envs, env_id=env_id,
-                           env_kwargs=kwargs, seed=1_000_003 * seed, progress=bar)  # fmt: skip
+        res = run_episodes(
+            _delayed(pol, world.action_delay_steps),
+            scen,
+            num_envs=num_envs,
+            env_id=env_id,
+            env_kwargs=kwargs,
+            seed=1_000_003 * seed,
+            progress=bar,
+        )
         success[idx] = res["success"]
     return success
 
@@ -243,9 +155,9 @@ def constant_speed_reference(
     gaps: np.ndarray,
     seeds: Sequence[int],
     env_id: str = DEFAULT_ENV_ID,
-    num_envs: int = 256,
-    step_friction=DEFAULT_STEP_FRICTION,
-    ground_friction=DEFAULT_GROUND_FRICTION,
+    num_envs: int = DEFAULT_NUM_ENVS,
+    step_friction: tuple[float, float] = PAPER_STEP_FRICTION,
+    ground_friction: tuple[float, float] = PAPER_GROUND_FRICTION,
     bracket: tuple[float, float] = REFERENCE_BRACKET,
     tolerance: float = REFERENCE_TOLERANCE,
     bar: Any = None,
@@ -255,7 +167,7 @@ def constant_speed_reference(
     that is climbed). All speeds advance together, 3 heights each per round (the bracket shrinks 4-fold)."""
     cfg = env_config(env_id, world.env_kwargs)
     umax = cfg.params.motor.max_speed
-    if not _has_random_draws(world):
+    if not has_random_draws(world):
         # A constant command ignores the observations, and without randomization nothing else differs between
         # seeds: one seed gives the same episodes as all of them.
         seeds = list(seeds)[:1]
@@ -269,8 +181,9 @@ def constant_speed_reference(
         for i, row in zip(ids, hs, strict=True):
             cells += _scenarios(row, gaps, seeds)
             acts += [speeds[i] / umax] * (len(row) * n_cell)
-        ok = _run(_SpeedPerScenario(np.array(acts)), cells, world, env_id, num_envs, step_friction,
-                  ground_friction, bar)  # fmt: skip
+        ok = _run(
+            _SpeedPerScenario(np.array(acts)), cells, world, env_id, num_envs, step_friction, ground_friction, bar
+        )
         return ok.reshape(len(ids), hs.shape[1], n_cell).mean(axis=2)
 
     every = np.arange(len(speeds))
@@ -307,9 +220,9 @@ def run_suite(
     seeds: Sequence[int],
     speeds: np.ndarray | None,
     env_id: str = DEFAULT_ENV_ID,
-    num_envs: int = 256,
-    step_friction=DEFAULT_STEP_FRICTION,
-    ground_friction=DEFAULT_GROUND_FRICTION,
+    num_envs: int = DEFAULT_NUM_ENVS,
+    step_friction: tuple[float, float] = PAPER_STEP_FRICTION,
+    ground_friction: tuple[float, float] = PAPER_GROUND_FRICTION,
     tolerance: float = REFERENCE_TOLERANCE,
     progress: bool = False,
     log=print,
@@ -323,10 +236,20 @@ def run_suite(
         ref_h, ref_v = None, None
         if speeds is not None:
             with progress_bar(None, f"{world.name}: constant-speed reference", progress) as bar:
-                per_speed = constant_speed_reference(world, speeds, gaps, seeds, env_id, num_envs, step_friction,
-                                                     ground_friction, tolerance=tolerance, bar=bar)  # fmt: skip
+                per_speed = constant_speed_reference(
+                    world,
+                    speeds,
+                    gaps,
+                    seeds,
+                    env_id,
+                    num_envs,
+                    step_friction,
+                    ground_friction,
+                    tolerance=tolerance,
+                    bar=bar,
+                )
             for v, h in per_speed.items():
-                n_ref = len(gaps) * (len(seeds) if _has_random_draws(world) else 1)
+                n_ref = len(gaps) * (len(seeds) if has_random_draws(world) else 1)
                 refs.append({"perturbation": world.name, "speed_m_s": v, "height_m": h, "episodes_per_height": n_ref})
             climbed = {v: h for v, h in per_speed.items() if h is not None}
             if climbed:
@@ -341,42 +264,50 @@ def run_suite(
                     rows.append(row)
         cells_txt = ", ".join(
             f"{r['policy']} {r['step_height_m'] * 1e3:.1f} mm {100 * r['success_rate']:.0f} %"
-            for r in rows if r["perturbation"] == world.name
-        )  # fmt: skip
+            for r in rows
+            if r["perturbation"] == world.name
+        )
         ref_txt = f"{ref_h * 1e3:.1f} mm at {ref_v:g} m/s" if ref_h is not None else "none climbs"
         log(f"  {world.name}: {cells_txt}; constant-speed reference {ref_txt} ({time.perf_counter() - t0:.0f} s)")
     return rows, refs
 
 
 # ---------------------------------------------------------------------------------------------------- CLI
-def _parse_list(spec: str, option: str, cast=float) -> list:
-    try:
-        values = [cast(v) for v in str(spec).split(",") if v.strip()]
-    except ValueError:
-        raise ValueError(f"{option} must be a comma list, got {spec!r}") from None
-    if not values:
-        raise ValueError(f"{option} must not be empty")
-    return values
-
-
-def build_parser():
-    from ..cli_args import ArgumentParser, positive_int
-
+def build_parser() -> ArgumentParser:
+    """The parser of ``crawler-gym evaluate robustness``."""
     ap = ArgumentParser(prog="crawler-gym evaluate robustness", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--policy", action="append", dest="policies", metavar="baseline|PATH",
-                    help="'baseline' (constant 0.12 m/s) or an SB3 model zip; repeatable (default: the shipped "
-                    "policy)")  # fmt: skip
-    ap.add_argument("--heights", default=",".join(f"{h:g}" for h in DEFAULT_HEIGHTS), metavar="H1,H2,...|LO:HI:STEP",
-                    help="step heights [m] of the policy cells")  # fmt: skip
+    ap.add_argument(
+        "--policy",
+        action="append",
+        dest="policies",
+        metavar="baseline|PATH",
+        help="'baseline' (constant 0.12 m/s) or an SB3 model zip; repeatable (default: the shipped policy)",
+    )
+    ap.add_argument(
+        "--heights",
+        default=",".join(f"{h:g}" for h in DEFAULT_HEIGHTS),
+        metavar="H1,H2,...|LO:HI:STEP",
+        help="step heights [m] of the policy cells",
+    )
     ap.add_argument("--gaps", default=DEFAULT_GAPS, metavar="LO:HI:STEP", help="start-gap grid [m]")
     ap.add_argument("--seeds", default="0,1", metavar="S1,S2,...", help="seeds (sensor noise, draws) per gap")
-    ap.add_argument("--perturbations", default="all", metavar="all|NAME,...",
-                    help=f"worlds to evaluate: {', '.join(p.name for p in default_suite())}")  # fmt: skip
-    ap.add_argument("--speeds", default=DEFAULT_SPEEDS, metavar="LO:HI:STEP",
-                    help="constant belt speeds [m/s] of the reference search")  # fmt: skip
+    ap.add_argument(
+        "--perturbations",
+        default="all",
+        metavar="all|NAME,...",
+        help=f"worlds to evaluate: {', '.join(p.name for p in default_suite())}",
+    )
+    ap.add_argument(
+        "--speeds",
+        default=DEFAULT_SPEEDS,
+        metavar="LO:HI:STEP",
+        help="constant belt speeds [m/s] of the reference search",
+    )
     ap.add_argument("--tolerance", type=float, default=REFERENCE_TOLERANCE, help="reference height resolution [m]")
     ap.add_argument("--no-reference", action="store_true", help="skip the constant-speed reference search")
-    ap.add_argument("--num-envs", type=positive_int("--num-envs"), default=256, help="crawlers simulated at once")
+    ap.add_argument(
+        "--num-envs", type=positive_int("--num-envs"), default=DEFAULT_NUM_ENVS, help="crawlers simulated at once"
+    )
     ap.add_argument("--out", default="results/robustness", help="output folder")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars (tqdm) on stderr")
     return ap
@@ -387,28 +318,26 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     from ..envs.crawler_step import START_GAP_LIMITS, STEP_HEIGHT_LIMITS
     from ..policies import shipped_model
-    from ..training.evaluate import parse_range
     from .plots import plot_robustness
-    from .runner import load_policies
 
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         if ":" in args.heights:
-            heights = parse_range(args.heights, "--heights", STEP_HEIGHT_LIMITS).tolist()
+            heights = parse_range(args.heights, "--heights", STEP_HEIGHT_LIMITS, example=HEIGHTS_RANGE_EXAMPLE).tolist()
         else:
-            heights = _parse_list(args.heights, "--heights")
+            heights = parse_list(args.heights, "--heights")
             lo, hi = STEP_HEIGHT_LIMITS
             if not all(math.isfinite(h) and lo < h <= hi for h in heights):
                 raise ValueError(f"--heights must be within ({lo:g}, {hi:g}] m, got {args.heights}")
-        gaps = parse_range(args.gaps, "--gaps", START_GAP_LIMITS, low_open=False)
-        seeds = _parse_list(args.seeds, "--seeds", int)
+        gaps = parse_range(args.gaps, "--gaps", START_GAP_LIMITS, low_open=False, example=DEFAULT_GAPS)
+        seeds = parse_list(args.seeds, "--seeds", int)
         if len(set(seeds)) != len(seeds) or min(seeds) < 0:
             raise ValueError(f"--seeds must be distinct ints >= 0, got {args.seeds}")
         speeds = None
         if not args.no_reference:
             umax = DEFAULT_PARAMS.motor.max_speed
-            speeds = parse_range(args.speeds, "--speeds", (0.0, umax), low_open=True)
+            speeds = parse_range(args.speeds, "--speeds", (0.0, umax), low_open=True, example=DEFAULT_SPEEDS)
         if not 1e-5 <= args.tolerance <= 0.05:
             raise ValueError(f"--tolerance must be in [1e-05, 0.05] m, got {args.tolerance}")
         worlds = select(default_suite(), args.perturbations)
@@ -427,8 +356,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"robustness: {len(worlds)} worlds x {len(policies)} policies x {len(heights)} heights x {len(gaps)} gaps "
         f"x {len(seeds)} seeds" + ("" if speeds is None else f"; reference over {len(speeds)} constant speeds")
     )
-    rows, refs = run_suite(policies, worlds, heights, gaps, seeds, speeds, num_envs=args.num_envs,
-                           tolerance=args.tolerance, progress=not args.no_progress)  # fmt: skip
+    rows, refs = run_suite(
+        policies,
+        worlds,
+        heights,
+        gaps,
+        seeds,
+        speeds,
+        num_envs=args.num_envs,
+        tolerance=args.tolerance,
+        progress=not args.no_progress,
+    )
     write_csv(out / "robustness.csv", rows, ROBUSTNESS_COLUMNS)
     write_csv(out / "reference.csv", refs, REFERENCE_COLUMNS)
     plot_robustness(
@@ -438,15 +376,21 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     summary = {
         "crawler_gym_version": crawler_gym.__version__,
-        "settings": {"heights_m": heights, "gaps_m": gaps.tolist(), "seeds": seeds,
-                     "speeds_m_s": None if speeds is None else speeds.tolist(), "tolerance_m": args.tolerance,
-                     "step_friction": DEFAULT_STEP_FRICTION, "ground_friction": DEFAULT_GROUND_FRICTION,
-                     "policies": {p.label: p.source for p in policies}},
+        "settings": {
+            "heights_m": heights,
+            "gaps_m": gaps.tolist(),
+            "seeds": seeds,
+            "speeds_m_s": None if speeds is None else speeds.tolist(),
+            "tolerance_m": args.tolerance,
+            "step_friction": PAPER_STEP_FRICTION,
+            "ground_friction": PAPER_GROUND_FRICTION,
+            "policies": {p.label: p.source for p in policies},
+        },
         "worlds": [w.to_dict() for w in worlds],
         "table": [{k: r[k] for k in ROBUSTNESS_COLUMNS} for r in rows],
         "reference": refs,
         "wall_time_s": time.perf_counter() - t0,
-    }  # fmt: skip
+    }
     (out / "robustness.json").write_text(json.dumps(summary, indent=2))
     print(format_table(rows))
     print(f"written to {out}/ in {summary['wall_time_s']:.0f} s")
@@ -465,8 +409,11 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
         cells = []
         for p, h in cols:
             r = by.get((w, p, h))
-            cells.append("" if r is None else f"{100 * r['success_rate']:.0f} % ({100 * r['ci_low']:.0f}-"
-                         f"{100 * r['ci_high']:.0f})")  # fmt: skip
+            cells.append(
+                ""
+                if r is None
+                else f"{100 * r['success_rate']:.0f} % ({100 * r['ci_low']:.0f}-{100 * r['ci_high']:.0f})"
+            )
         any_row = next(r for r in rows if r["perturbation"] == w)
         rh, rv = any_row.get("reference_height_m"), any_row.get("reference_speed_m_s")
         cells.append("-" if rh is None else f"{rh * 1e3:.1f} mm at {rv:g} m/s")

@@ -16,8 +16,13 @@ from typing import Any
 
 import numpy as np
 
-#: The env the evaluation uses unless told otherwise.
-DEFAULT_ENV_ID = "CrawlerStep-v0"
+from ..cli_args import range_spec
+from ..protocol import DEFAULT_ENV_ID, DEFAULT_NUM_ENVS, GAP_GRID, GAP_GRID_STEP
+
+# DEFAULT_ENV_ID is also imported from here by other layers (its home is crawler_gym.protocol).
+
+#: The protocol's start-gap grid (``protocol.GAP_GRID``) as the ``LO:HI:STEP`` spec the commands take.
+GAP_GRID_SPEC = range_spec(float(GAP_GRID[0]), float(GAP_GRID[-1]), GAP_GRID_STEP)
 #: Columns of the time series ``run_episodes(..., record=i)`` returns (state after each control step).
 TRACE_KEYS = ("time_s", "belt_command_m_s", "belt_speed_m_s", "pitch_deg", "cg_x_m", "cg_z_m", "step_distance_m")
 #: Outcomes of an episode, in the order they are checked (success wins over a simultaneous failure flag).
@@ -125,8 +130,9 @@ def progress_bar(total: int | None, desc: str, enabled: bool = True, unit: str =
         try:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, mininterval=0.5, dynamic_ncols=True,
-                       leave=False)  # fmt: skip
+            bar = tqdm(
+                total=total, desc=desc, unit=unit, file=sys.stderr, mininterval=0.5, dynamic_ncols=True, leave=False
+            )
         except ImportError:
             bar = _NoBar()
     try:
@@ -148,7 +154,7 @@ def _outcome(fi: Mapping[str, Any], j: int) -> str:
 def run_episodes(
     policy: Any,
     scenarios: Sequence[Scenario],
-    num_envs: int = 256,
+    num_envs: int = DEFAULT_NUM_ENVS,
     record: int | None = None,
     env_id: str = DEFAULT_ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
@@ -201,7 +207,7 @@ def run_episodes(
             opts = [scenarios[i].options() for i in ids] + [scenarios[ids[-1]].options()] * (batch - k)
             obs, reset_info = env.reset(seed=int(seed) + b * batch, options=opts)
             for key in (name for name in reset_info if draws and name.startswith("rand_")):
-                drawn.setdefault(key[len("rand_"):], np.full(n, np.nan))[ids] = np.asarray(reset_info[key], float)[:k]
+                drawn.setdefault(key[len("rand_") :], np.full(n, np.nan))[ids] = np.asarray(reset_info[key], float)[:k]
             active = np.zeros(batch, dtype=bool)
             active[:k] = True
             t = 0

@@ -1,6 +1,6 @@
 """Multi-seed evidence: evaluate the runs of one or more recipes (one training run per seed) on the start-gap grid,
 aggregate over seeds with the interquartile mean and its 95 % stratified bootstrap interval (rliable's
-definitions, ``statistics.iqm_interval``), and draw the learning curves.
+definitions, as statistics.iqm_interval computes them), and draw the learning curves.
 
     crawler-gym evaluate seeds --group ppo=runs/ppo_s0,runs/ppo_s1,... [--group tqc=runs/tqc_s0,...] \\
         [--heights 0.165:0.20:0.005] [--success-heights 0.18,0.185,0.19] [--gaps 0.10:0.35:0.01] \\
@@ -28,12 +28,16 @@ from typing import Any
 
 import numpy as np
 
-from .runner import DEFAULT_ENV_ID, Scenario, load_policies, progress_bar, run_episodes
-from .statistics import fit_height_50, iqm_interval
-from .sweeps import DEFAULT_GROUND_FRICTION, DEFAULT_STEP_FRICTION, write_csv
+from ..cli_args import ArgumentParser, parse_range, positive_int
+from ..protocol import DEFAULT_ENV_ID, DEFAULT_NUM_ENVS, PAPER_GROUND_FRICTION, PAPER_STEP_FRICTION
+from .runner import GAP_GRID_SPEC, Scenario, load_policies, progress_bar, run_episodes
+from .statistics import BOOTSTRAP_REPS, fit_height_50, iqm_interval
+from .sweeps import write_csv
 
 SEED_COLUMNS = ("group", "run", "metric", "value")
 AGGREGATE_COLUMNS = ("group", "metric", "runs", "runs_used", "iqm", "ci_low", "ci_high")
+#: Step heights [m] of the 50 %-height fit (``LO:HI:STEP``) and those whose success is reported.
+DEFAULT_HEIGHTS = "0.165:0.20:0.005"
 DEFAULT_SUCCESS_HEIGHTS = (0.180, 0.185, 0.190)
 
 
@@ -75,13 +79,13 @@ def evaluate_run(
     gaps: np.ndarray,
     success_heights: Sequence[float],
     env_id: str = DEFAULT_ENV_ID,
-    num_envs: int = 256,
+    num_envs: int = DEFAULT_NUM_ENVS,
     bar: Any = None,
 ) -> dict[str, Any]:
     """Metrics of one policy on the gap grid: ``height_50_m`` (logistic fit, None if not bracketed) with its fit,
     ``success_<mm>`` per success height, and the per-height success rates."""
     hs = sorted({round(float(h), 9) for h in (*heights, *success_heights)})
-    scen = [Scenario(h, DEFAULT_STEP_FRICTION, DEFAULT_GROUND_FRICTION, float(g)) for h in hs for g in gaps]
+    scen = [Scenario(h, PAPER_STEP_FRICTION, PAPER_GROUND_FRICTION, float(g)) for h in hs for g in gaps]
     res = run_episodes(policy, scen, num_envs=num_envs, env_id=env_id, progress=bar)
     ok = res["success"].reshape(len(hs), len(gaps))
     fit = fit_height_50(np.repeat(hs, len(gaps)), res["success"])
@@ -93,7 +97,7 @@ def evaluate_run(
     return out
 
 
-def aggregate(values: Sequence[float | None], reps: int = 50_000, seed: int = 0) -> dict[str, Any]:
+def aggregate(values: Sequence[float | None], reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict[str, Any]:
     """IQM and 95 % stratified bootstrap interval over the runs that have a value (one task)."""
     v = np.array([x for x in values if x is not None], dtype=float)
     if len(v) == 0:
@@ -114,19 +118,30 @@ def _parse_groups(specs: Sequence[str]) -> dict[str, list[str]]:
     return groups
 
 
-def build_parser():
-    from ..cli_args import ArgumentParser, positive_int
-
+def build_parser() -> ArgumentParser:
+    """The parser of ``crawler-gym evaluate seeds``."""
     ap = ArgumentParser(prog="crawler-gym evaluate seeds", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--group", action="append", required=True, metavar="NAME=RUN[,RUN...]",
-                    help="a recipe and its runs (run folders or model zips, one per seed); repeatable")  # fmt: skip
-    ap.add_argument("--heights", default="0.165:0.20:0.005", metavar="LO:HI:STEP",
-                    help="step heights [m] of the 50 %%-height fit")  # fmt: skip
-    ap.add_argument("--success-heights", default=",".join(f"{h:g}" for h in DEFAULT_SUCCESS_HEIGHTS),
-                    metavar="H1,H2,...", help="step heights [m] whose success is reported")  # fmt: skip
-    ap.add_argument("--gaps", default="0.10:0.35:0.01", metavar="LO:HI:STEP", help="start-gap grid [m]")
-    ap.add_argument("--reps", type=positive_int("--reps"), default=50_000, help="bootstrap replicates")
-    ap.add_argument("--num-envs", type=positive_int("--num-envs"), default=256, help="crawlers simulated at once")
+    ap.add_argument(
+        "--group",
+        action="append",
+        required=True,
+        metavar="NAME=RUN[,RUN...]",
+        help="a recipe and its runs (run folders or model zips, one per seed); repeatable",
+    )
+    ap.add_argument(
+        "--heights", default=DEFAULT_HEIGHTS, metavar="LO:HI:STEP", help="step heights [m] of the 50 %%-height fit"
+    )
+    ap.add_argument(
+        "--success-heights",
+        default=",".join(f"{h:g}" for h in DEFAULT_SUCCESS_HEIGHTS),
+        metavar="H1,H2,...",
+        help="step heights [m] whose success is reported",
+    )
+    ap.add_argument("--gaps", default=GAP_GRID_SPEC, metavar="LO:HI:STEP", help="start-gap grid [m]")
+    ap.add_argument("--reps", type=positive_int("--reps"), default=BOOTSTRAP_REPS, help="bootstrap replicates")
+    ap.add_argument(
+        "--num-envs", type=positive_int("--num-envs"), default=DEFAULT_NUM_ENVS, help="crawlers simulated at once"
+    )
     ap.add_argument("--out", default="results/seeds", help="output folder")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars (tqdm) on stderr")
     return ap
@@ -136,14 +151,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     import crawler_gym
 
     from ..envs.crawler_step import START_GAP_LIMITS, STEP_HEIGHT_LIMITS
-    from ..training.evaluate import parse_range
     from .plots import plot_learning_curves
 
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         groups = _parse_groups(args.group)
-        heights = parse_range(args.heights, "--heights", STEP_HEIGHT_LIMITS).tolist()
+        heights = parse_range(args.heights, "--heights", STEP_HEIGHT_LIMITS, example=DEFAULT_HEIGHTS).tolist()
         try:
             success_heights = [float(h) for h in args.success_heights.split(",") if h.strip()]
         except ValueError:
@@ -153,7 +167,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         lo, hi = STEP_HEIGHT_LIMITS
         if not success_heights or not all(lo < h <= hi for h in success_heights):
             raise ValueError(f"--success-heights must be within ({lo:g}, {hi:g}] m, got {args.success_heights}")
-        gaps = parse_range(args.gaps, "--gaps", START_GAP_LIMITS, low_open=False)
+        gaps = parse_range(args.gaps, "--gaps", START_GAP_LIMITS, low_open=False, example=GAP_GRID_SPEC)
         loaded = {name: load_policies(runs) for name, runs in groups.items()}
     except (ValueError, OSError) as exc:
         ap.error(str(exc))
@@ -177,31 +191,45 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             curves[name].append(learning_curve(folder))
             h50 = m["height_50"]
             h50_txt = f"{h50['height_50_m'] * 1e3:.1f} mm" if m["height_50_m"] is not None else "not bracketed"
-            print(f"  {name} {run}: 50 % height {h50_txt}, "
-                  + ", ".join(f"{k} {100 * v:.0f} %" for k, v in m.items() if k.startswith("success_") and
-                              k != "success_by_height"))  # fmt: skip
-        metrics = [k for k in per_run[name][groups[name][0]] if k == "height_50_m" or
-                   (k.startswith("success_") and k != "success_by_height")]  # fmt: skip
+            print(
+                f"  {name} {run}: 50 % height {h50_txt}, "
+                + ", ".join(
+                    f"{k} {100 * v:.0f} %"
+                    for k, v in m.items()
+                    if k.startswith("success_") and k != "success_by_height"
+                )
+            )
+        metrics = [
+            k
+            for k in per_run[name][groups[name][0]]
+            if k == "height_50_m" or (k.startswith("success_") and k != "success_by_height")
+        ]
         for key in metrics:
             a = aggregate([per_run[name][r][key] for r in groups[name]], reps=args.reps)
             agg_rows.append({"group": name, "metric": key, **a})
             if a["iqm"] is not None:
                 scale, unit = (1e3, " mm") if key == "height_50_m" else (100, " %")
-                print(f"{name} {key}: IQM {a['iqm'] * scale:.1f}{unit} (95 % CI {a['ci_low'] * scale:.1f}-"
-                      f"{a['ci_high'] * scale:.1f}{unit}) over {a['runs_used']} of {a['runs']} runs")  # fmt: skip
+                print(
+                    f"{name} {key}: IQM {a['iqm'] * scale:.1f}{unit} (95 % CI {a['ci_low'] * scale:.1f}-"
+                    f"{a['ci_high'] * scale:.1f}{unit}) over {a['runs_used']} of {a['runs']} runs"
+                )
     write_csv(out / "seeds.csv", seed_rows, SEED_COLUMNS)
     write_csv(out / "aggregate.csv", agg_rows, AGGREGATE_COLUMNS)
     if any(len(c["env_steps"]) for cs in curves.values() for c in cs):
         plot_learning_curves(curves, out / "learning_curves.png")
     summary = {
         "crawler_gym_version": crawler_gym.__version__,
-        "settings": {"heights_m": heights, "success_heights_m": success_heights, "gaps_m": gaps.tolist(),
-                     "bootstrap_reps": args.reps, "statistic": "IQM over runs, 95 % stratified bootstrap "
-                     "percentile interval (rliable)"},
+        "settings": {
+            "heights_m": heights,
+            "success_heights_m": success_heights,
+            "gaps_m": gaps.tolist(),
+            "bootstrap_reps": args.reps,
+            "statistic": "IQM over runs, 95 % stratified bootstrap percentile interval (rliable)",
+        },
         "runs": per_run,
         "aggregate": agg_rows,
         "wall_time_s": time.perf_counter() - t0,
-    }  # fmt: skip
+    }
     (out / "seeds.json").write_text(json.dumps(summary, indent=2, default=float))
     print(f"written to {out}/ in {summary['wall_time_s']:.0f} s")
     return summary

@@ -30,6 +30,8 @@ import numpy as np
 Z95 = 1.959963984540054
 #: 95 % quantile of the chi-square distribution with one degree of freedom (= Z95 ** 2).
 CHI2_1_95 = Z95 * Z95
+#: Bootstrap replicates of an IQM interval (rliable's ``get_interval_estimates`` default).
+BOOTSTRAP_REPS = 50_000
 
 
 # ------------------------------------------------------------------------------------------------- binomial
@@ -275,7 +277,7 @@ def _iqm_rows(samples: np.ndarray) -> np.ndarray:
 
 def stratified_bootstrap(
     scores: np.ndarray,
-    reps: int = 50_000,
+    reps: int = BOOTSTRAP_REPS,
     seed: int | None = 0,
     chunk: int = 5_000,
 ) -> np.ndarray:
@@ -303,7 +305,7 @@ def stratified_bootstrap(
 
 
 def iqm_interval(
-    scores: np.ndarray, reps: int = 50_000, level: float = 0.95, seed: int | None = 0
+    scores: np.ndarray, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int | None = 0
 ) -> tuple[float, float, float]:
     """(IQM, low, high): the IQM of ``scores`` (runs, tasks) and its percentile interval at ``level`` from
     ``stratified_bootstrap`` (rliable's ``get_interval_estimates`` defaults: 50,000 replicates, 95 %)."""

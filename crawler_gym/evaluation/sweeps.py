@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..physics.parameters import CONCRETE, PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT, TILE
+from ..physics.parameters import PAPER_FAILED_HEIGHT, PAPER_STATIC_LIMIT
+from ..protocol import PAPER_GROUND_FRICTION, PAPER_STEP_FRICTION
 from .runner import (
     DEFAULT_ENV_ID,
     TRACE_KEYS,
@@ -43,9 +44,10 @@ FRICTION_COLUMNS = (
 )
 EPISODE_COLUMNS = ("policy", "step_height_m", "step_mu_s", "step_mu_d", "start_gap_m", "success", "outcome", "steps")
 PROFILE_COLUMNS = ("policy", "step_height_m", "start_gap_m", *TRACE_KEYS)
-#: The paper's concrete step on plastic tile (Table 2), as (mu_s, mu_d).
-DEFAULT_STEP_FRICTION = (CONCRETE.mu_s, CONCRETE.mu_d)
-DEFAULT_GROUND_FRICTION = (TILE.mu_s, TILE.mu_d)
+#: The paper's concrete step on plastic tile (Table 2), as (mu_s, mu_d): the protocol's, under the names the
+#: evaluation has always exported.
+DEFAULT_STEP_FRICTION = PAPER_STEP_FRICTION
+DEFAULT_GROUND_FRICTION = PAPER_GROUND_FRICTION
 
 
 def table_row(label: str, key: str, value: float, succ: np.ndarray, extra: dict | None = None) -> dict[str, Any]:
@@ -88,8 +90,7 @@ def height_sweep(
     for pol in policies:
         t0 = time.perf_counter()
         with progress_bar(len(scen), f"{pol.label}: height sweep", progress) as bar:
-            res = run_episodes(pol.policy, scen, num_envs=num_envs, env_id=env_id, env_kwargs=env_kwargs,
-                               progress=bar)  # fmt: skip
+            res = run_episodes(pol.policy, scen, num_envs=num_envs, env_id=env_id, env_kwargs=env_kwargs, progress=bar)
         for j, h in enumerate(heights):
             sl = slice(j * episodes, (j + 1) * episodes)
             rows.append(table_row(pol.label, "step_height_m", float(h), res["success"][sl]))
@@ -136,8 +137,7 @@ def friction_sweep(
     rows = []
     for pol in policies:
         with progress_bar(len(scen), f"{pol.label}: friction sweep", progress) as bar:
-            res = run_episodes(pol.policy, scen, num_envs=num_envs, env_id=env_id, env_kwargs=env_kwargs,
-                               progress=bar)  # fmt: skip
+            res = run_episodes(pol.policy, scen, num_envs=num_envs, env_id=env_id, env_kwargs=env_kwargs, progress=bar)
         for j, m in enumerate(mu_d):
             sl = slice(j * episodes, (j + 1) * episodes)
             rows.append(
@@ -240,8 +240,9 @@ def write_csv(path: Path, rows: Sequence[dict], columns: Sequence[str]) -> None:
     os.replace(tmp, path)
 
 
-def format_table(rows: Sequence[dict], labels: Sequence[str], key: str, header: str, scale: float = 1.0,
-                 fmt: str = "9.1f") -> str:  # fmt: skip
+def format_table(
+    rows: Sequence[dict], labels: Sequence[str], key: str, header: str, scale: float = 1.0, fmt: str = "9.1f"
+) -> str:
     """A printable table: one line per value of ``key`` (scaled), one column per policy (rate and successes)."""
     values = sorted({r[key] for r in rows})
     by = {(r["policy"], r[key]): r for r in rows}

@@ -1,4 +1,4 @@
-"""Terrain sweeps: success vs stair rise (``CrawlerStairs-v0``) and vs course difficulty (``CrawlerTerrain-v0``),
+"""Terrain sweeps: success vs stair rise (CrawlerStairs-v0) and vs course difficulty (CrawlerTerrain-v0),
 constant-speed baselines beside policies, CSV + PNG.
 
     python -m crawler_gym.evaluation.terrain_sweeps --env stairs --policy constant:0.12 --policy constant:0.45 \\
@@ -19,7 +19,6 @@ same name. Policies: ``baseline`` (the paper's 0.12 m/s), ``constant:<speed m/s>
 
 from __future__ import annotations
 
-import argparse
 import csv
 import sys
 from collections.abc import Sequence
@@ -31,18 +30,44 @@ import numpy as np
 
 import crawler_gym  # noqa: F401  (registers the ids)
 
+from ..cli_args import ArgumentParser
 from .runner import OUTCOMES, NamedPolicy, load_policies
 from .statistics import wilson_interval
 
 #: Sweep of each env: id, the swept reset option, its CSV column, the default grid, file stem, plot label.
 SWEEPS = {
-    "stairs": ("CrawlerStairs-v0", "rise", "rise_m", (0.10, 0.12, 0.14, 0.16, 0.18, 0.20), "success_vs_rise",
-               "stair rise [m]"),
-    "course": ("CrawlerTerrain-v0", "difficulty", "difficulty", (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
-               "success_vs_difficulty", "course difficulty"),
-}  # fmt: skip
-SWEEP_COLUMNS = ("policy", "value", "episodes", "successes", "success_rate", "ci_low", "ci_high", "tipped",
-                 "backed_off", "diverged", "time_limit")  # fmt: skip
+    "stairs": (
+        "CrawlerStairs-v0",
+        "rise",
+        "rise_m",
+        (0.10, 0.12, 0.14, 0.16, 0.18, 0.20),
+        "success_vs_rise",
+        "stair rise [m]",
+    ),
+    "course": (
+        "CrawlerTerrain-v0",
+        "difficulty",
+        "difficulty",
+        (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
+        "success_vs_difficulty",
+        "course difficulty",
+    ),
+}
+#: Episodes per grid value and policy of a terrain sweep (its own count, not the step protocol's DEFAULT_EPISODES).
+TERRAIN_EPISODES = 50
+SWEEP_COLUMNS = (
+    "policy",
+    "value",
+    "episodes",
+    "successes",
+    "success_rate",
+    "ci_low",
+    "ci_high",
+    "tipped",
+    "backed_off",
+    "diverged",
+    "time_limit",
+)
 
 
 def parse_policies(specs: Sequence[str]) -> list[NamedPolicy]:
@@ -63,8 +88,14 @@ def parse_policies(specs: Sequence[str]) -> list[NamedPolicy]:
     return out
 
 
-def run_sweep(kind: str, policy: Any, values: Sequence[float], episodes: int, seed: int = 0,
-              env_kwargs: dict[str, Any] | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def run_sweep(
+    kind: str,
+    policy: Any,
+    values: Sequence[float],
+    episodes: int,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
     """Outcome counts of ``episodes`` episodes per swept value for ``policy`` (one vector env for all)."""
     if kind not in SWEEPS:
         raise ValueError(f"kind must be one of {sorted(SWEEPS)}, got {kind!r}")
@@ -105,8 +136,14 @@ def run_sweep(kind: str, policy: Any, values: Sequence[float], episodes: int, se
         got = outcome[a * episodes : (a + 1) * episodes]
         k = int((got == "success").sum())
         ci = wilson_interval(k, episodes)
-        row = {"value": v, "episodes": episodes, "successes": k, "success_rate": k / episodes, "ci_low": ci[0],
-               "ci_high": ci[1]}  # fmt: skip
+        row = {
+            "value": v,
+            "episodes": episodes,
+            "successes": k,
+            "success_rate": k / episodes,
+            "ci_low": ci[0],
+            "ci_high": ci[1],
+        }
         row.update({name: int((got == name).sum()) for name in OUTCOMES[1:]})
         rows.append(row)
     return rows
@@ -137,8 +174,9 @@ def plot_sweep(rows: Sequence[dict[str, Any]], path: Path, xlabel: str, title: s
         sel = [r for r in rows if r["policy"] == name]
         x = np.array([r["value"] for r in sel])
         y = np.array([r["success_rate"] for r in sel])
-        err = np.array([[r["success_rate"] - r["ci_low"] for r in sel],
-                        [r["ci_high"] - r["success_rate"] for r in sel]])  # fmt: skip
+        err = np.array(
+            [[r["success_rate"] - r["ci_low"] for r in sel], [r["ci_high"] - r["success_rate"] for r in sel]]
+        )
         ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=name)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("success rate (95 % Wilson CI)")
@@ -154,9 +192,15 @@ def plot_sweep(rows: Sequence[dict[str, Any]], path: Path, xlabel: str, title: s
     return path
 
 
-def sweep(kind: str, policies: Sequence[NamedPolicy], out: str | Path, values: Sequence[float] | None = None,
-          episodes: int = 50, seed: int = 0,
-          env_kwargs: dict[str, Any] | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def sweep(
+    kind: str,
+    policies: Sequence[NamedPolicy],
+    out: str | Path,
+    values: Sequence[float] | None = None,
+    episodes: int = TERRAIN_EPISODES,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
     """Run every policy over the grid; write the CSV and the PNG into ``out``; return the rows."""
     env_id, _option, col, grid, stem, label = SWEEPS[kind]
     values = grid if values is None else values
@@ -173,25 +217,27 @@ def sweep(kind: str, policies: Sequence[NamedPolicy], out: str | Path, values: S
 def format_table(rows: Sequence[dict[str, Any]], value_name: str) -> str:
     lines = [f"{'policy':24s} {value_name:>10s} {'success':>9s} {'95% CI':>15s}  tipped backed time_limit"]
     for r in rows:
-        lines.append(f"{r['policy']:24s} {r['value']:10.3g} {r['successes']:4d}/{r['episodes']:<4d} "
-                     f"[{r['ci_low']:.2f}, {r['ci_high']:.2f}]  {r['tipped']:6d} {r['backed_off']:6d} "
-                     f"{r['time_limit']:10d}")  # fmt: skip
+        lines.append(
+            f"{r['policy']:24s} {r['value']:10.3g} {r['successes']:4d}/{r['episodes']:<4d} "
+            f"[{r['ci_low']:.2f}, {r['ci_high']:.2f}]  {r['tipped']:6d} {r['backed_off']:6d} "
+            f"{r['time_limit']:10d}"
+        )
     return "\n".join(lines)
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="python -m crawler_gym.evaluation.terrain_sweeps", description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    """The parser of ``python -m crawler_gym.evaluation.terrain_sweeps``."""
+    ap = ArgumentParser(prog="python -m crawler_gym.evaluation.terrain_sweeps", description=__doc__.split("\n\n")[0])
     ap.add_argument("--env", choices=sorted(SWEEPS), required=True, help="stairs (success vs rise) or course")
-    ap.add_argument("--policy", action="append", default=None,
-                    help="baseline, constant:<m/s> or an SB3 model (repeatable; default constant:0.12 and 0.45)")
-    ap.add_argument("--episodes", type=int, default=50, help="episodes per grid value and policy")
+    ap.add_argument(
+        "--policy",
+        action="append",
+        default=None,
+        help="baseline, constant:<m/s> or an SB3 model (repeatable; default constant:0.12 and 0.45)",
+    )
+    ap.add_argument("--episodes", type=int, default=TERRAIN_EPISODES, help="episodes per grid value and policy")
     ap.add_argument("--values", type=float, nargs="+", default=None, help="the grid (rises [m] or difficulties)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode j: seed + j)")
     ap.add_argument("--out", required=True, help="folder for the CSV and PNG")
     return ap
 
