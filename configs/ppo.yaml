@@ -1,25 +1,22 @@
-# PPO on CrawlerStep-v0: the quick recipe (the shipped default until issue 7's three-stage recipe,
-# configs/ppo_tall_stage1-3.yaml, replaced it: 50 % height 177.9 mm here, 192.5 mm there, on the 26-gap grid).
-#   python -m training.train --config configs/ppo.yaml --out runs/ppo_main
-# Budget: <= 40 min wall time on 2 CPU cores (~24k env steps/s with the evaluations, so 45M steps take ~32 min).
+# PPO on CrawlerStep-v0: the quick recipe, one training run (the three-stage recipe configs/ppo_tall_stage1-3.yaml
+# climbs higher); the base of the other PPO configs.
+#   python -m training.train --config configs/ppo.yaml --out runs/ppo
 algo: PPO
 env_id: CrawlerStep-v0
 env_kwargs:
-  # Uniform step heights, weighted towards the hard ones: the constant-speed limits are ~162 mm (0.12 m/s) and
-  # ~170 mm (0.6 m/s); a creep-then-surge profile climbs ~175 mm, nothing found climbs 185 mm. Lower steps are easy
-  # at any speed (the policy generalises down to 100 mm, checked by training.evaluate).
+  # Weighted towards the hard heights (constant speeds climb ~162-170 mm); lower steps are easy at any speed.
   step_height_range: [0.12, 0.19]
-  # The rest are the env's defaults, written out: friction drawn around the paper's concrete / tile pairs
-  # (mu_s = 1.2 mu_d), start gaps 0.10-0.35 m, reward weights unchanged (a lower failure_penalty made the
-  # policy sloppier in a 10M-step pilot: 37 % vs 66 % eval success on 165-180 mm).
+  # The env's defaults, written out: friction around the paper's concrete / tile pairs (mu_s = 1.2 mu_d), start
+  # gaps 0.10-0.35 m; the reward weights are the env's too (a lower failure_penalty made policies sloppier).
   step_mu_d_range: [1.0, 1.4]
   ground_mu_d_range: [0.4, 0.6]
   start_gap_range: [0.10, 0.35]
-# 20 s episodes in training and its EvalCallback (a climb takes 3-8 s; shorter stalls waste fewer steps).
-# training.evaluate uses the registered 30 s.
+# 20 s episodes in training and its evaluation (a climb takes 3-8 s, so stalls waste fewer steps); the evaluation
+# CLI keeps the registered 30 s.
 max_episode_steps: 1000
 n_envs: 64
 seed: 0
+# The recipe's fixed length (the linear learning-rate decay below runs over it).
 total_timesteps: 45000000
 policy: MlpPolicy
 policy_kwargs:
@@ -27,8 +24,8 @@ policy_kwargs:
     pi: [64, 64]
     vf: [64, 64]
   activation_fn: tanh
-# 64 envs x 256 steps = 16384 samples per update, 4 minibatches x 5 epochs: more updates per sample than 128 envs
-# (which ran 20 % faster but learned the surge timing more slowly in the pilots).
+# 64 envs x 256 steps = 16384 samples per update, 4 minibatches x 5 epochs: more updates per sample than 128 envs,
+# which learned the surge timing more slowly.
 n_steps: 256
 batch_size: 4096
 n_epochs: 5

@@ -1,16 +1,13 @@
-# The robust recipe, stage 3 (issue 7 robust goals): configs/ppo_robust.yaml with the nominal stage 3's shaping
-# (configs/ppo_tall_stage3.yaml): failure_penalty 0, so a tipped attempt and a wait in front of the step earn the same
-# and only a climb earns more. The shipped robust policy (2M steps of randomized training) tipped on most failures at
-# 175 mm; this continues a policy for much longer on the randomized world.
-#   python benchmarks/recipes.py train --config configs/ppo_robust_stage3.yaml --out /work/runs/ppo_robust3_tall_s0 \
-#       --minutes 70 --init /work/runs/ppo_tall_stage3csel_s1
+# The robust recipe, stage 3: configs/ppo_robust.yaml with the nominal stage 3's shaping (configs/ppo_tall_stage3.yaml),
+# continuing a nominal stage-3 policy for much longer on the randomized world (results: docs/results/robustness/final).
+#   python -m training.recipes train --config configs/ppo_robust_stage3.yaml --out runs/ppo_robust_stage3 \
+#       --minutes 70 --init <a selected nominal stage-3 policy>
+# Its checkpoint is selected on both worlds (one chosen on the randomized world alone climbs less without noise):
+#   python -m training.recipes select --run runs/ppo_robust_stage3 --out runs/ppo_robust_stage3_selected \
+#       --heights 0.17,0.175,0.18 --env-id CrawlerStepRandomized-v0 --env-id CrawlerStep-v0
 base: ppo_robust.yaml
 env_kwargs:
+  # A tipped attempt and a wait in front of the step earn the same, so only a climb earns more.
   failure_penalty: 0.0
-  # The robust goals are 175 mm (everything together) and 170 mm (each alone): a band around them.
+  # A band around the robust goals: 175 mm (everything together) and 170 mm (each perturbation alone).
   step_height_range: [0.15, 0.195]
-# Measured (2 cores shared; docs/results/robustness/final): seed 0 from the default policy ran 33.6M steps in 75 min;
-# its checkpoints on a validation set (170/175/180 mm x 32 random gaps, seed 20261213, on CrawlerStepRandomized-v0
-# AND CrawlerStep-v0: a checkpoint chosen on the randomized world alone climbed 38 % at 175 mm without sensor noise)
-# peak at 15M steps (161/192) = the shipped crawler_step_robust. Seed 1 (stopped at 13M) scored lower in training
-# evals (55-65 % vs 66-77 %); continuing the 23M checkpoint on 165-185 mm only reached 160/192 at best.

@@ -1,7 +1,8 @@
 # PPO on CrawlerStairs-v0 (flights of 3-5 steps, rise 0.10-0.20 m, run 0.25-0.45 m).
 #   python -m training.train --config configs/ppo_stairs.yaml --out runs/ppo_stairs
-# The shipped crawler_gym/models/ppo_crawler_stairs: this config, seed 0, stopped by a 40 min wall-clock budget at
-# 19.5M steps (benchmarks/recipes.py train --minutes 40 --set total_timesteps=30000000; shared 2-core machine).
+# The shipped crawler_gym/models/ppo_crawler_stairs: this config, seed 0, stopped by a 40 min wall-clock budget:
+#   python -m training.recipes train --config configs/ppo_stairs.yaml --out runs/ppo_stairs --minutes 40 \
+#       --set total_timesteps=30000000
 # Values not commented are ppo.yaml's (the CrawlerStep-v0 recipe), kept for comparability.
 algo: PPO
 env_id: CrawlerStairs-v0
@@ -16,8 +17,8 @@ env_kwargs:
 max_episode_steps: 2000
 n_envs: 64
 seed: 0
-# Several times the step task's episode length per success: a larger budget than ppo.yaml's 45M is expected to be
-# needed; 50M is the first run to make, with the curriculum's mean level in TensorBoard to judge it.
+# Several times the step task's episode length per success: a larger budget than ppo.yaml's 45M (the curriculum's
+# mean level in TensorBoard shows whether it suffices).
 total_timesteps: 50000000
 policy: MlpPolicy
 policy_kwargs:

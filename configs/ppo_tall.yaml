@@ -1,13 +1,13 @@
-# PPO towards 190 mm (issue 7 item 3): configs/ppo.yaml with a step-height range reaching past 190 mm, a constant
-# learning rate (runs are stopped by a wall-clock budget, so a linear decay over total_timesteps would be arbitrary)
-# and a cheaper, denser evaluation on the heights the issue's goal is about.
-#   python benchmarks/recipes.py train --config configs/ppo_tall.yaml --out /work/runs/ppo_tall_s0 --minutes 13
+# PPO towards 190 mm: configs/ppo.yaml with a step-height range reaching past 190 mm, a constant learning rate and a
+# cheaper, denser evaluation on the heights of the 190 mm goal.
+#   python -m training.recipes train --config configs/ppo_tall.yaml --out runs/ppo_tall --minutes 13
 base: ppo.yaml
 env_kwargs:
   # Training heights 150-210 mm: past the 190 mm goal; below 150 mm every speed climbs (nothing to learn there).
   step_height_range: [0.15, 0.21]
-# An upper bound: benchmarks/recipes.py stops the run at its wall-clock budget (then evaluates and saves).
+# An upper bound: python -m training.recipes train stops the run at its wall-clock budget (then evaluates and saves).
 total_timesteps: 200000000
+# Constant: with a wall-clock stop, a linear decay over total_timesteps would be arbitrary.
 learning_rate: 3.0e-4
 eval:
   # One batch of 128 crawlers, every 1M steps: the learning curve (success on 175-195 mm at the paper's friction).

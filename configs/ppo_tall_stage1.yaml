@@ -1,12 +1,13 @@
-# Stage 1 of the nominal recipe (issue 7 items 3/4/6): the coordinator's pilot (/work/runs/ppo_high_s0, started
-# 00:56), i.e. configs/ppo.yaml with training heights 150-210 mm and evaluation on 180-200 mm, 20M steps planned with
-# a linear learning-rate decay over them; stopped at its 8M-step checkpoint (20.8 min wall time, shared machine) to
-# free its core. Stage 2: configs/ppo_tall_stage2.yaml (benchmarks/recipes.py --init <that checkpoint>).
-#   python -m training.train --config configs/ppo_tall_stage1.yaml --out /work/runs/ppo_high_s0  (use its 8M checkpoint)
+# Stage 1 of the nominal recipe: configs/ppo.yaml on taller steps; the recipe continues from its 8M-step checkpoint
+# (stage 2: configs/ppo_tall_stage2.yaml, python -m training.recipes train --init <that checkpoint>).
+#   python -m training.train --config configs/ppo_tall_stage1.yaml --out runs/ppo_tall_stage1  (use its 8M checkpoint)
 base: ppo.yaml
 env_kwargs:
+  # Past the 190 mm goal; below 150 mm every speed climbs (nothing to learn there).
   step_height_range: [0.15, 0.21]
+# The planned length, over which ppo.yaml's linear learning-rate decay runs (stage 2 starts at its 8M-step rate).
 total_timesteps: 20000000
 eval:
   env_kwargs:
+    # The heights around the 190 mm goal.
     step_height_range: [0.18, 0.20]

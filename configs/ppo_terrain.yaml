@@ -1,7 +1,7 @@
 # PPO on CrawlerTerrain-v0 (5 m procedural courses: steps, slopes up to 30 deg, ditches, slippery patches).
 #   python -m training.train --config configs/ppo_terrain.yaml --out runs/ppo_terrain
-# The shipped crawler_gym/models/ppo_crawler_terrain: this config, seed 0, its 8M-step checkpoint (21 min on a shared
-# 2-core machine; evaluation success 0.98-1.0 from 2M steps on, so the run was stopped there).
+# The shipped crawler_gym/models/ppo_crawler_terrain: this config, seed 0, its 8M-step checkpoint (the evaluation
+# success had levelled off near 1.0 well before it).
 # Values not commented are ppo.yaml's (the CrawlerStep-v0 recipe), kept for comparability.
 algo: PPO
 env_id: CrawlerTerrain-v0
@@ -13,8 +13,8 @@ env_kwargs:
 max_episode_steps: 3000
 n_envs: 64
 seed: 0
-# Several times the step task's episode length per success: a larger budget than ppo.yaml's 45M is expected to be
-# needed; 50M is the first run to make, with the curriculum's mean level in TensorBoard to judge it.
+# Several times the step task's episode length per success: a larger budget than ppo.yaml's 45M (the curriculum's
+# mean level in TensorBoard shows whether it suffices).
 total_timesteps: 50000000
 policy: MlpPolicy
 policy_kwargs:

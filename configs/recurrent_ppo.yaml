@@ -1,10 +1,10 @@
 # RecurrentPPO (sb3-contrib) on CrawlerStep-v0: PPO's recipe (configs/ppo.yaml, inherited below) with an LSTM policy,
-# the recurrent candidate of issue 7 item 3. Only what differs from ppo.yaml is written here.
+# the recurrent candidate of the algorithm comparison. Only what differs from ppo.yaml is written here.
 #   python -m training.train --config configs/recurrent_ppo.yaml --out runs/recurrent_ppo
 base: ppo.yaml
 algo: RecurrentPPO
-# An LSTM can integrate the noisy pitch / pitch-rate readings over time (the robustness case of issue 7), which a
-# memoryless MLP cannot.
+# An LSTM can integrate the noisy pitch / pitch-rate readings over time (the robustness case), which a memoryless
+# MLP cannot.
 policy: MlpLstmPolicy
 policy_kwargs:
   # 64 units, the MLP's width: the comparison with ppo.yaml changes memory, not capacity.
@@ -16,6 +16,6 @@ policy_kwargs:
   net_arch:
     pi: [64]
     vf: [64]
-# About ppo.yaml's wall clock (~35 min, issue 7 item 3): measured 2,200 env steps/s against PPO's 21,000 (fps of
-# training_summary.json, 49k- and 164k-step pilots on this machine under the same load), so 4.5M vs 45M steps.
+# A tenth of ppo.yaml's 45M steps for about its wall-clock time: an LSTM policy is far slower per env step (compare
+# the fps in the runs' training_summary.json).
 total_timesteps: 4500000

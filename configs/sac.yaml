@@ -1,4 +1,4 @@
-# SAC on CrawlerStep-v0: the off-policy candidate of issue 7 item 3.
+# SAC on CrawlerStep-v0: the off-policy candidate of the algorithm comparison.
 #   python -m training.train --config configs/sac.yaml --out runs/sac
 algo: SAC
 env_id: CrawlerStep-v0
@@ -10,12 +10,10 @@ env_kwargs:
   start_gap_range: [0.10, 0.35]
 # 20 s training episodes as in ppo.yaml.
 max_episode_steps: 1000
-# 32 crawlers per batch: off-policy learning is bound by gradient steps, not env steps (measured: one 256x256 step at
-# batch 256 takes ~17 ms on one core of this machine under load, 26 ms at batch 512); 32 crawlers per gradient pair
-# gave 1,080 env steps/s (fps of a 12k-step pilot, training_summary.json).
+# 32 crawlers per batch: off-policy learning is bound by gradient steps, not env steps, so a small batch suffices.
 n_envs: 32
 seed: 0
-# About ppo.yaml's wall clock (~35 min) at ~1,000 env steps/s (PPO ran 21,000/s in the same pilots: 2M vs 45M).
+# About ppo.yaml's wall-clock time: far fewer env steps, each batch paying for two gradient steps.
 total_timesteps: 2000000
 policy: MlpPolicy
 policy_kwargs:
@@ -26,12 +24,12 @@ policy_kwargs:
 buffer_size: 1000000
 # 10k random steps first (SAC's default is 100): fill the buffer with varied starts before the critic trains.
 learning_starts: 10000
-# SB3's default (256), written out: 512 cost 1.5x per gradient step for no measured gain yet.
+# SB3's default (256), written out: a larger batch costs more per gradient step, for no gain seen.
 batch_size: 256
 # gamma 0.995 as in ppo.yaml (a climb is 150-400 control steps).
 gamma: 0.995
-# One collection step of 32 transitions, then 2 gradient steps: an update-to-data ratio of 1/16, what 2 shared cores
-# afford at ~1,000 env steps/s.
+# One collection step of 32 transitions, then 2 gradient steps: an update-to-data ratio of 1/16 that keeps the
+# gradient steps (the cost) within ppo.yaml's wall-clock time.
 train_freq: 1
 gradient_steps: 2
 normalize:

@@ -1,13 +1,15 @@
-# SAC on the configs/ppo_tall.yaml task: the equal-wall-clock comparison of issue 7 item 3
-# (docs/results/comparison.md), with TQC's off-policy settings (configs/tqc_tall.yaml) minus the quantile critics.
-#   python benchmarks/recipes.py train --config configs/sac_tall.yaml --out /work/runs/sac_tall_s0 --minutes 13
+# SAC on the configs/ppo_tall.yaml task: the equal-wall-clock comparison (docs/results/comparison.md), with TQC's
+# off-policy settings (configs/tqc_tall.yaml) minus the quantile critics.
+#   python -m training.recipes train --config configs/sac_tall.yaml --out runs/sac_tall --minutes 13
 base: sac.yaml
 env_kwargs:
   step_height_range: [0.15, 0.21]
 total_timesteps: 200000000  # an upper bound: the wall-clock budget stops the run
+# configs/tqc_tall.yaml's update-to-data ratio and discount.
 gradient_steps: 4
 gamma: 0.99
 eval:
+  # configs/tqc_tall.yaml's evaluation.
   n_envs: 128
   n_eval_episodes: 128
   eval_freq: 250000

@@ -9,6 +9,6 @@ policy_kwargs:
 # Drop the top 2 of 25 quantiles per net (the TQC paper's and sb3-contrib's default): counters Q over-estimation,
 # which on this task would over-value risky fast approaches that tip.
 top_quantiles_to_drop_per_net: 2
-# About ppo.yaml's wall clock (~35 min): TQC ran 340 env steps/s against SAC's 1,080 with these settings (12k-step
-# pilots, fps of training_summary.json; 25 quantiles x 2 critics cost ~3x per gradient step).
+# About ppo.yaml's wall-clock time: fewer steps than sac.yaml's, since 25 quantiles x 2 critics cost several times
+# SAC's gradient step.
 total_timesteps: 700000

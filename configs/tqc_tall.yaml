@@ -1,15 +1,16 @@
-# TQC (sb3-contrib) on the configs/ppo_tall.yaml task (issue 7 item 3, off-policy learner). RL Zoo-style
-# continuous-control settings with the batched env: 32 crawlers a vector step, 4 gradient steps per vector step
-# (one update per 8 samples: on one core the update, not the physics, is the cost).
-#   python benchmarks/recipes.py train --config configs/tqc_tall.yaml --out /work/runs/tqc_tall_s0 --minutes 13
+# TQC (sb3-contrib) on the configs/ppo_tall.yaml task: the off-policy learner of the equal-wall-clock comparison.
+# RL Zoo-style continuous-control settings with the batched env.
+#   python -m training.recipes train --config configs/tqc_tall.yaml --out runs/tqc_tall --minutes 13
 algo: TQC
 env_id: CrawlerStep-v0
+# configs/ppo_tall.yaml's task (written out: this config has no base).
 env_kwargs:
   step_height_range: [0.15, 0.21]
   step_mu_d_range: [1.0, 1.4]
   ground_mu_d_range: [0.4, 0.6]
   start_gap_range: [0.10, 0.35]
 max_episode_steps: 1000
+# 32 crawlers a vector step: the update, not the physics, is the cost, so a small batch suffices.
 n_envs: 32
 seed: 0
 total_timesteps: 200000000  # an upper bound: the wall-clock budget stops the run
@@ -22,6 +23,7 @@ top_quantiles_to_drop_per_net: 2
 buffer_size: 1000000
 learning_starts: 10000
 batch_size: 256
+# 4 gradient steps per vector step of 32 crawlers: one update per 8 samples.
 train_freq: 1
 gradient_steps: 4
 learning_rate: 3.0e-4
@@ -35,7 +37,7 @@ normalize:
 eval:
   n_envs: 128
   n_eval_episodes: 128
-  eval_freq: 250000  # ~1-2k steps/s: a learning-curve point every few minutes
+  eval_freq: 250000  # off-policy runs make fewer steps in the budget: a denser learning curve than PPO's
   deterministic: true
   env_kwargs:
     step_height_range: [0.175, 0.195]

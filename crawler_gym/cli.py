@@ -2,7 +2,7 @@
 
     crawler-gym reproduce --out DIR       160/165 mm runs (CSV + PNG, the paper's Figs. 13-14), threshold bisection
     crawler-gym render --step-height 0.16 --policy baseline --out DIR
-    crawler-gym train --config configs/ppo.yaml --out runs/ppo      (crawler_gym.training.train, same options)
+    crawler-gym train --config configs/ppo.yaml --out runs/ppo      (crawler_gym.training.cli, same options)
     crawler-gym evaluate --policy baseline --policy MODEL.zip       (crawler_gym.evaluation.cli, same options)
     crawler-gym evaluate robustness --policy MODEL.zip              (the robustness suite)
     crawler-gym all --out results/        reproduction + evaluation of the baseline and the shipped policy
@@ -31,7 +31,7 @@ from .protocol import DEFAULT_EPISODES, DEFAULT_NUM_ENVS
 
 PROG = "crawler-gym"
 #: Subcommands whose arguments belong to another module's parser (forwarded as they are).
-FORWARDED = {"train": "crawler_gym.training.train", "evaluate": "crawler_gym.evaluation.cli"}
+FORWARDED = {"train": "crawler_gym.training.cli", "evaluate": "crawler_gym.evaluation.cli"}
 
 
 def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:

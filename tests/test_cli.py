@@ -110,7 +110,6 @@ def test_python_m_training_evaluate_is_the_evaluate_command():
     assert res.stdout == run("evaluate", "--help").stdout
 
 
-@pytest.mark.xfail(reason="crawler_gym/training/train.py names its parser 'python -m training.train'", strict=False)
 def test_train_usage_names_crawler_gym_train():
     assert run("train", "--help").stdout.startswith("usage: crawler-gym train ")
 

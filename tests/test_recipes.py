@@ -1,26 +1,16 @@
-"""benchmarks/recipes.py's --init onto a frame-stacked policy (benchmarks/recipes.py ``load_weights``)."""
+"""The recipes: ``--init`` onto a frame-stacked policy (``crawler_gym.training.recipes.load_weights``), the totals
+of a chain of stages, and the selection defaults of ``python -m training.recipes``."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
+import json
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import crawler_gym  # noqa: F401  (registers the env ids)
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _recipes():
-    spec = importlib.util.spec_from_file_location("recipes_under_test", ROOT / "benchmarks" / "recipes.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+from crawler_gym.training import recipes
 
 
 def _venv(n_stack: int | None):
@@ -37,14 +27,13 @@ def test_frame_stacked_copy_acts_as_the_original_on_env_rollouts(tmp_path):
     import torch
     from stable_baselines3 import PPO
 
-    rec = _recipes()
     old = PPO("MlpPolicy", _venv(None), seed=3, device="cpu")
     with torch.no_grad():  # a policy whose actions depend strongly on the observation
         for p in old.policy.parameters():
             p.mul_(4.0)
     old.save(tmp_path / "model.zip")
     new = PPO("MlpPolicy", _venv(4), seed=5, device="cpu")
-    what = rec.load_weights(new, tmp_path / "model.zip")
+    what = recipes.load_weights(new, tmp_path / "model.zip")
     assert "newest of 4 frames" in what
     env_old, env_new = _venv(None), _venv(4)
     env_old.seed(11)
@@ -68,8 +57,31 @@ def test_frame_stacked_copy_acts_as_the_original_on_env_rollouts(tmp_path):
 def test_init_from_an_incompatible_observation_is_refused(tmp_path):
     from stable_baselines3 import PPO
 
-    rec = _recipes()
     PPO("MlpPolicy", _venv(None), device="cpu").save(tmp_path / "model.zip")
     other = PPO("MlpPolicy", gym.make("Pendulum-v1"), device="cpu")  # 3 observations: not a stack of 9
     with pytest.raises(ValueError, match="neither equal nor a frame stack"):
-        rec.load_weights(other, tmp_path / "model.zip")
+        recipes.load_weights(other, tmp_path / "model.zip")
+
+
+def test_chain_totals_follow_the_init_links(tmp_path):
+    a, b, c = (tmp_path / n for n in "abc")
+    for run, steps, wall, init in ((a, 100, 10.0, None), (b, 50, 5.0, a), (c, 7, 1.0, b)):
+        run.mkdir()
+        (run / "training_summary.json").write_text(json.dumps({"num_timesteps": steps, "wall_time_s": wall}))
+        (run / "recipe_summary.json").write_text(json.dumps({"init_from": str(init) if init else None}))
+    assert recipes.chain_totals(c) == (157, 16.0)
+    assert recipes.chain_totals(str(b)) == (150, 15.0)
+    assert recipes.chain_totals(None) == (0, 0.0)
+    (a / "recipe_summary.json").write_text(json.dumps({"init_from": str(c)}))  # a loop ends at the first repeat
+    assert recipes.chain_totals(c) == (157, 16.0)
+
+
+def test_select_defaults_are_the_protocols_validation_set():
+    from crawler_gym import protocol
+    from crawler_gym.training.recipes_cli import build_parser
+
+    args = build_parser().parse_args(["select", "--run", "r", "--out", "o"])
+    assert (args.gaps, args.seed) == (protocol.VALIDATION_GAPS, protocol.VALIDATION_SEED) == (32, 20261213)
+    # The gaps the shipped selections recorded: uniform over the grid's range with that seed.
+    expected = np.random.default_rng(20261213).uniform(0.10, 0.35, 32)
+    np.testing.assert_array_equal(protocol.validation_gaps(), expected)

@@ -1,7 +1,7 @@
 """Regression guards on each shipped model: on the protocol's start-gap grid (``protocol.GAP_GRID``, 26 gaps
 0.10-0.35 m, 1 cm apart, the paper's concrete step on tile), each model must still climb a height it held when it was
-shipped. The tables it was shipped with are in docs/results/ (benchmarks/recipes.py grid); these are their floors, a
-few seconds each, with a margin of a few episodes for BLAS/numba rounding differences between machines."""
+shipped. The tables it was shipped with are in docs/results/ (python -m training.recipes grid); these are their
+floors, a few seconds each, with a margin of a few episodes for BLAS/numba rounding differences between machines."""
 
 from __future__ import annotations
 

@@ -23,9 +23,19 @@ SMOKE = ROOT / "configs" / "ppo_smoke.yaml"
 
 
 def _sweep_file(tmp_path, stem="sweep_test", **extra) -> Path:
-    spec = {"configs": [str(SMOKE)], "seeds": [0, 1], "num_cpus": 1, "max_concurrent_trials": 1,
-            "overrides": {"total_timesteps": 2048, "eval.eval_freq": 1024, "eval.n_eval_episodes": 4,
-                          "checkpoint.save_freq": 512}, **extra}  # fmt: skip
+    spec = {
+        "configs": [str(SMOKE)],
+        "seeds": [0, 1],
+        "num_cpus": 1,
+        "max_concurrent_trials": 1,
+        "overrides": {
+            "total_timesteps": 2048,
+            "eval.eval_freq": 1024,
+            "eval.n_eval_episodes": 4,
+            "checkpoint.save_freq": 512,
+        },
+        **extra,
+    }
     path = tmp_path / f"{stem}.yaml"
     path.write_text(yaml.safe_dump(spec))
     return path
@@ -35,8 +45,12 @@ def test_the_plan_is_seeds_x_configs_x_grid_with_names_from_the_config(tmp_path)
     path = _sweep_file(tmp_path, grid={"gamma": [0.99, 0.995]})
     sw = sweep.load_sweep(path, tmp_path / "out")
     names = [t["name"] for t in sw["trials"]]
-    assert names == ["ppo_smoke_s0_gamma=0.99", "ppo_smoke_s0_gamma=0.995", "ppo_smoke_s1_gamma=0.99",
-                     "ppo_smoke_s1_gamma=0.995"]  # fmt: skip
+    assert names == [
+        "ppo_smoke_s0_gamma=0.99",
+        "ppo_smoke_s0_gamma=0.995",
+        "ppo_smoke_s1_gamma=0.99",
+        "ppo_smoke_s1_gamma=0.995",
+    ]
     assert sw["dir"] == str((tmp_path / "out" / "sweep_test").resolve())
     assert [t["out"] for t in sw["trials"]] == [str(Path(sw["dir"]) / "runs" / n) for n in names]
     assert sweep.load_sweep(path, tmp_path / "out")["fingerprint"] == sw["fingerprint"]  # deterministic
@@ -51,8 +65,10 @@ def test_the_plan_is_seeds_x_configs_x_grid_with_names_from_the_config(tmp_path)
 def test_algos_cross_the_configs(tmp_path):
     path = _sweep_file(tmp_path, algos=["ppo", "RecurrentPPO"], seeds=[3])
     trials = sweep.load_sweep(path, tmp_path / "out")["trials"]
-    assert [(t["name"], t["algo"]) for t in trials] == [("ppo_smoke_PPO_s3", "PPO"),
-                                                        ("ppo_smoke_RecurrentPPO_s3", "RecurrentPPO")]  # fmt: skip
+    assert [(t["name"], t["algo"]) for t in trials] == [
+        ("ppo_smoke_PPO_s3", "PPO"),
+        ("ppo_smoke_RecurrentPPO_s3", "RecurrentPPO"),
+    ]
     lstm = train.load_config(SMOKE, trials[1]["overrides"])
     assert lstm["policy"] == "MlpLstmPolicy" and lstm["n_steps"] == train.load_config(SMOKE)["n_steps"]
     # SAC's hyperparameters under PPO: refused up front, naming the trial and the key.
@@ -123,7 +139,9 @@ def _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed):
     rows = sweep.main(["--config", str(path), "--out", str(out), "--quiet"])
     t_restarted = time.perf_counter()
     assert [(r["trial"], r["session"], r["status"], r["num_timesteps"]) for r in rows] == [
-        ("ppo_smoke_s0", "skipped", "complete", 2048), ("ppo_smoke_s1", "trained", "complete", 2048)]  # fmt: skip
+        ("ppo_smoke_s0", "skipped", "complete", 2048),
+        ("ppo_smoke_s1", "trained", "complete", 2048),
+    ]
     assert {p: p.stat().st_mtime_ns for p in run_a.rglob("*") if p.is_file()} == finished_a
     summary_b = json.loads((run_b / "training_summary.json").read_text())
     assert summary_b["resumed_from_steps"] is not None and summary_b["resumed_from_steps"] > 0
@@ -147,8 +165,10 @@ def _restarts(path, out, sw, run_a, run_b, finished_a, t_ray, t_killed):
     assert [r["eval_mean_reward"] for r in again] == [r["eval_mean_reward"] for r in rows]
     assert {p: p.stat().st_mtime_ns for p in Path(sw["dir"], "runs").rglob("*") if p.is_file()} == before
     t_end = time.perf_counter()
-    print(f"sweep smoke: killed after {t_killed - t_ray:.1f} s, restart {t_restarted - t_killed:.1f} s, "
-          f"second restart {t_end - t_restarted:.1f} s, total {t_end - t_ray:.1f} s")
+    print(
+        f"sweep smoke: killed after {t_killed - t_ray:.1f} s, restart {t_restarted - t_killed:.1f} s, "
+        f"second restart {t_end - t_restarted:.1f} s, total {t_end - t_ray:.1f} s"
+    )
 
 
 def _free_port() -> int:
@@ -167,21 +187,48 @@ def test_sweep_on_a_ray_cluster_through_address(tmp_path):
     if not ray_bin.exists():
         pytest.skip("the `ray` command is not beside this Python")
     port = _free_port()
-    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_USAGE_STATS_ENABLED": "0",
-           "RAY_AUTH_TOKEN_PATH": str(tmp_path / "auth_token")}  # fmt: skip
+    env = {
+        **os.environ,
+        "RAY_AUTH_MODE": "token",
+        "RAY_USAGE_STATS_ENABLED": "0",
+        "RAY_AUTH_TOKEN_PATH": str(tmp_path / "auth_token"),
+    }
     (tmp_path / "auth_token").write_text("crawler-gym-test-token-0123456789abcdef")
     # Its own short temp dir (Ray's socket paths must stay short): the cluster's address file goes there, not into
     # /tmp/ray where a later bare ray.init() would find it. --block keeps the head's processes in this process
     # group, so killing the group stops exactly this cluster (`ray stop` would stop every Ray of the user).
     temp_dir = tempfile.mkdtemp(prefix="cgray", dir="/tmp")
-    head = subprocess.Popen([str(ray_bin), "start", "--head", "--block", f"--port={port}", "--num-cpus=1",
-                             "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp_dir}"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)  # fmt: skip
+    head = subprocess.Popen(
+        [
+            str(ray_bin),
+            "start",
+            "--head",
+            "--block",
+            f"--port={port}",
+            "--num-cpus=1",
+            "--include-dashboard=false",
+            "--disable-usage-stats",
+            f"--temp-dir={temp_dir}",
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     try:
         path = _sweep_file(tmp_path, stem="sweep_cluster", seeds=[0])
         out = tmp_path / "sweeps"
-        cmd = [sys.executable, "-m", "training.sweep", "--config", str(path), "--out", str(out),
-               "--address", f"127.0.0.1:{port}"]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "training.sweep",
+            "--config",
+            str(path),
+            "--out",
+            str(out),
+            "--address",
+            f"127.0.0.1:{port}",
+        ]
         done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], head.poll())
         run = out / "sweep_cluster" / "runs" / "ppo_smoke_s0"
@@ -204,8 +251,17 @@ def test_address_without_a_cluster_is_one_line(tmp_path):
     pytest.importorskip("ray.tune", reason="Ray Tune is not installed (pip install 'crawler_gym[sweep]')")
     path = _sweep_file(tmp_path, seeds=[0])
     env = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_MODE"}
-    cmd = [sys.executable, "-m", "training.sweep", "--config", str(path), "--out", str(tmp_path / "s"),
-           "--address", f"127.0.0.1:{_free_port()}"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "training.sweep",
+        "--config",
+        str(path),
+        "--out",
+        str(tmp_path / "s"),
+        "--address",
+        f"127.0.0.1:{_free_port()}",
+    ]
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     err = done.stderr.strip().splitlines()[-1]

@@ -17,6 +17,7 @@ import yaml
 import crawler_gym
 from crawler_gym.policies import load_policy, shipped_model
 from crawler_gym.sb3 import make_sb3_vec_env
+from crawler_gym.training import cli as train_cli
 from crawler_gym.training import train
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,7 +34,7 @@ def _obs(n=4):
 
 def test_smoke_training_saves_a_model_that_reloads_and_predicts(tmp_path):
     out = tmp_path / "run"
-    summary = train.main(["--config", str(SMOKE), "--out", str(out), "--no-progress-bar"])
+    summary = train_cli.main(["--config", str(SMOKE), "--out", str(out), "--no-progress-bar"])
     for name in (
         "model.zip",
         "vecnormalize.pkl",
@@ -102,7 +103,7 @@ def test_resume_after_a_kill_continues_the_step_count(tmp_path):
     for _, model_zip, _ in done:  # every complete checkpoint is a valid zip (atomic writes)
         assert zipfile.is_zipfile(model_zip)
 
-    summary = train.main(["--resume", "--out", str(out), "--total-timesteps", str(k + 2048), "--no-progress-bar"])
+    summary = train_cli.main(["--resume", "--out", str(out), "--total-timesteps", str(k + 2048), "--no-progress-bar"])
     assert summary["resumed_from_steps"] == k and summary["num_timesteps"] == k + 2048
     assert summary["session_steps"] == 2048
     names = {p.name for p in (out / "checkpoints").glob("rl_model_*_steps.zip")}
@@ -131,7 +132,7 @@ def test_find_checkpoints_ignores_incomplete_ones(tmp_path):
 
 def test_resume_without_checkpoints_starts_a_new_run(tmp_path, capsys):
     out = tmp_path / "run"
-    summary = train.main(
+    summary = train_cli.main(
         ["--config", str(SMOKE), "--out", str(out), "--resume", "--total-timesteps", "1024", "--no-progress-bar"]
     )
     assert summary["resumed_from_steps"] is None and summary["num_timesteps"] == 1024
@@ -147,9 +148,9 @@ def test_config_validation(tmp_path):
     with pytest.raises(ValueError, match="env_id"):
         train.load_config(bad)
     with pytest.raises(SystemExit):
-        train.main(["--config", str(bad), "--out", str(tmp_path / "x")])
+        train_cli.main(["--config", str(bad), "--out", str(tmp_path / "x")])
     with pytest.raises(SystemExit):
-        train.main(["--resume"])  # no --config and no run directory config
+        train_cli.main(["--resume"])  # no --config and no run directory config
     cfg = train.load_config(ROOT / "configs" / "ppo.yaml")
     assert cfg["env_id"] == "CrawlerStep-v0" and cfg["seed"] is not None
     assert callable(train.ppo_kwargs({**cfg, "learning_rate": "lin_3e-4"})["learning_rate"])
@@ -171,7 +172,7 @@ def test_shipped_policy_files():
     # The summary's totals are its stages' sums (steps exactly, wall time to rounding): no stage left out.
     assert js["num_timesteps"] == sum(st["num_timesteps"] for st in stages) > 0
     assert js["wall_time_s"] == pytest.approx(sum(st["wall_time_s"] for st in stages), abs=5.0)
-    assert js["wall_time_s"] <= 70 * 60  # README: "35M steps, 66 min" on this shared 2-core machine
+    assert js["wall_time_s"] <= 70 * 60  # the wall time the README states for the recipe
     # The shipped config is exactly the last stage's committed config, at the seed the summary names.
     cfg = yaml.safe_load((SHIPPED / "config.yaml").read_text())
     committed = train.load_config(ROOT / stages[-1]["config"], {"seed": js["seed"]})
@@ -180,7 +181,7 @@ def test_shipped_policy_files():
     for st in stages[:-1]:  # every earlier stage's config still loads (the recipe can be rerun)
         train.load_config(ROOT / st["config"])
     ev = json.loads((SHIPPED / "evaluation_summary.json").read_text())
-    # What `crawler-gym all` and `benchmarks/recipes.py grid` wrote for this very model (README "default policy").
+    # What `crawler-gym all` and `python -m training.recipes grid` wrote for this very model (README "default policy").
     assert set(ev["crawler_gym_all"]["policies"]) == {"baseline", "ppo_crawler_step"}
     assert ev["gap_grid"]["run"] == "crawler_gym/models/ppo_crawler_step"
     assert ev["gap_grid"]["num_timesteps"] == js["num_timesteps"]
@@ -188,8 +189,8 @@ def test_shipped_policy_files():
 
 def test_shipped_policy_beats_the_baseline_above_the_static_limit():
     """A regression guard on the shipped model (the full sweep is in `python -m training.evaluate`)."""
+    from crawler_gym.evaluation.runner import Scenario, run_episodes, start_gaps
     from crawler_gym.policies import ConstantSpeedPolicy
-    from crawler_gym.training.evaluate import Scenario, run_episodes, start_gaps
 
     pol = load_policy(SHIPPED / "model.zip")
     scen = [Scenario(0.175, (1.44, 1.2), (0.6, 0.5), float(g)) for g in start_gaps(32, seed=7)]
@@ -200,7 +201,7 @@ def test_shipped_policy_beats_the_baseline_above_the_static_limit():
     assert run_episodes(pol, low, num_envs=4)["success"].all()
 
 
-# ------------------------------------------------------------------ run folders, validation, short runs (issue 9)
+# ------------------------------------------------------------------------ run folders, validation, short runs
 RECURRENT_SMOKE = ROOT / "configs" / "recurrent_ppo_smoke.yaml"
 
 
@@ -217,7 +218,7 @@ def _refused(argv, capsys) -> str:
     """Run the CLI expecting a user error: exit 2 and exactly one line on stderr (returned)."""
     capsys.readouterr()
     with pytest.raises(SystemExit) as exc:
-        train.main(argv)
+        train_cli.main(argv)
     err = capsys.readouterr().err.strip()
     assert exc.value.code == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
@@ -227,7 +228,7 @@ def _refused(argv, capsys) -> str:
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("smoke") / "run"
-    train.main(["--config", str(SMOKE), "--out", str(out), "--no-progress-bar"])
+    train_cli.main(["--config", str(SMOKE), "--out", str(out), "--no-progress-bar"])
     return out
 
 
@@ -251,8 +252,9 @@ def test_overwrite_replaces_the_run(smoke_run, tmp_path):
     out = tmp_path / "run"
     shutil.copytree(smoke_run, out)
     (out / "stray.txt").write_text("old")
-    summary = train.main(["--config", str(SMOKE), "--out", str(out), "--overwrite", "--total-timesteps", "1024",
-                          "--no-progress-bar"])  # fmt: skip
+    summary = train_cli.main(
+        ["--config", str(SMOKE), "--out", str(out), "--overwrite", "--total-timesteps", "1024", "--no-progress-bar"]
+    )
     assert summary["num_timesteps"] == 1024 and not (out / "stray.txt").exists()
     assert [s for s, _, _ in train.find_checkpoints(out)] == [1024]
     assert train.run_status(out)["status"] == "complete"
@@ -300,7 +302,7 @@ def test_a_nested_typo_is_one_line_and_writes_nothing(setting, key, tmp_path, ca
 
 
 def test_a_typo_in_the_config_file_is_one_line_and_writes_nothing(tmp_path, capsys):
-    """The case of the issue: a misspelled key inside env_kwargs of a YAML file."""
+    """A misspelled key inside env_kwargs of a YAML file."""
     cfg = yaml.safe_load(SMOKE.read_text())
     cfg["env_kwargs"]["step_heigth_range"] = cfg["env_kwargs"].pop("step_height_range")
     bad = tmp_path / "bad.yaml"
@@ -312,8 +314,16 @@ def test_a_typo_in_the_config_file_is_one_line_and_writes_nothing(tmp_path, caps
 
 
 @pytest.mark.parametrize(
-    "setting", ["env_kwargs.step_height_range=[0.3, 0.1]", "frame_stack=1", "n_envs=0", "algo=DQN",
-                "env_id=CartPole-v1", "env_id=Nope-v0", "learning_rate=cos_3e-4"]  # fmt: skip
+    "setting",
+    [
+        "env_kwargs.step_height_range=[0.3, 0.1]",
+        "frame_stack=1",
+        "n_envs=0",
+        "algo=DQN",
+        "env_id=CartPole-v1",
+        "env_id=Nope-v0",
+        "learning_rate=cos_3e-4",
+    ],
 )
 def test_a_bad_value_is_one_line_and_writes_nothing(setting, tmp_path, capsys):
     out = tmp_path / "run"
@@ -325,8 +335,21 @@ def test_a_bad_value_is_one_line_and_writes_nothing(setting, tmp_path, capsys):
 def test_a_short_run_says_its_rounding_and_still_evaluates_and_saves(tmp_path, capsys):
     out = tmp_path / "run"
     capsys.readouterr()
-    summary = train.main(["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1500", "--no-progress-bar",
-                          "--set", "eval.eval_freq=100000", "--set", "checkpoint.save_freq=100000"])  # fmt: skip
+    summary = train_cli.main(
+        [
+            "--config",
+            str(SMOKE),
+            "--out",
+            str(out),
+            "--total-timesteps",
+            "1500",
+            "--no-progress-bar",
+            "--set",
+            "eval.eval_freq=100000",
+            "--set",
+            "checkpoint.save_freq=100000",
+        ]
+    )
     said = capsys.readouterr().out
     assert "total_timesteps 1500: training ends at 2048 steps (whole rollouts of n_steps 128 x n_envs 8)" in said
     assert summary["num_timesteps"] == 2048 and summary["last_eval"]["num_timesteps"] == 2048
@@ -336,13 +359,13 @@ def test_a_short_run_says_its_rounding_and_still_evaluates_and_saves(tmp_path, c
     assert (out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()
     assert not list(out.rglob("*.tmp"))
     # Resuming a complete run at its length trains nothing, evaluates nothing new and keeps the files valid.
-    again = train.main(["--resume", "--out", str(out), "--total-timesteps", "2048", "--no-progress-bar"])
+    again = train_cli.main(["--resume", "--out", str(out), "--total-timesteps", "2048", "--no-progress-bar"])
     assert again["session_steps"] == 0 and again["resumed_from_steps"] == 2048
     with np.load(out / "eval" / "evaluations.npz") as ev:
         assert list(ev["timesteps"]) == [2048]
 
 
-# ---------------------------------------------------------------------------- algorithms, history, callbacks (7)
+# -------------------------------------------------------------------------------- algorithms, history, callbacks
 @pytest.mark.parametrize("name", ["recurrent_ppo", "sac", "tqc"])
 def test_smoke_training_of_each_algorithm(name, tmp_path):
     cfg = train.load_config(ROOT / "configs" / f"{name}_smoke.yaml")
@@ -377,8 +400,19 @@ def test_hyperparameters_are_checked_against_the_chosen_algorithm(tmp_path):
 
 def test_frame_stack_gives_the_policy_an_observation_history(tmp_path):
     out = tmp_path / "run"
-    train.main(["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1024", "--set", "frame_stack=3",
-                "--no-progress-bar"])  # fmt: skip
+    train_cli.main(
+        [
+            "--config",
+            str(SMOKE),
+            "--out",
+            str(out),
+            "--total-timesteps",
+            "1024",
+            "--set",
+            "frame_stack=3",
+            "--no-progress-bar",
+        ]
+    )
     model = train.algo_class("PPO").load(out / "model.zip")
     single = _obs(1).shape[1]
     assert model.observation_space.shape == (3 * single,)
@@ -394,8 +428,9 @@ def test_callbacks_report_after_each_evaluation_and_can_stop(tmp_path):
     assert all(r["eval_success_rate"] is not None and r["wall_time_s"] > 0 for r in records)
     assert records[-1]["eval_mean_reward"] == pytest.approx(summary["last_eval"]["mean_reward"])
     # A report returning False (a pruned trial) stops the run; it still ends saved.
-    stopped = train.train(train.load_config(SMOKE, {"total_timesteps": 8192}), tmp_path / "b",
-                          callbacks=[lambda r: False])  # fmt: skip
+    stopped = train.train(
+        train.load_config(SMOKE, {"total_timesteps": 8192}), tmp_path / "b", callbacks=[lambda r: False]
+    )
     assert stopped["num_timesteps"] == 1024 and (tmp_path / "b" / "model.zip").is_file()
 
 
@@ -407,8 +442,13 @@ def test_env_ids_come_from_the_registry(tmp_path):
     spec = gym.spec("CrawlerStep-v0")
     vid = "CrawlerStepTrainTestVariant-v0"
     if vid not in gym.registry:
-        gym.register(vid, entry_point=spec.entry_point, vector_entry_point=spec.vector_entry_point,
-                     max_episode_steps=400, kwargs={"step_height_range": (0.11, 0.12)})  # fmt: skip
+        gym.register(
+            vid,
+            entry_point=spec.entry_point,
+            vector_entry_point=spec.vector_entry_point,
+            max_episode_steps=400,
+            kwargs={"step_height_range": (0.11, 0.12)},
+        )
     cfg = train.load_config(SMOKE, {"env_id": vid, "env_kwargs": {}})
     venv = train.make_env(cfg, 2, seed=0)
     native = venv.venv.venv
@@ -441,8 +481,19 @@ def test_the_randomized_variant_trains_with_its_registered_randomization(tmp_pat
     if "CrawlerStepRandomized-v0" not in gym.registry:
         pytest.skip("CrawlerStepRandomized-v0 is not registered in this checkout")
     out = tmp_path / "run"
-    train.main(["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1024", "--no-progress-bar",
-                "--set", "env_id=CrawlerStepRandomized-v0"])  # fmt: skip
+    train_cli.main(
+        [
+            "--config",
+            str(SMOKE),
+            "--out",
+            str(out),
+            "--total-timesteps",
+            "1024",
+            "--no-progress-bar",
+            "--set",
+            "env_id=CrawlerStepRandomized-v0",
+        ]
+    )
     venv = train.make_env(train.load_config(out / "config.yaml"), 2, seed=0)
     assert venv.venv.venv.config.randomization == gym.spec("CrawlerStepRandomized-v0").kwargs["randomization"]
     venv.close()

@@ -18,17 +18,32 @@ from crawler_gym.training.config import hyperparameter_names
 
 # rl_zoo3 is only ever imported in the Zoo's own processes: importing it patches gymnasium's TimeLimit for the whole
 # interpreter (rl_zoo3/gym_patches.py adds "TimeLimit.truncated" to every info), which would leak into other tests.
-needs_zoo = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None,
-                               reason="rl_zoo3 is not installed (pip install 'crawler_gym[zoo]')")  # fmt: skip
+needs_zoo = pytest.mark.skipif(
+    importlib.util.find_spec("rl_zoo3") is None, reason="rl_zoo3 is not installed (pip install 'crawler_gym[zoo]')"
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 #: hyperparams file -> (the Zoo's --algo, our config); the Zoo calls RecurrentPPO ppo_lstm.
-PAIRS = {"ppo": ("ppo", "ppo"), "ppo_history": ("ppo", "ppo_history"), "ppo_lstm": ("ppo_lstm", "recurrent_ppo"),
-         "sac": ("sac", "sac"), "tqc": ("tqc", "tqc")}  # fmt: skip
+PAIRS = {
+    "ppo": ("ppo", "ppo"),
+    "ppo_history": ("ppo", "ppo_history"),
+    "ppo_lstm": ("ppo_lstm", "recurrent_ppo"),
+    "sac": ("sac", "sac"),
+    "tqc": ("tqc", "tqc"),
+}
 ENV_IDS = ("CrawlerStep-v0", "CrawlerStepRandomized-v0")
 #: Zoo keys that are not constructor arguments of the algorithm.
-ZOO_ONLY = {"n_envs", "n_timesteps", "policy", "env_kwargs", "env_wrapper", "normalize", "monitor_kwargs",
-            "policy_kwargs", "frame_stack"}  # fmt: skip
+ZOO_ONLY = {
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "env_kwargs",
+    "env_wrapper",
+    "normalize",
+    "monitor_kwargs",
+    "policy_kwargs",
+    "frame_stack",
+}
 
 
 def _entry(zoo_algo: str, env_id: str) -> dict:
@@ -60,9 +75,31 @@ def test_zoo_entries_match_our_configs(name, env_id):
 
 
 def _zoo(algo: str, env_id: str, steps: int, log: Path, conf: str | None = None) -> str:
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", env_id, "--gym-packages", "crawler_gym",
-           "-conf", str(ROOT / "hyperparams" / f"{conf or algo}.yml"), "-n", str(steps), "--log-folder", str(log),
-           "--seed", "0", "--eval-freq", "-1", "--num-threads", "1", "--verbose", "1"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        algo,
+        "--env",
+        env_id,
+        "--gym-packages",
+        "crawler_gym",
+        "-conf",
+        str(ROOT / "hyperparams" / f"{conf or algo}.yml"),
+        "-n",
+        str(steps),
+        "--log-folder",
+        str(log),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "--num-threads",
+        "1",
+        "--verbose",
+        "1",
+    ]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc.stdout

@@ -1,6 +1,6 @@
-"""``python -m training.train``: forwards to ``crawler_gym.training.train`` (see its docstring)."""
+"""``python -m training.train``: forwards to ``crawler_gym.training.cli`` (see its docstring)."""
 
-from crawler_gym.training.train import main
+from crawler_gym.training.cli import main
 
 if __name__ == "__main__":
     main()

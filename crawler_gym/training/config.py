@@ -33,6 +33,8 @@ from typing import Any
 
 import yaml
 
+from ..protocol import DEFAULT_ENV_ID
+
 #: Algorithm name -> (module, class, default policy). RecurrentPPO and TQC come from sb3-contrib.
 ALGOS: dict[str, tuple[str, str, str]] = {
     "PPO": ("stable_baselines3", "PPO", "MlpPolicy"),
@@ -41,14 +43,20 @@ ALGOS: dict[str, tuple[str, str, str]] = {
     "TQC": ("sb3_contrib", "TQC", "MlpPolicy"),
 }
 #: Accepted spellings (case-insensitive), including the RL Zoo's names (``ppo_lstm`` is its RecurrentPPO).
-ALGO_ALIASES = {"ppo": "PPO", "recurrentppo": "RecurrentPPO", "recurrent_ppo": "RecurrentPPO",
-                "ppo_lstm": "RecurrentPPO", "sac": "SAC", "tqc": "TQC"}  # fmt: skip
+ALGO_ALIASES = {
+    "ppo": "PPO",
+    "recurrentppo": "RecurrentPPO",
+    "recurrent_ppo": "RecurrentPPO",
+    "ppo_lstm": "RecurrentPPO",
+    "sac": "SAC",
+    "tqc": "TQC",
+}
 ON_POLICY = frozenset({"PPO", "RecurrentPPO"})
 
 #: Top-level keys besides the algorithm's hyperparameters, with their defaults.
 DEFAULTS: dict[str, Any] = {
     "algo": "PPO",
-    "env_id": "CrawlerStep-v0",
+    "env_id": DEFAULT_ENV_ID,
     "env_kwargs": {},
     "max_episode_steps": None,  # None: the registered limit
     "n_envs": 64,
@@ -77,10 +85,24 @@ SECTIONS = ("normalize", "eval", "checkpoint")
 #: Keys that do not define a run: a resume may change them (a longer run, another console or device).
 NOT_IN_FINGERPRINT = ("total_timesteps", "progress_bar", "verbose", "device", "torch_threads")
 #: Constructor arguments that train() sets itself.
-_NOT_HYPERPARAMS = {"self", "policy", "env", "policy_kwargs", "tensorboard_log", "seed", "device", "verbose",
-                    "_init_setup_model", "stats_window_size"}  # fmt: skip
+_NOT_HYPERPARAMS = {
+    "self",
+    "policy",
+    "env",
+    "policy_kwargs",
+    "tensorboard_log",
+    "seed",
+    "device",
+    "verbose",
+    "_init_setup_model",
+    "stats_window_size",
+}
 #: Env constructor arguments that come from elsewhere (the batch size, the top-level max_episode_steps).
 _NOT_ENV_KWARGS = {"self", "num_envs", "max_episode_steps"}
+
+
+class ConfigError(ValueError):
+    """A config, its values or the run folder cannot be used: raised before anything is written (one line)."""
 
 
 # ------------------------------------------------------------------------------------------------ introspection
@@ -275,24 +297,28 @@ def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, 
     _check_keys(cfg["eval"]["env_kwargs"], env_names, "eval.env_kwargs", source)
     if env_names is None:
         # The constructor takes **kwargs (CrawlerStepVectorEnv passes them to its validated config): its
-        # signature cannot name the allowed keys, the constructor itself can. One crawler costs < 1 ms.
+        # signature cannot name the allowed keys, the constructor itself can (one crawler is cheap to build).
         _probe_env(spec, cfg["env_kwargs"], "env_kwargs", source)
         _probe_env(spec, {**cfg["env_kwargs"], **cfg["eval"]["env_kwargs"]}, "eval.env_kwargs", source)
 
     from stable_baselines3.common.vec_env import VecNormalize
 
-    _check_keys(cfg["normalize"], _params(VecNormalize.__init__)[0] - {"self", "venv", "training"}, "normalize",
-                source)  # fmt: skip
+    _check_keys(cfg["normalize"], _params(VecNormalize.__init__)[0] - {"self", "venv", "training"}, "normalize", source)
     cls = algo_class(algo)
     if cfg["policy"] is None:
         cfg["policy"] = ALGOS[algo][2]
     if not isinstance(cfg["policy"], str) or cfg["policy"] not in cls.policy_aliases:
-        raise ValueError(f"{source}: policy must be one of {sorted(cls.policy_aliases)} for {algo}, got "
-                         f"{cfg['policy']!r}")  # fmt: skip
+        raise ValueError(
+            f"{source}: policy must be one of {sorted(cls.policy_aliases)} for {algo}, got {cfg['policy']!r}"
+        )
     cfg["policy_kwargs"] = _mapping(cfg["policy_kwargs"], "policy_kwargs", source)
     pol_names, pol_var_kw = _params(cls.policy_aliases[cfg["policy"]].__init__)
-    _check_keys(cfg["policy_kwargs"], None if pol_var_kw else pol_names - {"self", "observation_space",
-                "action_space", "lr_schedule"}, "policy_kwargs", source)  # fmt: skip
+    _check_keys(
+        cfg["policy_kwargs"],
+        None if pol_var_kw else pol_names - {"self", "observation_space", "action_space", "lr_schedule"},
+        "policy_kwargs",
+        source,
+    )
 
     for key in ("n_envs", "total_timesteps"):
         _positive_int(cfg[key], key, source)

@@ -50,8 +50,9 @@ from typing import Any
 import yaml
 
 from ..cli_args import ArgumentParser
-from .config import ALGOS, algo_class, canonical_algo, fingerprint, load_config, read_config
-from .train import RUN_FILE, SUMMARY_FILE, ConfigError, run_status, train
+from .config import ALGOS, ConfigError, algo_class, canonical_algo, fingerprint, load_config, read_config
+from .run_folder import RUN_FILE, SUMMARY_FILE, run_status
+from .train import train
 
 #: Keys of a sweep file, with their defaults.
 SWEEP_DEFAULTS: dict[str, Any] = {
@@ -68,9 +69,21 @@ SWEEP_DEFAULTS: dict[str, Any] = {
 RESULTS_FILE = "results.csv"
 SWEEP_FILE = "sweep.json"
 #: Result table columns (after the grid's keys).
-COLUMNS = ["trial", "config", "algo", "seed", "session", "status", "num_timesteps", "wall_time_s",
-           "eval_success_rate", "eval_mean_reward", "best_eval_mean_reward", "run_dir"]  # fmt: skip
-#: Thread caps for trial processes (2 cores shared: one thread per trial unless the user set otherwise).
+COLUMNS = [
+    "trial",
+    "config",
+    "algo",
+    "seed",
+    "session",
+    "status",
+    "num_timesteps",
+    "wall_time_s",
+    "eval_success_rate",
+    "eval_mean_reward",
+    "best_eval_mean_reward",
+    "run_dir",
+]
+#: Thread caps for trial processes (the trials share the cores: one thread each unless the user set otherwise).
 _THREAD_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
@@ -92,8 +105,11 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> dict[str, Any
     if not isinstance(configs, list) or not configs or not all(isinstance(c, str) for c in configs):
         raise ValueError(f"{src}: configs must be a non-empty list of config paths, got {configs!r}")
     seeds = sw["seeds"]
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool)
-                                                           and s >= 0 for s in seeds):  # fmt: skip
+    if (
+        not isinstance(seeds, list)
+        or not seeds
+        or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)
+    ):
         raise ValueError(f"{src}: seeds must be a non-empty list of ints >= 0, got {seeds!r}")
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"{src}: seeds must not repeat, got {seeds!r}")
@@ -161,15 +177,27 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> dict[str, Any
                     except ValueError as exc:
                         raise ValueError(f"{src}: trial {stem} seed {seed} {point or ''}: {exc}") from None
                     tname = trial_name(stem, seed, point)
-                    trials.append({"name": tname, "config": str(cpath), "seed": seed, "grid": point,
-                                   "algo": cfg["algo"], "overrides": overrides, "fingerprint": fingerprint(cfg),
-                                   "out": str(Path(sw["dir"]) / "runs" / tname)})  # fmt: skip
+                    trials.append(
+                        {
+                            "name": tname,
+                            "config": str(cpath),
+                            "seed": seed,
+                            "grid": point,
+                            "algo": cfg["algo"],
+                            "overrides": overrides,
+                            "fingerprint": fingerprint(cfg),
+                            "out": str(Path(sw["dir"]) / "runs" / tname),
+                        }
+                    )
     names = [t["name"] for t in trials]
     if len(set(names)) != len(names):
         raise ValueError(f"{src}: trial names collide ({names}); make the grid values distinct")
     sw["trials"] = trials
-    sw["fingerprint"] = hashlib.sha256(json.dumps([(t["name"], t["fingerprint"], t["overrides"]) for t in trials],
-                                                  sort_keys=True, default=repr).encode()).hexdigest()[:16]  # fmt: skip
+    sw["fingerprint"] = hashlib.sha256(
+        json.dumps(
+            [(t["name"], t["fingerprint"], t["overrides"]) for t in trials], sort_keys=True, default=repr
+        ).encode()
+    ).hexdigest()[:16]
     return sw
 
 
@@ -238,8 +266,9 @@ def _probe(address: str, timeout: float = 10.0) -> None:
         raise ConfigError(f"--address {address}: no Ray cluster answers at {host}:{port} ({exc})") from None
 
 
-def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int | None = None,
-              verbose: int = 1) -> list[dict[str, Any]]:  # fmt: skip
+def run_sweep(
+    sw: Mapping[str, Any], address: str | None = None, num_cpus: int | None = None, verbose: int = 1
+) -> list[dict[str, Any]]:
     """Run the trials of ``sw`` (``load_sweep``) on Ray Tune; returns the results table (also written as CSV)."""
     import ray
     from ray import tune
@@ -260,8 +289,12 @@ def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int |
                 # Ray >= 2.59's `ray start` turns token authentication on, and a driver without RAY_AUTH_MODE=token
                 # is then refused with this same generic message (the token itself comes from RAY_AUTH_TOKEN,
                 # RAY_AUTH_TOKEN_PATH or ~/.ray/auth_token).
-                hint = ("; if the cluster uses token authentication, set RAY_AUTH_MODE=token (and RAY_AUTH_TOKEN "
-                        "if ~/.ray/auth_token is not its token)" if not os.environ.get("RAY_AUTH_MODE") else "")
+                hint = (
+                    "; if the cluster uses token authentication, set RAY_AUTH_MODE=token (and RAY_AUTH_TOKEN "
+                    "if ~/.ray/auth_token is not its token)"
+                    if not os.environ.get("RAY_AUTH_MODE")
+                    else ""
+                )
                 raise ConfigError(f"--address {address}: cannot connect to a Ray cluster ({first}){hint}") from None
         else:
             # Embedded local Ray: this machine's cores, no dashboard, nothing left running after the sweep, and no
@@ -269,8 +302,14 @@ def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int |
             # another Ray runs here (or a dead one left its address in /tmp/ray/ray_current_cluster, which a bare
             # ray.init() would try to join).
             os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-            ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), num_gpus=0, include_dashboard=False,
-                     runtime_env={"env_vars": env_vars}, log_to_driver=verbose > 0)  # fmt: skip
+            ray.init(
+                address="local",
+                num_cpus=num_cpus or os.cpu_count(),
+                num_gpus=0,
+                include_dashboard=False,
+                runtime_env={"env_vars": env_vars},
+                log_to_driver=verbose > 0,
+            )
     trainable = tune.with_resources(run_trial, {"cpu": float(sw["num_cpus"])})
     param_space = {"trial": tune.grid_search(list(sw["trials"]))}
     # One Tune experiment per sweep content: a changed sweep file starts a new experiment beside the old one
@@ -280,8 +319,9 @@ def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int |
     t0, started_at = time.perf_counter(), time.time()
     if tune.Tuner.can_restore(str(exp_path)):
         print(f"sweep {sw['name']}: restoring the Tune experiment {exp_path} (finished trials are not run again)")
-        tuner = tune.Tuner.restore(str(exp_path), trainable=trainable, resume_unfinished=True, resume_errored=True,
-                                   param_space=param_space)  # fmt: skip
+        tuner = tune.Tuner.restore(
+            str(exp_path), trainable=trainable, resume_unfinished=True, resume_errored=True, param_space=param_space
+        )
     else:
         tuner = tune.Tuner(
             trainable,
@@ -293,8 +333,12 @@ def run_sweep(sw: Mapping[str, Any], address: str | None = None, num_cpus: int |
                 trial_name_creator=lambda t: t.config["trial"]["name"],
                 trial_dirname_creator=lambda t: t.config["trial"]["name"],
             ),
-            run_config=tune.RunConfig(name=exp_name, storage_path=str(sweep_dir), verbose=verbose,
-                                      failure_config=tune.FailureConfig(max_failures=0)),  # fmt: skip
+            run_config=tune.RunConfig(
+                name=exp_name,
+                storage_path=str(sweep_dir),
+                verbose=verbose,
+                failure_config=tune.FailureConfig(max_failures=0),
+            ),
         )
     try:
         grid = tuner.fit()
@@ -327,8 +371,9 @@ def results_table(sw: Mapping[str, Any], sessions: Mapping[str, str] | None = No
         summary_path = out / SUMMARY_FILE
         summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
         last = summary.get("last_eval") or {}
-        complete = status is not None and status.get("status") == "complete" and status.get("fingerprint") == t[
-            "fingerprint"]  # fmt: skip
+        complete = (
+            status is not None and status.get("status") == "complete" and status.get("fingerprint") == t["fingerprint"]
+        )
         row = {
             **{f"grid.{k}": v for k, v in t["grid"].items()},
             "trial": t["name"],
@@ -378,8 +423,10 @@ def format_table(rows: list[dict[str, Any]], grid_keys: list[str]) -> str:
 def build_parser(prog: str = "python -m training.sweep") -> argparse.ArgumentParser:
     ap = ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", required=True, help="sweep YAML (configs/sweep_*.yaml)")
-    ap.add_argument("--out", help="root folder of sweeps (default: the sweep file's out, runs/sweeps); the sweep "
-                                  "folder is <out>/<name>")  # fmt: skip
+    ap.add_argument(
+        "--out",
+        help="root folder of sweeps (default: the sweep file's out, runs/sweeps); the sweep folder is <out>/<name>",
+    )
     ap.add_argument("--address", help="Ray cluster address (default: an embedded local Ray on this machine)")
     ap.add_argument("--num-cpus", type=int, help="CPUs of the embedded local Ray (default: all cores)")
     ap.add_argument("--dry-run", action="store_true", help="list the trials and their run folders, run nothing")

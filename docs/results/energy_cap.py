@@ -1,5 +1,6 @@
 """The kernel's energy cap [J] (``kernel.energy_cap``) for the default crawler at rest in front of steps of several
 heights: ``python docs/results/energy_cap.py > docs/results/energy_cap.txt`` (from the repository root)."""
+
 import numpy as np
 
 from crawler_gym.physics import kernel
@@ -12,6 +13,7 @@ sim.place(step_x=0.7, step_height=heights, pitch0=0.0)
 print("step_height_m,energy_cap_J")
 for i, h in enumerate(heights):
     c = sim.cst[i]
-    cap = kernel.energy_cap(c[kernel.C_MASS], c[kernel.C_UMAX], DEFAULT_PARAMS.gravity, sim.scen[i, 1],
-                            c[kernel.C_ZREF], c[kernel.C_RMAX])
+    cap = kernel.energy_cap(
+        c[kernel.C_MASS], c[kernel.C_UMAX], DEFAULT_PARAMS.gravity, sim.scen[i, 1], c[kernel.C_ZREF], c[kernel.C_RMAX]
+    )
     print(f"{h:.3f},{cap:.1f}")
