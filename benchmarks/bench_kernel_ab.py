@@ -96,9 +96,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                 fn(20, *arrs)
             return (time.perf_counter() - t0) / calls, arrs
 
-        rows = {"other serial": other.advance_serial, "this serial": this_kernel.advance_serial,
-                "other parallel": threaded(other.advance_parallel),
-                "this parallel": threaded(this_kernel.advance_parallel)}  # fmt: skip
+        rows = {
+            "other serial": other.advance_serial,
+            "this serial": this_kernel.advance_serial,
+            "other parallel": threaded(other.advance_parallel),
+            "this parallel": threaded(this_kernel.advance_parallel),
+        }
         ends = {name: run(fn, 2)[1] for name, fn in rows.items()}  # also compiles / loads both
         same = all(np.array_equal(a, b) for a, b in zip(ends["other serial"], ends["this serial"], strict=True))
         times: dict[str, list[float]] = {name: [] for name in rows}

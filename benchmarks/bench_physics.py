@@ -81,10 +81,15 @@ def second_process_startup() -> float:
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # warm the cache
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     ref = subprocess.run(
-        [sys.executable, "-c", "import time; t = time.perf_counter(); import numba, numpy; "
-         "print(time.perf_counter() - t)"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-c",
+            "import time; t = time.perf_counter(); import numba, numpy; print(time.perf_counter() - t)",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return float(out.stdout.strip().splitlines()[-1]), float(ref.stdout.strip().splitlines()[-1])
 
 
@@ -110,8 +115,7 @@ def main(argv: list[str] | None = None) -> None:
     t_simulate = _time(lambda: simulate(0.16, duration=sim_dur, stop_on_climb=False), args.repeats)
 
     def _bare_run():
-        sim = _start_run(np.array([0.16]), DEFAULT_PARAMS.baseline_speed, DEFAULT_PARAMS, DEFAULT_START_GAP, None,
-                         None)  # fmt: skip
+        sim = _start_run(np.array([0.16]), DEFAULT_PARAMS.baseline_speed, DEFAULT_PARAMS, DEFAULT_START_GAP, None, None)
         sim.advance(int(round(sim_dur / dt)))
 
     kernel_rate = sim_dur / _time(_bare_run, args.repeats)
@@ -124,10 +128,12 @@ def main(argv: list[str] | None = None) -> None:
     for n in (1, 1000):
         sim = BatchSimulator(n)
         masses = np.linspace(20.0, 30.0, n)
+
         def _place(sim=sim, masses=masses):
             masses += 1e-6  # a new draw every call: nothing cached
             sim.set_crawler(mass=masses, cg_forward=0.236 + 0.0 * masses + 1e-3)
             sim.place(step_x=1.0, step_height=0.1)
+
         place_cost[n] = _time(_place, args.repeats) / n
     nominal = BatchSimulator(1)
     place_nominal = _time(lambda: nominal.place(step_x=1.0, step_height=0.1), args.repeats)
@@ -138,25 +144,35 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print(f"{'per substep':<28} {'compiled kernel':>16} {'NumPy reference':>16} {'speed-up':>9}")
     print(f"{'1 crawler':<28} {t_kernel * 1e6:>13.2f} us {t_numpy * 1e6:>13.2f} us {t_numpy / t_kernel:>8.0f}x")
-    print(f"{'256 crawlers (all cores)':<28} {t_kernel_b * 1e6:>13.1f} us {t_numpy_b * 1e6:>13.1f} us "
-          f"{t_numpy_b / t_kernel_b:>8.0f}x")  # fmt: skip
+    print(
+        f"{'256 crawlers (all cores)':<28} {t_kernel_b * 1e6:>13.1f} us {t_numpy_b * 1e6:>13.1f} us "
+        f"{t_numpy_b / t_kernel_b:>8.0f}x"
+    )
     print()
-    print(f"second process, numba cache warm: import + first steps {startup:.2f} s "
-          f"(reference: bare 'import numba, numpy' {ref_import:.2f} s)")  # fmt: skip
+    print(
+        f"second process, numba cache warm: import + first steps {startup:.2f} s "
+        f"(reference: bare 'import numba, numpy' {ref_import:.2f} s)"
+    )
     print()
-    print(f"simulate(0.16 m, {sim_dur:g} s, records every 10 ms): {sim_dur / t_simulate:,.0f} sim-s per wall-s "
-          f"(the kernel alone on the same run: {kernel_rate:,.0f}; ratio {sim_dur / t_simulate / kernel_rate:.2f})")
+    print(
+        f"simulate(0.16 m, {sim_dur:g} s, records every 10 ms): {sim_dur / t_simulate:,.0f} sim-s per wall-s "
+        f"(the kernel alone on the same run: {kernel_rate:,.0f}; ratio {sim_dur / t_simulate / kernel_rate:.2f})"
+    )
     print()
-    print(f"place() with per-crawler values (set_crawler + static rest solve): {place_cost[1] * 1e3:.3f} ms for 1 "
-          f"crawler, {place_cost[1000] * 1e3:.4f} ms per crawler for 1000 (nominal crawler, cached 10 s settle: "
-          f"{place_nominal * 1e3:.3f} ms)")  # fmt: skip
+    print(
+        f"place() with per-crawler values (set_crawler + static rest solve): {place_cost[1] * 1e3:.3f} ms for 1 "
+        f"crawler, {place_cost[1000] * 1e3:.4f} ms per crawler for 1000 (nominal crawler, cached 10 s settle: "
+        f"{place_nominal * 1e3:.3f} ms)"
+    )
     print()
     print("targets: 1 crawler >= 1,000 sim-s/wall-s:", "met" if rows[0][2] >= 1000 else "NOT met")
     print("         simulate() >= 1,000 sim-s/wall-s:", "met" if sim_dur / t_simulate >= 1000 else "NOT met")
     print("         256 crawlers >= 3,000,000 crawler-substeps/s:", "met" if rows[2][1] >= 3e6 else "NOT met")
     print("         warm JIT start < 2 s:", "met" if startup < 2.0 else "NOT met")
-    print("         place() < 1 ms per crawler with per-crawler values:",
-          "met" if max(place_cost.values()) < 1e-3 else "NOT met")
+    print(
+        "         place() < 1 ms per crawler with per-crawler values:",
+        "met" if max(place_cost.values()) < 1e-3 else "NOT met",
+    )
 
 
 if __name__ == "__main__":

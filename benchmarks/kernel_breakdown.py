@@ -3,14 +3,15 @@
     python benchmarks/kernel_breakdown.py [--num-envs 256] [--repeats 8] [--calls 20]
 
 A sampling profiler cannot name the parts of the kernel (numba inlines them into one compiled function), so this
-measures them by ablation the other way round: for each part a variant of ``crawler_gym/physics/kernel.py`` is built
-in a temporary package in which that part is evaluated a second time, on inputs perturbed by ``pert = junk * 0.0``
-(taken once per substep from a loop-carried value the compiler cannot fold, so the second evaluation is not merged
-with the first) and with its results summed into ``junk``, which enters the state as ``junk * 0.0`` (the trajectory
-is unchanged: the script checks it bitwise). The extra time of a variant is the cost of its part. Parts:
+measures them by ablation the other way round: for each part a variant of the substep
+(``crawler_gym/physics/substep.py``) is built in a temporary package in which that part is evaluated a second time,
+on inputs perturbed by ``pert = junk * 0.0`` (taken once per substep from a loop-carried value the compiler cannot
+fold, so the second evaluation is not merged with the first) and with its results summed into ``junk``, which
+enters the state as ``junk * 0.0`` (the trajectory is unchanged: the script checks it bitwise). The extra time of a
+variant is the cost of its part. Parts:
 
-- ``contact law``: ``_level_contact_terms`` of the shoes in contact with a level face, with Table 2's n and unit
-  (Eqs. 5-7, forces and implicit terms; 99 % of the contacts of this start state),
+- ``contact law``: ``level_contact_terms`` of the shoes in contact with a level face, with Table 2's n and unit
+  (Eqs. 5-7, forces and implicit terms; nearly all the contacts of this start state),
 - ``shoe kinematics``: the orbit-table interpolation and rotation of the shoes not culled,
 - ``point query``: the terrain answer of the shoes below the window's top (depth, normal, surface): the level
   shortcut over the plain level segment under the CG, else ``point_query``,
@@ -18,7 +19,7 @@ is unchanged: the script checks it bitwise). The extra time of a variant is the 
 
 The base and the variants run the same start state (a make_vec(num_envs) batch after 60 random steps) on one
 thread, serial build, interleaved (min over ``--repeats`` runs of ``--calls`` calls of 20 substeps). The
-variants' edits are located by their source text: when the kernel's code changes, the script says which edit no
+variants' edits are located by their source text: when the substep's code changes, the script says which edit no
 longer applies.
 """
 
@@ -43,6 +44,8 @@ except ImportError:  # pragma: no cover
     from benchmarks.bench_kernel_ab import add_run_args, check_run_args, start_state
 
 PHYSICS = Path(crawler_gym.__file__).parent / "physics"
+#: The module of the crawler substep, where every edit applies.
+SUBSTEP = "substep.py"
 
 # Shared by every variant: the junk accumulator, and its use in the written state (x + 0.0 * junk == x).
 JUNK = [
@@ -52,45 +55,56 @@ JUNK = [
     # chain through ``junk`` that would time their latency instead of their cost).
     ("        last = it == n_sub - 1\n", "        last = it == n_sub - 1\n        pert = junk * 0.0\n"),
 ]
-LAW_CALL = (
-    """                fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = _level_contact_terms(
-                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, 1.5, 1.0, dt,
-                    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
-                )  # fmt: skip
-"""
+_ACC = "fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt"
+_LAW_ARGS = "rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, 1.5, 1.0, dt, " + _ACC
+
+
+def _one_per_line(head: str, args: str, indent: str) -> str:
+    """``head(args)`` as the formatter writes a call too long for one line: one argument per line."""
+    return f"{indent}{head}(\n" + "".join(f"{indent}    {a},\n" for a in args.split(", ")) + f"{indent})\n"
+
+
+LAW_CALL = _one_per_line(f"fn, ft, xi, st, {_ACC} = level_contact_terms", "depth, " + _LAW_ARGS, " " * 16)
+LAW_TWICE = (
+    f"                dd = level_contact_terms(depth + pert, {_LAW_ARGS})\n"
+    "                junk += (dd[0] + dd[1] + dd[2] + dd[4] + dd[5] + dd[6] + dd[7] + dd[8] + dd[9] + dd[10] + dd[11]\n"
+    "                         + dd[12] + dd[13] + dd[14] + dd[15])\n" + LAW_CALL
 )
-LAW_TWICE = """                dd = _level_contact_terms(
-                    depth + pert, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, 1.5, 1.0, dt,
-                    fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt,
-                )  # fmt: skip
-                junk += (dd[0] + dd[1] + dd[2] + dd[4] + dd[5] + dd[6] + dd[7] + dd[8] + dd[9] + dd[10] + dd[11]
-                         + dd[12] + dd[13] + dd[14] + dd[15])
-""" + LAW_CALL
 QUERY_CALL = "                d = level_shortcut(px, pz, lax, lbx, laz)\n"
-QUERY_TWICE = """                d2 = level_shortcut(px + pert, pz, lax, lbx, laz)
+QUERY_TWICE = (
+    """                d2 = level_shortcut(px + pert, pz, lax, lbx, laz)
                 if d2 >= 0.0:
                     junk += d2 + lnx + lmus + lmud + lp
                 else:
                     dq = point_query(px + pert, pz, sg, cr, lo, hi, ztop)
                     junk += dq[0] + dq[1] + dq[2] + dq[3] + dq[4] + dq[5] + dq[6]
-""" + QUERY_CALL
+"""
+    + QUERY_CALL
+)
 ORIENT = """        c = math.cos(th)
         s = math.sin(th)
 """
-ORIENT_TWICE = """        c2 = math.cos(th + pert)
+ORIENT_TWICE = (
+    """        c2 = math.cos(th + pert)
         s2 = math.sin(th + pert)
-        lo2, hi2 = segment_window(cells[b], ncell[b], x0[b], nseg[b], sg, x - rmax - DEPTH_WINDOW + pert,
-                                  x + rmax + DEPTH_WINDOW)  # fmt: skip
+        lo2, hi2 = segment_window(
+            cells[b], ncell[b], x0[b], nseg[b], sg, x - rmax - DEPTH_WINDOW + pert, x + rmax + DEPTH_WINDOW
+        )
         junk += c2 + s2 + window_top(sg, lo2, hi2) + lo2 + hi2
-""" + ORIENT
-KIN = """            j, f, g = _orbit_row(phase + i * spacing, length, scale, m_tab)
-            lx, lz = _orbit_point(tf, j, f, g, ox, oz)
 """
-KIN_TWICE = """            j2, f2, g2 = _orbit_row(phase + i * spacing + pert, length, scale, m_tab)
-            lx2, lz2 = _orbit_point(tf, j2, f2, g2, ox, oz)
-            tx2, tz2 = _orbit_tangent(tf, j2, f2, g2)
+    + ORIENT
+)
+KIN = """            j, f, g = orbit_row(phase + i * spacing, length, scale, m_tab)
+            lx, lz = orbit_point(tf, j, f, g, ox, oz)
+"""
+KIN_TWICE = (
+    """            j2, f2, g2 = orbit_row(phase + i * spacing + pert, length, scale, m_tab)
+            lx2, lz2 = orbit_point(tf, j2, f2, g2, ox, oz)
+            tx2, tz2 = orbit_tangent(tf, j2, f2, g2)
             junk += c * lx2 - s * lz2 + s * lx2 + c * lz2 + tx2 + tz2
-""" + KIN
+"""
+    + KIN
+)
 PARTS = {
     "contact law": [(LAW_CALL, LAW_TWICE)],
     "shoe kinematics": [(KIN, KIN_TWICE)],
@@ -104,12 +118,12 @@ def build_variant(name: str, edits: list[tuple[str, str]], root: Path):
     pkg = f"variant_{len(list(root.iterdir()))}"
     dest = root / pkg
     shutil.copytree(PHYSICS, dest, ignore=shutil.ignore_patterns("__pycache__"))
-    src = (dest / "kernel.py").read_text()
+    src = (dest / SUBSTEP).read_text()
     for old, new in edits:
         if src.count(old) != 1:
-            raise SystemExit(f"kernel_breakdown: the {name!r} edit no longer applies to kernel.py: {old.strip()[:50]}")
+            raise SystemExit(f"kernel_breakdown: the {name!r} edit no longer applies to {SUBSTEP}: {old.strip()[:50]}")
         src = src.replace(old, new)
-    (dest / "kernel.py").write_text(src)
+    (dest / SUBSTEP).write_text(src)
     return importlib.import_module(f"{pkg}.kernel")
 
 

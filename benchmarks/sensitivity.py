@@ -113,8 +113,10 @@ def climb_contacts(height: float = 0.160) -> None:
     print(f"  deepest shoe in the ground        {worst['ground'] * 1e3:6.1f} mm")
     print(f"  deepest shoe in the step          {worst['step'] * 1e3:6.1f} mm")
     print(f"  step edge into the belt           {worst['edge'] * 1e3:6.1f} mm")
-    print(f"  peak single-contact normal force  {worst['fn']:6.0f} N ({worst['slot']}, t = {worst['t']:.2f} s): spring "
-          f"{worst['fn_el']:.0f} N, damper {worst['fn'] - worst['fn_el']:.0f} N")  # fmt: skip
+    print(
+        f"  peak single-contact normal force  {worst['fn']:6.0f} N ({worst['slot']}, t = {worst['t']:.2f} s): spring "
+        f"{worst['fn_el']:.0f} N, damper {worst['fn'] - worst['fn_el']:.0f} N"
+    )
     print(f"  peak summed normal force          {worst['sum']:6.0f} N (weight {P.geometry.mass * P.gravity:.0f} N)")
 
 
@@ -123,8 +125,17 @@ def rest_sinkage() -> None:
     rigid = P.geometry.rear_radius + P.geometry.cg_up  # CG above the ground with a rigid belt (pitch ~0)
     print("| mass [kg] | k | rest CG sinkage [mm] | rest pitch [deg] |")
     print("|---|---|---|---|")
-    for mass, k in ((10.0, 11000.0), (25.0, 11000.0), (50.0, 11000.0), (60.0, 11000.0), (100.0, 11000.0),
-                    (1000.0, 11000.0), (25.0, 4600.0), (25.0, 1e5), (25.0, 1e7)):  # fmt: skip
+    for mass, k in (
+        (10.0, 11000.0),
+        (25.0, 11000.0),
+        (50.0, 11000.0),
+        (60.0, 11000.0),
+        (100.0, 11000.0),
+        (1000.0, 11000.0),
+        (25.0, 4600.0),
+        (25.0, 1e5),
+        (25.0, 1e7),
+    ):
         sim = BatchSimulator(1)
         sim.set_crawler(mass=mass, k=k)
         z, th = sim.rest_pose([0])[0]
@@ -152,8 +163,10 @@ def energy_rise() -> None:
             if (~new).any():
                 up_other = max(up_other, (e - energy)[~new].max())
             energy, active = e, depth > 0
-        print(f"dt = {dt * 1e3:g} ms: largest rise on a substep where a contact closes {up_new:+.2e} J, on any other "
-              f"{up_other:+.2e} J (energy dissipated by the drops: {np.mean(e0 - energy):.1f} J each)")  # fmt: skip
+        print(
+            f"dt = {dt * 1e3:g} ms: largest rise on a substep where a contact closes {up_new:+.2e} J, on any other "
+            f"{up_other:+.2e} J (energy dissipated by the drops: {np.mean(e0 - energy):.1f} J each)"
+        )
 
 
 def main(argv: list[str] | None = None) -> None:

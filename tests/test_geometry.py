@@ -41,11 +41,15 @@ def test_two_sprocket_orbit_length_is_analytic():
     "kw, message",
     [
         # the rear sprocket under a large idler just ahead of it: inside the hull of the idler and the front sprocket
-        (dict(rear_radius=0.0947, front_radius=0.1333, front_raise=-0.1792, idler_radius=0.2259, idler_forward=0.011),
-         "rear sprocket must be on the belt"),
+        (
+            dict(
+                rear_radius=0.0947, front_radius=0.1333, front_raise=-0.1792, idler_radius=0.2259, idler_forward=0.011
+            ),
+            "rear sprocket must be on the belt",
+        ),
         (dict(idler_radius=0.12, idler_forward=0.05), "must not lie inside one another"),  # the rear inside the idler
     ],
-)  # fmt: skip
+)
 def test_a_belt_that_cannot_wrap_the_wheels_is_a_value_error(kw: dict, message: str):
     """Geometries that pass the field ranges but give no belt starting on the rear sprocket: a ValueError naming the
     wheel fields, not an exception from inside the hull construction."""

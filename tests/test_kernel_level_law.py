@@ -1,8 +1,8 @@
-"""The level-face contact law ``kernel._level_contact_terms`` gives the same numbers as the general
-``kernel._contact_terms`` for the terrain normal ``(nx, nz) = (+0.0, 1.0)`` and ``(-0.0, 1.0)``.
+"""The level-face contact law ``contact_laws.level_contact_terms`` gives the same numbers as the general
+``contact_laws.contact_terms`` for the terrain normal ``(nx, nz) = (+0.0, 1.0)`` and ``(-0.0, 1.0)``.
 
 Why: the kernel takes the level law for every contact whose normal compares equal to ``(0, 1)`` (``-0.0 == 0.0``,
-so both signed zeros), about 99 % of the shoe contacts. The level law leaves out the products by 0 and 1, and its
+so both signed zeros), nearly all the shoe contacts. The level law leaves out the products by 0 and 1, and its
 docstring promises the results are the same numbers. This file checks that promise on a few thousand random
 contacts drawn around the Table 2 constants (``parameters.ContactLaw``, ``TILE``, ``CONCRETE``). The draws reach
 every branch of the law: separation (``f_n <= 0``), stick, slip against and along the sliding speed, a FREE contact
@@ -24,7 +24,8 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from crawler_gym.physics.kernel import FREE, SLIP, STICK, _contact_terms, _level_contact_terms
+from crawler_gym.physics.contact_laws import contact_terms, level_contact_terms
+from crawler_gym.physics.layout import FREE, SLIP, STICK
 from crawler_gym.physics.parameters import CONCRETE, DEFAULT_PARAMS, TILE, ContactLaw, MotorLimits
 
 LAW = ContactLaw()
@@ -39,7 +40,7 @@ MIN_PER_BRANCH = 100
 
 
 class Contact(NamedTuple):
-    """The arguments of ``_level_contact_terms``: the general function's without ``nx, nz``."""
+    """The arguments of ``level_contact_terms``: the general function's without ``nx, nz``."""
 
     depth: float
     rx: float
@@ -71,11 +72,11 @@ class Contact(NamedTuple):
 
 
 def _level(c: Contact) -> tuple:
-    return _level_contact_terms(*c)
+    return level_contact_terms(*c)
 
 
 def _general(c: Contact, nx: float, nz: float = 1.0) -> tuple:
-    return _contact_terms(c.depth, nx, nz, *c[1:])
+    return contact_terms(c.depth, nx, nz, *c[1:])
 
 
 def _log_uniform(rng: np.random.Generator, low: float, high: float) -> float:
@@ -206,7 +207,7 @@ def test_draws_reach_every_branch(contacts: list[Contact]) -> None:
 
 @pytest.mark.parametrize(("nx", "sign"), [(0.0, 1.0), (-0.0, -1.0)], ids=["nx=+0.0", "nx=-0.0"])
 def test_level_law_equals_general_law(contacts: list[Contact], nx: float, sign: float) -> None:
-    """``_level_contact_terms(c) == _contact_terms(c with normal (nx, 1))`` output by output, for every draw."""
+    """``level_contact_terms(c) == contact_terms(c with normal (nx, 1))`` output by output, for every draw."""
     assert math.copysign(1.0, nx) == sign  # the signed zero is the one the id says
     failures = []
     for i, c in enumerate(contacts):
@@ -224,10 +225,35 @@ def test_level_law_equals_general_law_at_negative_zero_normal() -> None:
     """One Table 2 shoe contact per branch with the general function given ``nx = -0.0`` exactly."""
     nx = -0.0
     assert math.copysign(1.0, nx) == -1.0
-    base = dict(depth=2e-3, rx=0.12, rz=-0.09, pvx=0.0, pvz=0.0, xi=0.0, state=STICK, pexp=LAW.p_ground,
-                mus=TILE.mu_s, mud=TILE.mu_d, k=LAW.k, bd=LAW.b, nexp=LAW.n, unit=LAW.length_unit, dt=DT,
-                fx=-3.0, fz=120.0, tq=-0.0, m00=0.0, m01=-0.0, m02=1.5, m11=2e4, m12=-7.0, m22=0.25, prx=0.0,
-                prz=-1e-3, prt=0.0)  # fmt: skip
+    base = dict(
+        depth=2e-3,
+        rx=0.12,
+        rz=-0.09,
+        pvx=0.0,
+        pvz=0.0,
+        xi=0.0,
+        state=STICK,
+        pexp=LAW.p_ground,
+        mus=TILE.mu_s,
+        mud=TILE.mu_d,
+        k=LAW.k,
+        bd=LAW.b,
+        nexp=LAW.n,
+        unit=LAW.length_unit,
+        dt=DT,
+        fx=-3.0,
+        fz=120.0,
+        tq=-0.0,
+        m00=0.0,
+        m01=-0.0,
+        m02=1.5,
+        m11=2e4,
+        m12=-7.0,
+        m22=0.25,
+        prx=0.0,
+        prz=-1e-3,
+        prt=0.0,
+    )
     cases = {
         "separating": Contact(**{**base, "depth": 1e-5, "pvz": 0.5}),
         # The edge f_n == 0 exactly (the test is f_n <= 0): powers of two and k = 0.75 b, so that

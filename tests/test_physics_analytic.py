@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from crawler_gym.physics import CONCRETE, DEFAULT_PARAMS, TILE, BatchSimulator, kernel, settled_pose
+from crawler_gym.physics import CONCRETE, DEFAULT_PARAMS, TILE, BatchSimulator, contact_laws, kernel, settled_pose
 
 G = DEFAULT_PARAMS.gravity
 M = DEFAULT_PARAMS.geometry.mass
@@ -119,9 +119,9 @@ def test_normal_force_never_negative_during_a_climb():
 
 
 def _contact(xi, state, vt, fn_depth=0.012):
-    acc = np.zeros(kernel.N_ACC)
+    acc = np.zeros(contact_laws.N_ACC)
     p = DEFAULT_PARAMS.contact
-    return kernel._contact_force(
+    return contact_laws.contact_force(
         fn_depth, 0.0, 1.0, 0.0, -0.1, vt, 0.0, xi, state, p.p_ground, 0.6, 0.5, p.k, p.b, p.n, 1.0, 0.001, acc
     )
 

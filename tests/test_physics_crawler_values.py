@@ -24,8 +24,9 @@ def _params_with(**kw):
     con = {k: kw[k] for k in ("k", "b") if k in kw}
     mot = {k: kw[k] for k in ("max_speed", "max_accel") if k in kw}
     geo.setdefault("inertia", P.geometry.pitch_inertia)
-    return replace(P, geometry=replace(P.geometry, **geo), contact=replace(P.contact, **con),
-                   motor=replace(P.motor, **mot))  # fmt: skip
+    return replace(
+        P, geometry=replace(P.geometry, **geo), contact=replace(P.contact, **con), motor=replace(P.motor, **mot)
+    )
 
 
 def test_heavier_crawler_rests_on_a_normal_force_sum_of_its_weight():
@@ -75,9 +76,8 @@ def test_cg_forward_moves_the_resting_pitch():
 
 @pytest.mark.parametrize(
     "values",
-    [dict(mass=30.0), dict(inertia=2.0), dict(k=20000.0), dict(b=5000.0), dict(max_speed=0.3),
-     dict(max_accel=3.0)],
-)  # fmt: skip
+    [dict(mass=30.0), dict(inertia=2.0), dict(k=20000.0), dict(b=5000.0), dict(max_speed=0.3), dict(max_accel=3.0)],
+)
 def test_each_value_equals_the_dataclass_crawler_bitwise(values):
     """Everything but the CG location enters as a constant: the override is exactly the dataclass crawler."""
     ref = BatchSimulator(1, _params_with(**values))
@@ -108,8 +108,12 @@ def test_cg_offset_equals_the_moved_cg_geometry(values):
     ref = BatchSimulator(1, _params_with(**values))
     sim = BatchSimulator(1)
     sim.set_crawler(**values)
-    off = np.array([P.geometry.cg_forward - values.get("cg_forward", P.geometry.cg_forward),
-                    P.geometry.cg_up - values.get("cg_up", P.geometry.cg_up)])  # fmt: skip
+    off = np.array(
+        [
+            P.geometry.cg_forward - values.get("cg_forward", P.geometry.cg_forward),
+            P.geometry.cg_up - values.get("cg_up", P.geometry.cg_up),
+        ]
+    )
     np.testing.assert_array_equal(sim.body_offset[0], off)
     pose = sim.rest_pose([0])[0]
     for s in (ref, sim):
@@ -126,9 +130,17 @@ def test_cg_offset_equals_the_moved_cg_geometry(values):
 
 @pytest.mark.parametrize(
     "values",
-    [dict(mass=15.0), dict(mass=35.0), dict(k=8000.0), dict(k=30000.0), dict(cg_forward=0.20),
-     dict(cg_forward=0.26), dict(cg_up=0.02), dict(mass=30.0, k=9000.0, cg_forward=0.25)],
-)  # fmt: skip
+    [
+        dict(mass=15.0),
+        dict(mass=35.0),
+        dict(k=8000.0),
+        dict(k=30000.0),
+        dict(cg_forward=0.20),
+        dict(cg_forward=0.26),
+        dict(cg_up=0.02),
+        dict(mass=30.0, k=9000.0, cg_forward=0.25),
+    ],
+)
 def test_fast_rest_pose_agrees_with_the_10s_settle(values):
     """The static solve of ``place`` against ``settled_pose`` (10 s dynamic settle) of the dataclass crawler:
     within 0.05 mm and 0.1 mrad (the settle's own residual: its relaxation time b / (n k) is 0.9-1.3 s here)."""
@@ -143,8 +155,16 @@ def test_fast_rest_pose_agrees_with_the_10s_settle(values):
 def test_nominal_values_are_the_nominal_crawler_bitwise():
     g, c, m = P.geometry, P.contact, P.motor
     sim = BatchSimulator(3)
-    sim.set_crawler(mass=g.mass, inertia=g.pitch_inertia, cg_forward=g.cg_forward, cg_up=g.cg_up, k=c.k, b=c.b,
-                    max_speed=m.max_speed, max_accel=m.max_accel)  # fmt: skip
+    sim.set_crawler(
+        mass=g.mass,
+        inertia=g.pitch_inertia,
+        cg_forward=g.cg_forward,
+        cg_up=g.cg_up,
+        k=c.k,
+        b=c.b,
+        max_speed=m.max_speed,
+        max_accel=m.max_accel,
+    )
     ref = BatchSimulator(3)
     for s in (sim, ref):
         s.place(step_x=0.6, step_height=np.array([0.12, 0.16, 0.17]))
@@ -159,9 +179,15 @@ def test_nominal_values_are_the_nominal_crawler_bitwise():
 def test_serial_equals_parallel_with_per_crawler_values():
     rng = np.random.default_rng(3)
     n = 10  # >= PARALLEL_MIN_BATCH: the parallel kernel
-    vals = dict(mass=rng.uniform(20, 30, n), k=rng.uniform(8e3, 15e3, n), b=rng.uniform(1e4, 2e4, n),
-                cg_forward=rng.uniform(0.22, 0.25, n), cg_up=rng.uniform(-0.01, 0.01, n),
-                inertia=rng.uniform(0.8, 1.2, n), max_accel=rng.uniform(1.0, 2.0, n))  # fmt: skip
+    vals = dict(
+        mass=rng.uniform(20, 30, n),
+        k=rng.uniform(8e3, 15e3, n),
+        b=rng.uniform(1e4, 2e4, n),
+        cg_forward=rng.uniform(0.22, 0.25, n),
+        cg_up=rng.uniform(-0.01, 0.01, n),
+        inertia=rng.uniform(0.8, 1.2, n),
+        max_accel=rng.uniform(1.0, 2.0, n),
+    )
     heights = rng.uniform(0.12, 0.18, n)
     batch = BatchSimulator(n)
     batch.set_crawler(**vals)

@@ -19,8 +19,8 @@ from crawler_gym.physics import (
     kernel,
     simulate,
 )
+from crawler_gym.physics.errors import STATUS_IMPLAUSIBLE, STATUS_NON_FINITE
 from crawler_gym.physics.parameters import STABILITY_LIMIT
-from crawler_gym.physics.simulator import STATUS_IMPLAUSIBLE, STATUS_NON_FINITE
 
 P = DEFAULT_PARAMS
 

@@ -19,8 +19,16 @@ def _reference(h, speed=None, duration=None, record_dt=0.01, stop_on_climb=True)
     rows, climb_time = [], None
 
     def read():
-        rows.append([sim.time[0], *sim.state[0, :2], *sim.front_sprocket[0], *sim.rear_sprocket[0], sim.state[0, 2],
-                     sim.belt[0, 1]])  # fmt: skip
+        rows.append(
+            [
+                sim.time[0],
+                *sim.state[0, :2],
+                *sim.front_sprocket[0],
+                *sim.rear_sprocket[0],
+                sim.state[0, 2],
+                sim.belt[0, 1],
+            ]
+        )
 
     read()
     for _ in range(int(math.ceil(duration / (every * p.dt)))):
@@ -38,9 +46,13 @@ def _reference(h, speed=None, duration=None, record_dt=0.01, stop_on_climb=True)
 
 @pytest.mark.parametrize(
     "kw",
-    [dict(h=0.16), dict(h=0.165), dict(h=0.25, speed=0.6), dict(h=0.15, record_dt=0.05, stop_on_climb=False,
-                                                                   duration=12.0)],
-)  # fmt: skip
+    [
+        dict(h=0.16),
+        dict(h=0.165),
+        dict(h=0.25, speed=0.6),
+        dict(h=0.15, record_dt=0.05, stop_on_climb=False, duration=12.0),
+    ],
+)
 def test_simulate_equals_the_step_and_read_loop_bitwise(kw):
     ref, climb_time, climbed = _reference(**kw)
     args = {k: v for k, v in kw.items() if k != "h"}

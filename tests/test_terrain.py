@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from crawler_gym.physics import terrain as T
+from crawler_gym.physics import terrain_batch as B
+from crawler_gym.physics import terrain_query as Q
 from crawler_gym.physics.parameters import CONCRETE, TILE
 
 RHO = T.DEFAULT_CORNER_RADIUS
@@ -14,9 +16,9 @@ RHO = T.DEFAULT_CORNER_RADIUS
 
 def _q(ter: T.Terrain, x, z):
     """The compiled query (through the spatial index) of points of one terrain, as the kernel calls it."""
-    tb = T.pack_terrains([ter])
+    tb = B.pack_terrains([ter])
     px, pz = np.atleast_1d(np.asarray(x, float)), np.atleast_1d(np.asarray(z, float))
-    return T.query_batch(tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, 0, px, pz)
+    return Q.query_batch(tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, 0, px, pz)
 
 
 def _one(ter, x, z):
@@ -52,7 +54,7 @@ def test_step_up_faces_top_and_ground():
 
 def test_step_up_interior_diagonal_is_the_smooth_minimum():
     ter = T.step_up(1.0, 0.16)
-    k = T.CORNER_BAND * 4 * RHO * (1 - math.cos(math.pi / 4))
+    k = B.CORNER_BAND * 4 * RHO * (1 - math.cos(math.pi / 4))
     d, nx, nz, *_ = _one(ter, 1.027, 0.16 - 0.027)  # on the diagonal, 27 mm deep (the audit's case)
     assert d == pytest.approx(0.027 - k / 4)
     assert (nx, nz) == pytest.approx((-math.sqrt(0.5), math.sqrt(0.5)))
@@ -64,13 +66,13 @@ def test_step_up_interior_diagonal_is_the_smooth_minimum():
 def test_step_up_corner_arc_and_points_zero_level():
     ter = T.step_up(1.0, 0.16)
     c = T.step_up(1.0, 0.16).corners[0]
-    assert (c[T.K_CX], c[T.K_CZ], c[T.K_R]) == pytest.approx((1.0 + RHO, 0.16 - RHO, RHO))
+    assert (c[B.K_CX], c[B.K_CZ], c[B.K_R]) == pytest.approx((1.0 + RHO, 0.16 - RHO, RHO))
     # the arc's point on the bisector is rho (1 - 1/sqrt 2) from both faces; the points' zero level CORNER_BAND of it
-    a = T.CORNER_BAND * RHO * (1 - math.sqrt(0.5))
+    a = B.CORNER_BAND * RHO * (1 - math.sqrt(0.5))
     assert _one(ter, 1.0 + a, 0.16 - a)[0] == pytest.approx(0.0, abs=1e-12)
     assert _one(ter, 1.0 + a + 1e-4, 0.16 - a - 1e-4)[0] == pytest.approx(1e-4, rel=1e-6)
     # a low step holds at most half its height as radius
-    assert T.step_up(1.0, 0.004).corners[0, T.K_R] == pytest.approx(0.002)
+    assert T.step_up(1.0, 0.004).corners[0, B.K_R] == pytest.approx(0.002)
 
 
 def test_step_down_upper_face_pushes_forward():
@@ -151,21 +153,28 @@ def test_procedural_course_is_seeded_and_graded():
 # ------------------------------------------------------------------------ compiled == NumPy reference, index
 def _all_builders():
     return [
-        T.flat(), T.step_up(1.0, 0.16), T.step_down(1.0, 0.2), T.stairs(0.5, 4, 0.15, 0.3),
-        T.slope(1.0, 0.4, 2.0), T.slope(1.0, -0.3, 2.0), T.ditch(1.0, 0.2, 0.1), T.friction_patch(1.0, 0.5, (0.3, 0.2)),
-        T.procedural_course(3, 0.7), T.procedural_course(4, 1.0, length=30.0),
-    ]  # fmt: skip
+        T.flat(),
+        T.step_up(1.0, 0.16),
+        T.step_down(1.0, 0.2),
+        T.stairs(0.5, 4, 0.15, 0.3),
+        T.slope(1.0, 0.4, 2.0),
+        T.slope(1.0, -0.3, 2.0),
+        T.ditch(1.0, 0.2, 0.1),
+        T.friction_patch(1.0, 0.5, (0.3, 0.2)),
+        T.procedural_course(3, 0.7),
+        T.procedural_course(4, 1.0, length=30.0),
+    ]
 
 
 def test_compiled_query_equals_numpy_reference_for_every_builder():
     ters = _all_builders()
-    tb = T.pack_terrains(ters)
+    tb = B.pack_terrains(ters)
     rng = np.random.default_rng(0)
     for b, ter in enumerate(ters):
         px = rng.uniform(-0.5, ter.vertices[-1, 0] + 0.5, 20000)
         pz = ter.height(px) + rng.uniform(-0.08, 0.02, len(px))
         ref = ter.query(px, pz)
-        got = T.query_batch(tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, b, px, pz)
+        got = Q.query_batch(tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, b, px, pz)
         for j in range(7):
             np.testing.assert_allclose(got[:, j], ref[j], rtol=0, atol=1e-12, err_msg=f"{ter.name} column {j}")
         assert (ref[0] > 0).sum() > 1000  # the test sampled real contacts
@@ -173,29 +182,29 @@ def test_compiled_query_equals_numpy_reference_for_every_builder():
 
 def test_window_is_local_on_a_long_course():
     ter = T.procedural_course(5, 1.0, length=200.0)
-    tb = T.pack_terrains([ter])
+    tb = B.pack_terrains([ter])
     widths = []
     for x in np.linspace(0.0, 200.0, 400):
-        lo, hi = T.segment_window(tb.cells[0], tb.ncell[0], tb.x0[0], tb.nseg[0], tb.segs[0], x - 0.5, x + 0.5)
+        lo, hi = Q.segment_window(tb.cells[0], tb.ncell[0], tb.x0[0], tb.nseg[0], tb.segs[0], x - 0.5, x + 0.5)
         s = tb.segs[0]
-        assert s[lo, T.S_BX] >= x - 0.5 and (lo == 0 or s[lo - 1, T.S_BX] < x - 0.5)
-        assert s[hi - 1, T.S_AX] <= x + 0.5 and (hi == tb.nseg[0] or s[hi, T.S_AX] > x + 0.5)
+        assert s[lo, B.S_BX] >= x - 0.5 and (lo == 0 or s[lo - 1, B.S_BX] < x - 0.5)
+        assert s[hi - 1, B.S_AX] <= x + 0.5 and (hi == tb.nseg[0] or s[hi, B.S_AX] > x + 0.5)
         widths.append(hi - lo)
     assert tb.nseg[0] > 300 and max(widths) < 15  # a few segments, not the whole course
 
 
-@nb.njit  # not cached: numba's cache would not see a change in terrain.py
+@nb.njit  # not cached: numba's cache would not see a change in terrain_query.py
 def _shortcut_vs_query(segs, cors, lo, hi, ztop, x, px, pz, out):
     """For points (px, pz) near a crawler at ``x``: the kernel's level shortcut next to ``point_query``. Rows of
     ``out``: plain level segment (-1: none), shortcut answer (-1: not applicable), then point_query's 7 values."""
     ax, bx, az = math.inf, -math.inf, 0.0
-    lv = T.plain_level_at(segs, lo, hi, x)
+    lv = Q.plain_level_at(segs, lo, hi, x)
     if lv >= 0:
-        ax, bx, az = segs[lv, T.S_AX], segs[lv, T.S_BX], segs[lv, T.S_AZ]
+        ax, bx, az = segs[lv, B.S_AX], segs[lv, B.S_BX], segs[lv, B.S_AZ]
     for i in range(px.size):
         out[i, 0] = lv
-        out[i, 1] = T.level_shortcut(px[i], pz[i], ax, bx, az)
-        d, nx, nz, seg, mus, mud, p = T.point_query(px[i], pz[i], segs, cors, lo, hi, ztop)
+        out[i, 1] = Q.level_shortcut(px[i], pz[i], ax, bx, az)
+        d, nx, nz, seg, mus, mud, p = Q.point_query(px[i], pz[i], segs, cors, lo, hi, ztop)
         out[i, 2], out[i, 3], out[i, 4], out[i, 5], out[i, 6], out[i, 7], out[i, 8] = d, nx, nz, seg, mus, mud, p
 
 
@@ -205,12 +214,12 @@ def test_level_shortcut_answers_as_point_query():
     Every builder, and the step with CrawlerStep-v0's rules (``smooth_corners=False``)."""
     rng = np.random.default_rng(7)
     ters = [*_all_builders(), T.step_up(1.0, 0.16, smooth_corners=False), T.flat(smooth_corners=False)]
-    tb = T.pack_terrains(ters)
+    tb = B.pack_terrains(ters)
     hits = {"free": 0, "depth": 0, "full": 0, "no level": 0}
     for b, ter in enumerate(ters):
         for x in rng.uniform(-0.3, ter.vertices[-1, 0] + 0.3, 60):
-            lo, hi = T.segment_window(tb.cells[b], tb.ncell[b], tb.x0[b], tb.nseg[b], tb.segs[b], x - 0.43, x + 0.43)
-            ztop = T.window_top(tb.segs[b], lo, hi)
+            lo, hi = Q.segment_window(tb.cells[b], tb.ncell[b], tb.x0[b], tb.nseg[b], tb.segs[b], x - 0.43, x + 0.43)
+            ztop = Q.window_top(tb.segs[b], lo, hi)
             px = x + rng.uniform(-0.35, 0.35, 200)
             pz = ter.height(px) + rng.uniform(-0.06, 0.02, len(px))
             out = np.empty((len(px), 9))
@@ -221,14 +230,14 @@ def test_level_shortcut_answers_as_point_query():
                 hits["no level"] += len(px)
                 continue
             seg = tb.segs[b, int(lv[0])]
-            over = (seg[T.S_AX] <= px) & (px < seg[T.S_BX])
-            assert seg[T.S_BZ] == seg[T.S_AZ] and seg[T.S_NZ] == 1.0  # plain level
+            over = (seg[B.S_AX] <= px) & (px < seg[B.S_BX])
+            assert seg[B.S_BZ] == seg[B.S_AZ] and seg[B.S_NZ] == 1.0  # plain level
             free, depth = short == 0.0, short > 0.0
             assert not (short[~over] >= 0.0).any()  # never off the segment
             assert (q[free, 0] <= 0.0).all()
             assert (q[depth, 0] == short[depth]).all() and (q[depth, 3] == lv[0]).all()
-            assert (q[depth, 1] == seg[T.S_NX]).all() and (q[depth, 2] == 1.0).all()
-            for j, col in ((4, T.S_MUS), (5, T.S_MUD), (6, T.S_P)):
+            assert (q[depth, 1] == seg[B.S_NX]).all() and (q[depth, 2] == 1.0).all()
+            for j, col in ((4, B.S_MUS), (5, B.S_MUD), (6, B.S_P)):
                 assert (q[depth, j] == seg[col]).all()
             hits["free"] += int(free.sum())
             hits["depth"] += int(depth.sum())
@@ -236,7 +245,7 @@ def test_level_shortcut_answers_as_point_query():
     assert min(hits.values()) > 100, hits  # every branch was reached
 
 
-# ------------------------------------------------------------------------------------ continuity (issue 10.4)
+# ---------------------------------------------------------------------- continuity (``Terrain.smooth_corners``)
 def test_normal_turns_continuously_across_the_interior_diagonal():
     ter = T.step_up(1.0, 0.16)
     # a line 27 mm deep below the top, crossing the diagonal at x = 1.027, in 0.01 mm steps
@@ -319,14 +328,14 @@ def test_vectorised_step_packing_equals_the_builders_bitwise():
     st = np.stack([rng.uniform(0.5, 1, k), rng.uniform(0, 0.5, k)], 1)
     law = ContactLaw()
     for smooth in (True, False):
-        fast = T.pack_steps(sx, sh, g, st, law, law.corner_radius, smooth)
+        fast = B.pack_steps(sx, sh, g, st, law, law.corner_radius, smooth)
         ters = [
             T.step_up(x, h, ground=tuple(a), step=tuple(b), law=law, smooth_corners=smooth)
             if h > 0
             else T.flat(tuple(a), law=law, smooth_corners=smooth)
             for x, h, a, b in zip(sx, sh, g, st, strict=True)
         ]
-        ref = T.pack_terrains(ters)
+        ref = B.pack_terrains(ters)
         for name in ("segs", "nseg", "corners", "ncor", "cells", "ncell", "x0", "zrange"):
             np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
 

@@ -1,5 +1,5 @@
 """The kernel on general terrain: real slopes, drops, convex corners, batches of mixed terrains, and the
-contact state across a change of surface (issue 10 item 4)."""
+contact state across a change of surface (``Terrain.smooth_corners``)."""
 
 import math
 
@@ -7,9 +7,20 @@ import numba as nb
 import numpy as np
 import pytest
 
-from crawler_gym.physics import DEFAULT_PARAMS, TILE, BatchSimulator, climb_threshold, kernel, settled_pose, simulator
+from crawler_gym.physics import (
+    DEFAULT_PARAMS,
+    TILE,
+    BatchSimulator,
+    belt,
+    climb_threshold,
+    kernel,
+    parallel,
+    settled_pose,
+    simulator,
+)
 from crawler_gym.physics import terrain as T
-from crawler_gym.physics.simulator import EdgeSlotsExceededError
+from crawler_gym.physics import terrain_batch as B
+from crawler_gym.physics.errors import EdgeSlotsExceededError
 
 G = DEFAULT_PARAMS.gravity
 SLOPE_FOOT = -3.0
@@ -85,9 +96,22 @@ def test_every_touching_convex_corner_has_an_edge_contact_and_none_sinks():
     """Driving over a course of many convex corners: at every substep each corner that reaches into the exact belt
     surface holds an edge slot with that depth (none is missed), and no corner sinks deeper into the belt than the
     edge of a 160 mm climb does (~50 mm)."""
-    v = [(-1, 0), (0.8, 0), (0.8, 0.10), (1.4, 0.10), (1.4, 0.02), (1.9, 0.02), (1.9, -0.06), (2.05, -0.06),
-         (2.05, 0.02), (2.6, 0.02), (3.2, 0.02 + 0.6 * math.tan(math.radians(15))), (3.8, 0.18), (3.8, 0.08),
-         (4.5, 0.08)]  # fmt: skip
+    v = [
+        (-1, 0),
+        (0.8, 0),
+        (0.8, 0.10),
+        (1.4, 0.10),
+        (1.4, 0.02),
+        (1.9, 0.02),
+        (1.9, -0.06),
+        (2.05, -0.06),
+        (2.05, 0.02),
+        (2.6, 0.02),
+        (3.2, 0.02 + 0.6 * math.tan(math.radians(15))),
+        (3.8, 0.18),
+        (3.8, 0.08),
+        (4.5, 0.08),
+    ]
     surf = tuple(T.Surface.of(TILE, wall=a[0] == b[0]) for a, b in zip(v[:-1], v[1:], strict=True))
     ter = T.Terrain(np.array(v), surf)
     assert len(ter.corners) == 6  # step edge, drop edge, both ditch edges, slope crest, second drop edge
@@ -105,10 +129,10 @@ def test_every_touching_convex_corner_has_an_edge_contact_and_none_sinks():
         c, s = math.cos(th), math.sin(th)
         expect = {}
         for cid, row in enumerate(cor):
-            cx, cz = row[T.K_CX] - x, row[T.K_CZ] - z
-            dist = kernel._belt_closest(c * cx + s * cz, -s * cx + c * cz, feats)[0]
-            if row[T.K_R] - dist > 0.0:
-                expect[cid] = row[T.K_R] - dist
+            cx, cz = row[B.K_CX] - x, row[B.K_CZ] - z
+            dist = belt.belt_closest(c * cx + s * cz, -s * cx + c * cz, feats)[0]
+            if row[B.K_R] - dist > 0.0:
+                expect[cid] = row[B.K_R] - dist
         slots = enumerate(sim.edge_corner[0])
         held = {int(k): sim.out[0, sim.n_shoes + j, kernel.O_DEPTH] for j, k in slots if k >= 0}
         assert held.keys() == expect.keys()
@@ -124,10 +148,15 @@ def test_every_touching_convex_corner_has_an_edge_contact_and_none_sinks():
 
 def _mixed_terrains():
     return [
-        T.step_up(0.6, 0.15), T.stairs(0.55, 3, 0.12, 0.3), T.step_down(0.5, 0.12), T.slope(0.5, 0.25, 1.5),
-        T.ditch(0.55, 0.15, 0.08), T.friction_patch(0.3, 0.5, (0.3, 0.25)), T.procedural_course(2, 0.8, length=3.0),
+        T.step_up(0.6, 0.15),
+        T.stairs(0.55, 3, 0.12, 0.3),
+        T.step_down(0.5, 0.12),
+        T.slope(0.5, 0.25, 1.5),
+        T.ditch(0.55, 0.15, 0.08),
+        T.friction_patch(0.3, 0.5, (0.3, 0.25)),
+        T.procedural_course(2, 0.8, length=3.0),
         T.flat(),
-    ]  # fmt: skip
+    ]
 
 
 def test_mixed_terrain_batch_equals_single_runs_and_serial_equals_parallel():
@@ -173,14 +202,14 @@ def test_large_mixed_batch_parallel_equals_serial_bytewise(n_threads: int):
     assert not np.array_equal(par[0], start[0])  # they moved
 
 
-@nb.njit  # not cached: numba would not see a change of ``kernel._claim`` (another file) and keep a stale build
+@nb.njit  # not cached: numba would not see a change of ``parallel._claim`` (another file) and keep a stale build
 def _claims_in_order(lo: int, hi: int, from_back):
-    """The ranges ``kernel._claim`` hands out for segment [lo, hi) to the claims in ``from_back``'s order, -1 for
+    """The ranges ``parallel._claim`` hands out for segment [lo, hi) to the claims in ``from_back``'s order, -1 for
     none left."""
     tickets = np.zeros(2, np.int64)
     got = np.empty(from_back.shape[0], np.int64)
     for q in range(from_back.shape[0]):
-        got[q] = kernel._claim(tickets, 1, lo, hi, from_back[q])
+        got[q] = parallel._claim(tickets, 1, lo, hi, from_back[q])
     return got
 
 
@@ -260,7 +289,7 @@ def _worst_normal_turn_in_a_climb(smooth: bool) -> float:
 @pytest.mark.parametrize("smooth", [False, True])
 def test_step_task_threshold_is_unchanged_on_the_terrain_kernel(smooth, monkeypatch):
     """The bisected constant-speed threshold of the step task (1 ms) before the terrain kernel: 162.654 mm; the
-    same with issue 10.4's smooth corner rules on the step (CORNER_BAND at its measured widest that keeps it)."""
+    same with the smooth corner rules on the step (CORNER_BAND at the widest that keeps it)."""
     monkeypatch.setattr(simulator, "SMOOTH_STEP_CORNERS", smooth)
     assert climb_threshold() == pytest.approx(0.162654, abs=1e-4)
 

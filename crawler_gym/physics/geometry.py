@@ -19,10 +19,11 @@ the CG is above it when ``s = a_x - a_z tan theta``. So the highest edge the CG 
 
     h(theta) = r (1 - cos theta) + a_x sin theta - a_z sin theta tan theta,
 
-and the static limit is ``max_theta h(theta)``. For the default geometry (rear sprocket r = 97.5 mm, CG on the
-axle line 283.5 mm ahead of the rear axle: a_x = 0.2835 m, a_z = r) the maximum is 163.0 mm at theta = 50.1 deg,
-the paper's "about 163 mm at about 50 deg". ``numeric_step_limit`` finds the same value for any wheel layout by
-placing the rotated orbit on the ground and reading the lower boundary under the CG.
+and the static limit is ``max_theta h(theta)``. With the rear sprocket r = 97.5 mm and the CG on the axle line
+283.5 mm ahead of the rear axle (a_x = 0.2835 m, a_z = r) the maximum is 163.0 mm at theta = 50.1 deg, the paper's
+"about 163 mm at about 50 deg"; the default crawler's CG, 236 mm ahead (``CrawlerGeometry.cg_forward``, calibrated
+on the dynamic climb), gives 127 mm at 47.7 deg. ``numeric_step_limit`` finds the same value for any wheel layout
+by placing the rotated orbit on the ground and reading the lower boundary under the CG.
 
 The paper's own Eqs. 13-17 (``paper_step_limit``) need lengths ``a``, ``t`` and ``r`` of its Fig. 8, which the
 text does not define beyond "r = 1, L = 0.25"; they are implemented as printed for reference.
@@ -103,6 +104,7 @@ def belt_features(g: CrawlerGeometry) -> np.ndarray:
     Arc rows: ``1, cx, cz, r, phi_start, sweep, 0, 0, 0, length`` (clockwise from angle phi_start by sweep).
     The first row is the lower run that ends at the rear sprocket."""
     ws = wheels(g)
+    # 2048 points per wheel: they only decide which wheels the hull visits, in which order (the rows are exact).
     phi = np.linspace(0.0, 2.0 * np.pi, 2048, endpoint=False)
     pts = np.concatenate([np.stack([x + r * np.cos(phi), z + r * np.sin(phi)], axis=1) for x, z, r in ws])
     tags = np.repeat(np.arange(len(ws)), len(phi))
@@ -213,12 +215,12 @@ def static_limit_curve(theta: np.ndarray | float, params: CrawlerParams | None =
 
 
 def _maximise(f, lo: float = 1e-4, hi: float = math.radians(89.0)) -> tuple[float, float]:
-    grid = np.linspace(lo, hi, 361)
+    grid = np.linspace(lo, hi, 361)  # 0.25 deg cells: fine enough to bracket the smooth h's global maximum
     vals = np.array([f(x) for x in grid])
     j = int(np.argmax(vals))
     a, b = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
     gr = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(60):  # golden section on the bracketing cell
+    for _ in range(60):  # golden section on the bracketing cell: 60 steps shrink it below 1e-14 rad
         c, d = b - gr * (b - a), a + gr * (b - a)
         if f(c) > f(d):
             b = d
@@ -249,7 +251,8 @@ def numeric_step_limit(params: CrawlerParams | None = None) -> tuple[float, floa
 
 
 def geometric_step_limit(params: CrawlerParams | None = None) -> float:
-    """The static "CG over the step edge" step limit of the rigid crawler [m] (163 mm for the default crawler)."""
+    """The static "CG over the step edge" step limit of the rigid crawler [m] (127 mm for the default crawler, 163 mm
+    with the CG 283.5 mm ahead of the rear axle: the module docstring)."""
     p = params or DEFAULT_PARAMS
     return _maximise(lambda th: float(static_limit_curve(np.array(th), p)))[0]
 

@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from . import kernel
+from .climb import climb_criterion
+from .errors import raise_diverged
 from .parameters import DEFAULT_PARAMS, CrawlerParams, Friction, check_range
-from .simulator import BatchSimulator, climb_criterion, raise_diverged
+from .simulator import BatchSimulator
 
 #: Gap between the crawler's front and the step face at the start [m] (the paper does not give it).
 DEFAULT_START_GAP = 0.20
@@ -48,10 +50,28 @@ class Trajectory:
         """Write t, CG, front and rear sprocket positions, pitch and belt speed, one row per sample."""
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["t_s", "cog_x_m", "cog_z_m", "front_x_m", "front_z_m", "rear_x_m", "rear_z_m", "pitch_rad",
-                        "belt_speed_m_s"])  # fmt: skip
-            for row in zip(self.t, *self.cog.T, *self.front_sprocket.T, *self.rear_sprocket.T, self.pitch,
-                           self.belt_speed, strict=True):  # fmt: skip
+            w.writerow(
+                [
+                    "t_s",
+                    "cog_x_m",
+                    "cog_z_m",
+                    "front_x_m",
+                    "front_z_m",
+                    "rear_x_m",
+                    "rear_z_m",
+                    "pitch_rad",
+                    "belt_speed_m_s",
+                ]
+            )
+            for row in zip(
+                self.t,
+                *self.cog.T,
+                *self.front_sprocket.T,
+                *self.rear_sprocket.T,
+                self.pitch,
+                self.belt_speed,
+                strict=True,
+            ):
                 w.writerow([f"{v:.6g}" for v in row])
 
 
@@ -68,8 +88,9 @@ def _with_dt(params: CrawlerParams | None, dt: float) -> CrawlerParams:
     return p if dt == p.dt else replace(p, dt=dt)
 
 
-def _start_run(heights: np.ndarray, speed: float, p: CrawlerParams, start_gap: float, step_friction,
-               ground_friction) -> BatchSimulator:  # fmt: skip
+def _start_run(
+    heights: np.ndarray, speed: float, p: CrawlerParams, start_gap: float, step_friction, ground_friction
+) -> BatchSimulator:
     """Crawlers at rest, their fronts ``start_gap`` before steps of ``heights``, belts commanded to ``speed``
     (already checked by the caller)."""
     check_range("start_gap", start_gap, 0.0, 10.0)
@@ -90,7 +111,7 @@ def simulate(
     step_height: float,
     speed: float | None = None,
     duration: float | None = None,
-    dt: float = 0.001,
+    dt: float = DEFAULT_PARAMS.dt,
     step_friction: Friction | tuple[float, float] | None = None,
     ground_friction: Friction | tuple[float, float] | None = None,
     params: CrawlerParams | None = None,
@@ -138,7 +159,7 @@ def simulate(
     done = 0  # records written after the initial one
     while done < n:
         m = min(chunk, n - done)
-        got = kernel.advance_record(m, every, *sim.kernel_arrays(), raw[1 + done :], TIPPED_PITCH)
+        got = kernel.advance_record(m, every, *sim.kernel_arrays(), raw[1 + done :], TIPPED_PITCH)  # type: ignore[arg-type, call-arg]
         if sim.status[0] != 0:
             raise_diverged(sim.status)
         rows = raw[1 + done : 1 + done + got]
@@ -184,8 +205,13 @@ def simulate(
     )
 
 
-def climbs(step_heights: np.ndarray, speed: float | None = None, params: CrawlerParams | None = None,
-           dt: float = 0.001, **kw) -> np.ndarray:  # fmt: skip
+def climbs(
+    step_heights: np.ndarray,
+    speed: float | None = None,
+    params: CrawlerParams | None = None,
+    dt: float = DEFAULT_PARAMS.dt,
+    **kw,
+) -> np.ndarray:
     """(len(step_heights),) bool: does the constant-speed crawler climb each height (batched run)."""
     p = _with_dt(params, dt)
     speed = p.baseline_speed if speed is None else speed
@@ -196,7 +222,7 @@ def climbs(step_heights: np.ndarray, speed: float | None = None, params: Crawler
     check_range("speed", speed, 0.0, p.motor.max_speed, low_open=True)
     sim = _start_run(hs, speed, p, gap, kw.get("step_friction"), kw.get("ground_friction"))
     duration = kw.get("duration") or default_duration(speed, p, gap)
-    every = max(1, int(round(0.05 / p.dt)))
+    every = max(1, int(round(0.05 / p.dt)))  # sampled every 50 ms: a climbed crawler drives on, still level, on the top
     done = np.zeros(len(hs), dtype=bool)
     for _ in range(int(math.ceil(duration / (every * p.dt)))):
         sim.advance(every, check=False)
@@ -212,7 +238,7 @@ def climb_threshold(
     hi: float = 0.25,
     tol: float = 0.0005,
     params: CrawlerParams | None = None,
-    dt: float = 0.001,
+    dt: float = DEFAULT_PARAMS.dt,
     **kw,
 ) -> float:
     """Bisected constant-speed climb threshold [m]: the lowest step height that is not climbed, to ``tol``.

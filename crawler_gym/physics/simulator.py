@@ -2,7 +2,12 @@
 
 ``BatchSimulator(B)`` holds ``B`` crawlers, each with its own terrain (``set_terrain``; by default the step task's
 terrain: tile ground and a concrete step of its own position and height, see ``place``). The
-Gymnasium env is a ``BatchSimulator(1)``; the vector env is a ``BatchSimulator(num_envs)``.
+Gymnasium env is a ``BatchSimulator(1)``; the vector env is a ``BatchSimulator(num_envs)``. ``settled_pose`` (the
+nominal rest pose, found by a ``BatchSimulator`` run) lives here too: the simulator places crawlers with it.
+
+What a flagged ``status`` raises: ``errors`` (re-exported here); the climb criterion: ``climb``. The rest is one
+class whose set-up, terrain, stepping and read-out methods all work on the same arrays, hence one module longer than
+the others.
 """
 
 from __future__ import annotations
@@ -17,6 +22,16 @@ import numpy as np
 
 from . import kernel
 from . import terrain as terrain_mod
+from .climb import climb_criterion
+from .errors import STATUS_EDGE_OVERFLOW as STATUS_EDGE_OVERFLOW
+from .errors import STATUS_IMPLAUSIBLE as STATUS_IMPLAUSIBLE
+from .errors import STATUS_NON_FINITE as STATUS_NON_FINITE
+from .errors import STATUS_OK as STATUS_OK
+from .errors import DivergenceError as DivergenceError
+from .errors import EdgeSlotsExceededError as EdgeSlotsExceededError
+from .errors import ImplausibleStateError as ImplausibleStateError
+from .errors import NonFiniteStateError as NonFiniteStateError
+from .errors import StabilityWarning, raise_diverged
 from .geometry import Orbit, build_orbit
 from .parameters import (
     CONTACT_RANGES,
@@ -40,7 +55,7 @@ PARALLEL_MIN_BATCH = 8
 EDGE_SLOTS = 4
 #: The step task's terrain (``place``) keeps ``CrawlerStep-v0``'s calibrated v0 contact rules
 #: (``Terrain.smooth_corners`` False: bitwise its recorded trajectories) until a versioned env change (-v1) turns
-#: issue 10.4's rules on; the constant-speed threshold is 162.65 mm with either (measured, test_terrain_kernel.py).
+#: the smooth-corner rules on; the constant-speed threshold is 162.65 mm with either (tests/test_terrain_kernel.py).
 SMOOTH_STEP_CORNERS = False
 #: The ``cst`` columns that shape the rest pose (``BatchSimulator.rest_pose``): mass, k and the CG offset.
 _REST_COLUMNS = np.array([kernel.C_MASS, kernel.C_K, kernel.C_OX, kernel.C_OZ])
@@ -49,38 +64,15 @@ FREE, STICK, SLIP = kernel.FREE, kernel.STICK, kernel.SLIP
 #: Per-crawler physics values of ``BatchSimulator.set_crawler`` -> their column of the constants ``cst``
 #: (cg_forward / cg_up become the body offset columns).
 CRAWLER_VALUES = {
-    "mass": kernel.C_MASS, "inertia": kernel.C_INERTIA, "cg_forward": kernel.C_OX, "cg_up": kernel.C_OZ,
-    "k": kernel.C_K, "b": kernel.C_B, "max_speed": kernel.C_UMAX, "max_accel": kernel.C_AMAX,
-}  # fmt: skip
-
-
-#: Codes of ``BatchSimulator.status``: 0 healthy; 1 the state turned NaN or infinite; 2 physically impossible
-#: (kinetic energy above ``kernel.energy_cap``: more than the drive and the deepest fall in the scene can give).
-#: 3 more convex terrain corners touched the belt at once than the crawler has edge slots.
-STATUS_OK, STATUS_NON_FINITE, STATUS_IMPLAUSIBLE = kernel.OK, kernel.NON_FINITE, kernel.IMPLAUSIBLE
-STATUS_EDGE_OVERFLOW = kernel.EDGE_OVERFLOW
-
-
-class StabilityWarning(UserWarning):
-    """A crawler's ``stability_number`` exceeds ``STABILITY_LIMIT``: its time step is beyond what the integrator
-    was measured to handle for its contact stiffness and mass."""
-
-
-class DivergenceError(FloatingPointError):
-    """A crawler's state diverged (``status`` != 0; the kernel froze it)."""
-
-
-class NonFiniteStateError(DivergenceError):
-    """Raised when a crawler's state turned NaN or infinite (``status`` 1)."""
-
-
-class ImplausibleStateError(DivergenceError):
-    """Raised when a crawler reached a physically impossible kinetic energy (``status`` 2)."""
-
-
-class EdgeSlotsExceededError(RuntimeError):
-    """Raised when more convex terrain corners touched a crawler's belt at once than it has edge slots (``status``
-    3; the crawler is frozen). Use ``BatchSimulator(edge_slots=...)``."""
+    "mass": kernel.C_MASS,
+    "inertia": kernel.C_INERTIA,
+    "cg_forward": kernel.C_OX,
+    "cg_up": kernel.C_OZ,
+    "k": kernel.C_K,
+    "b": kernel.C_B,
+    "max_speed": kernel.C_UMAX,
+    "max_accel": kernel.C_AMAX,
+}
 
 
 @nb.njit(cache=True)
@@ -106,7 +98,7 @@ def _differ_pair(a: np.ndarray, b: np.ndarray) -> bool:
 
 def _index(ids: np.ndarray) -> int | np.ndarray:
     """``ids``, or its one entry as a plain int (the usual reset is of one crawler): a write through a plain index
-    costs about a third of one through an index array."""
+    is much cheaper than one through an index array."""
     return int(ids[0]) if len(ids) == 1 else ids
 
 
@@ -136,8 +128,14 @@ class BatchSimulator:
     ``scen`` = (step x, step height) for the env code; ``set_terrain(terrains, idx)`` gives any ``Terrain``.
     """
 
-    def __init__(self, batch_size: int = 1, params: CrawlerParams | None = None, incline: float = 0.0,
-                 edge_slots: int = EDGE_SLOTS, smooth_step_corners: bool | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        batch_size: int = 1,
+        params: CrawlerParams | None = None,
+        incline: float = 0.0,
+        edge_slots: int = EDGE_SLOTS,
+        smooth_step_corners: bool | None = None,
+    ) -> None:
         if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be an int >= 1, got {batch_size!r}")
         self.params = params or DEFAULT_PARAMS
@@ -158,8 +156,9 @@ class BatchSimulator:
         self._cg_nominal = np.array([g.cg_forward, g.cg_up])
         self._cg = np.tile(self._cg_nominal, (self.batch_size, 1))  # per-crawler CG in the belt geometry's frame
         # Track shoes at belt phase 0 in the nominal body frame (the static rest solve of ``place``).
-        self._pts0 = np.ascontiguousarray(self.orbit.sample(self.orbit.length / self.n_shoes
-                                                            * np.arange(self.n_shoes))[0])  # fmt: skip
+        self._pts0 = np.ascontiguousarray(
+            self.orbit.sample(self.orbit.length / self.n_shoes * np.arange(self.n_shoes))[0]
+        )
         self._check_stability(np.arange(self.batch_size))
         self.table = np.ascontiguousarray(self.orbit.table)
         self.feats = np.ascontiguousarray(self.orbit.features)
@@ -187,9 +186,15 @@ class BatchSimulator:
         self._key_scen = np.zeros((b, 2))
         self._key_fric = np.zeros((b, 3, 2))
         c = self.params.contact
-        self.tb: TerrainBatch = terrain_mod.pack_steps(self.scen[:, 0], self.scen[:, 1], self.fric[:, 0],
-                                                       self.fric[:, 1], c, c.corner_radius,
-                                                       self.smooth_step_corners)  # fmt: skip
+        self.tb: TerrainBatch = terrain_mod.pack_steps(
+            self.scen[:, 0],
+            self.scen[:, 1],
+            self.fric[:, 0],
+            self.fric[:, 1],
+            c,
+            c.corner_radius,
+            self.smooth_step_corners,
+        )
         self.set_friction(self.params.ground_friction, self.params.step_friction)
 
     # ------------------------------------------------------------------------------------------------- set-up
@@ -210,7 +215,7 @@ class BatchSimulator:
             ids = np.arange(self.batch_size)[idx]
         else:
             ids = arr.astype(int).reshape(-1)
-        if ((ids < 0) | (ids >= self.batch_size)).any():  # the method: np.any costs ~1.5 us more
+        if ((ids < 0) | (ids >= self.batch_size)).any():  # the method: cheaper than np.any on a small array
             raise ValueError(f"idx must index crawlers 0..{self.batch_size - 1}, got {ids.tolist()}")
         return ids
 
@@ -231,10 +236,15 @@ class BatchSimulator:
             raise ValueError(f"set_crawler: unknown value {unknown[0]!r}; allowed: {', '.join(CRAWLER_VALUES)}")
         g = self.params.geometry
         specs = {
-            "mass": GEOMETRY_RANGES["mass"], "inertia": INERTIA_RANGE, "cg_forward": (0.0, g.wheelbase),
-            "cg_up": GEOMETRY_RANGES["cg_up"], "k": CONTACT_RANGES["k"], "b": CONTACT_RANGES["b"],
-            "max_speed": MOTOR_RANGES["max_speed"], "max_accel": MOTOR_RANGES["max_accel"],
-        }  # fmt: skip
+            "mass": GEOMETRY_RANGES["mass"],
+            "inertia": INERTIA_RANGE,
+            "cg_forward": (0.0, g.wheelbase),
+            "cg_up": GEOMETRY_RANGES["cg_up"],
+            "k": CONTACT_RANGES["k"],
+            "b": CONTACT_RANGES["b"],
+            "max_speed": MOTOR_RANGES["max_speed"],
+            "max_accel": MOTOR_RANGES["max_accel"],
+        }
         vals = {}
         for name, value in overrides.items():
             arr = _as_batch(value, len(ids), name)
@@ -291,7 +301,7 @@ class BatchSimulator:
     def rest_pose(self, ids: np.ndarray) -> np.ndarray:
         """(len(ids), 2) (CG height, pitch) at rest on flat ground with the belt stopped, per crawler: the nominal
         crawler's 10 s settle (``settled_pose``) where the values that shape the rest pose (mass, k, CG) are
-        nominal, else a compiled static-equilibrium solve started from it (~10 us per crawler)."""
+        nominal, else a compiled static-equilibrium solve started from it (``kernel.static_rest``)."""
         ids = np.asarray(ids, dtype=int).reshape(-1)
         pose = np.empty((len(ids), 2))
         pose[:] = self._nominal_rest()
@@ -305,9 +315,9 @@ class BatchSimulator:
 
     def _nominal_rest(self) -> tuple[float, float]:
         """``settled_pose(self.params)``, looked up once per ``params`` object (its cache key, a
-        ``dataclasses.replace`` that validates a new ``CrawlerParams``, and its hash cost ~9 us per ``place``). Kept
-        with the very object it belongs to, so it cannot go stale: ``CrawlerParams`` is frozen, its fields floats and
-        frozen dataclasses, and a ``params`` replaced by another object is looked up afresh."""
+        ``dataclasses.replace`` that validates a new ``CrawlerParams``, and its hash are too costly for every
+        ``place``). Kept with the very object it belongs to, so it cannot go stale: ``CrawlerParams`` is frozen, its
+        fields floats and frozen dataclasses, and a ``params`` replaced by another object is looked up afresh."""
         cached = self._rest_cache
         if cached is None or cached[0] is not self.params:
             cached = self._rest_cache = (self.params, settled_pose(self.params))
@@ -335,10 +345,18 @@ class BatchSimulator:
         c = self.params.contact
         ground, step = tuple(self.fric[i, 0]), tuple(self.fric[i, 1])
         if sh <= 0.0:
-            return terrain_mod.flat(ground, corner_radius=c.corner_radius, law=c,
-                                    smooth_corners=self.smooth_step_corners)  # fmt: skip
-        return terrain_mod.step_up(sx, sh, ground=ground, step=step, corner_radius=c.corner_radius, law=c,
-                                   smooth_corners=self.smooth_step_corners)  # fmt: skip
+            return terrain_mod.flat(
+                ground, corner_radius=c.corner_radius, law=c, smooth_corners=self.smooth_step_corners
+            )
+        return terrain_mod.step_up(
+            sx,
+            sh,
+            ground=ground,
+            step=step,
+            corner_radius=c.corner_radius,
+            law=c,
+            smooth_corners=self.smooth_step_corners,
+        )
 
     def _write_terrains(self, ids: Sequence[int]) -> None:
         """Pack the terrains of crawlers ``ids`` into the padded arrays, growing them when a terrain needs more."""
@@ -349,11 +367,23 @@ class BatchSimulator:
         if steps:  # the step task's resets: vectorised, bitwise what the builders give
             c = self.params.contact
             sel = np.asarray(steps, dtype=int)
-            self._put(sel, terrain_mod.pack_steps(self.scen[sel, 0], self.scen[sel, 1], self.fric[sel, 0],
-                                                  self.fric[sel, 1], c, c.corner_radius,
-                                                  self.smooth_step_corners))  # fmt: skip
+            self._put(
+                sel,
+                terrain_mod.pack_steps(
+                    self.scen[sel, 0],
+                    self.scen[sel, 1],
+                    self.fric[sel, 0],
+                    self.fric[sel, 1],
+                    c,
+                    c.corner_radius,
+                    self.smooth_step_corners,
+                ),
+            )
         if other:
-            self._put(np.asarray(other, dtype=int), terrain_mod.pack_terrains([self.terrains[i] for i in other]))
+            self._put(
+                np.asarray(other, dtype=int),
+                terrain_mod.pack_terrains([t for i in other if (t := self.terrains[i]) is not None]),
+            )
 
     def _put(self, sel: np.ndarray, new: TerrainBatch) -> None:
         """Write packed terrains ``new`` into rows ``sel`` of the padded arrays, growing them if needed."""
@@ -431,13 +461,13 @@ class BatchSimulator:
             for h in step_height:
                 check_range("step_height", h, 0.0, 1.0)
             for sx in step_x:
-                check_range("step_x", sx, -1e3 + 2.0, 1e3 - 2.0)
+                check_range("step_x", sx, -terrain_mod.MAX_COORD + 2.0, terrain_mod.MAX_COORD - 2.0)  # as step_up
         rest = self.rest_pose(ids) if z0 is None or pitch0 is None else None
         sel = _index(ids)  # for the writes of scalars
         self.state[sel] = 0.0
         self.state[ids, 0] = _as_batch(x0, k, "x0")
-        self.state[ids, 1] = rest[:, 0] if z0 is None else _as_batch(z0, k, "z0")
-        self.state[ids, 2] = rest[:, 1] if pitch0 is None else _as_batch(pitch0, k, "pitch0")
+        self.state[ids, 1] = rest[:, 0] if z0 is None else _as_batch(z0, k, "z0")  # type: ignore[index]
+        self.state[ids, 2] = rest[:, 1] if pitch0 is None else _as_batch(pitch0, k, "pitch0")  # type: ignore[index]
         self.belt[sel] = 0.0
         self.xi[sel] = 0.0
         self.contact[sel] = FREE
@@ -482,7 +512,7 @@ class BatchSimulator:
             self.edge_corner[stale], self.contact[stale, self.n_shoes :] = corners, edge_contact
         kernel.check_belts(self.belt, self.cst, self.status)  # a belt state written from outside, made safe
         if self.batch_size >= PARALLEL_MIN_BATCH:
-            kernel.advance_parallel(int(n_substeps), *self.kernel_arrays(), nb.get_num_threads())
+            kernel.advance_parallel(int(n_substeps), *self.kernel_arrays(), nb.get_num_threads())  # type: ignore[arg-type, call-arg]
         else:
             kernel.advance_serial(int(n_substeps), *self.kernel_arrays())
         self.time += n_substeps * self.dt
@@ -559,17 +589,47 @@ class BatchSimulator:
         depth = np.zeros((self.batch_size, self.n_shoes + self.edge_slots))
         tb = self.tb
         kernel.check_belts(self.belt, self.cst, self.status)
-        kernel.contact_depths(self.state, self.belt, self.edge_corner, tb.segs, tb.nseg, tb.corners, tb.cells,
-                              tb.ncell, tb.x0, self.table, self.feats, self.cst, depth)  # fmt: skip
+        kernel.contact_depths(
+            self.state,
+            self.belt,
+            self.edge_corner,
+            tb.segs,
+            tb.nseg,
+            tb.corners,
+            tb.cells,
+            tb.ncell,
+            tb.x0,
+            self.table,
+            self.feats,
+            self.cst,
+            depth,
+        )
         return depth
 
     def kernel_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays the compiled kernels take after ``n_sub`` (``kernel.advance_*``), in their order, up to
         ``status``: state, belt, contact state and the terrain arrays, orbit, constants, output."""
         tb = self.tb
-        return (self.state, self.belt, self.xi, self.contact, self.contact_normal, self.edge_corner, tb.segs,
-                tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0, tb.zrange, self.table, self.feats, self.cst, self.out,
-                self.status)  # fmt: skip
+        return (
+            self.state,
+            self.belt,
+            self.xi,
+            self.contact,
+            self.contact_normal,
+            self.edge_corner,
+            tb.segs,
+            tb.nseg,
+            tb.corners,
+            tb.cells,
+            tb.ncell,
+            tb.x0,
+            tb.zrange,
+            self.table,
+            self.feats,
+            self.cst,
+            self.out,
+            self.status,
+        )
 
     def mechanical_energy(self) -> np.ndarray:
         """(B,) kinetic + gravitational + elastic energy [J] of the current state, all taken after the last substep:
@@ -602,54 +662,18 @@ class BatchSimulator:
         """(B,) bool, or (len(idx),) for crawlers ``idx``: the ``Trajectory.climbed`` criterion (see ``simulate``)."""
         rows = slice(None) if idx is None else np.asarray(idx, dtype=int)
         st = self.state[rows]
-        return climb_criterion(self._outline_sample()[None], st[:, 0], st[:, 1], st[:, 2], st[:, 4], st[:, 5],
-                               self.scen[rows, 0], self.scen[rows, 1], tol, offset=self.body_offset[rows])  # fmt: skip
-
-
-def climb_criterion(outline, x, z, pitch, vz, omega, step_x, step_height, tol: float = 0.03,
-                    offset: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-    """(R,) bool: every point of the body-frame ``outline`` ((R, K, 2) or (1, K, 2), plus ``offset`` (R, 2) if
-    given) at the poses (x, z, pitch) is beyond the step face and above ``step_height - tol``, level (|pitch| < 6 deg)
-    and settled (|omega| < 0.3 rad/s, |vz| < 0.05 m/s), on a real step (height > 0). Shared by
-    ``BatchSimulator.climbed`` and ``simulate``."""
-    level = np.abs(pitch) < math.radians(6.0)
-    settled = (np.abs(omega) < 0.3) & (np.abs(vz) < 0.05)
-    ok = level & settled & (step_height > 0)
-    if ok.any():  # a necessary condition first: one outline point beyond the face (cheap, rules out the approach)
-        one = outline[..., 0, :] if offset is None else outline[..., 0, :] + offset
-        ok &= x + np.cos(pitch) * one[..., 0] - np.sin(pitch) * one[..., 1] > step_x
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:  # the full outline test is the costly part: only on the rows where the rest holds
-        return ok
-    rows = outline[idx] if outline.shape[0] > 1 else outline
-    if offset is not None:
-        rows = rows + offset[idx, None]
-    c, s = np.cos(pitch[idx])[:, None], np.sin(pitch[idx])[:, None]
-    wx = x[idx, None] + c * rows[..., 0] - s * rows[..., 1]
-    wz = z[idx, None] + s * rows[..., 0] + c * rows[..., 1]
-    sx, sh = np.broadcast_to(step_x, ok.shape)[idx], np.broadcast_to(step_height, ok.shape)[idx]  # scalars or (R,)
-    ok[idx] = (wx.min(axis=1) > sx) & (wz.min(axis=1) > sh - tol)
-    return ok
-
-
-def raise_diverged(status: np.ndarray, what: str = "batch entries") -> None:
-    """Raise the ``DivergenceError`` of the flagged ``status`` entries (``what``: how to name them), or the
-    ``EdgeSlotsExceededError`` of crawlers out of edge slots."""
-    over = np.flatnonzero(status == STATUS_EDGE_OVERFLOW).tolist()
-    if over:
-        raise EdgeSlotsExceededError(
-            f"more convex terrain corners touched the belt at once than the crawler has edge slots in {what} {over}; "
-            "use a larger BatchSimulator(edge_slots=...)"
+        return climb_criterion(
+            self._outline_sample()[None],
+            st[:, 0],
+            st[:, 1],
+            st[:, 2],
+            st[:, 4],
+            st[:, 5],
+            self.scen[rows, 0],
+            self.scen[rows, 1],
+            tol,
+            offset=self.body_offset[rows],
         )
-    nonfin = np.flatnonzero(status == STATUS_NON_FINITE).tolist()
-    implaus = np.flatnonzero(status == STATUS_IMPLAUSIBLE).tolist()
-    if nonfin:
-        extra = f"; physically impossible energy in {implaus}" if implaus else ""
-        raise NonFiniteStateError(f"crawler state became non-finite in {what} {nonfin}{extra}")
-    raise ImplausibleStateError(
-        f"crawler state became physically impossible (kinetic energy above kernel.energy_cap: the integrator lost "
-        f"stability, see CrawlerParams.stability_number) in {what} {implaus}"
-    )
 
 
 _SETTLED: dict[CrawlerParams, tuple[float, float]] = {}
