@@ -20,6 +20,7 @@ import time
 import zipfile
 from dataclasses import replace
 from pathlib import Path
+from typing import TypedDict
 
 from . import __version__
 from .cli_args import ArgumentParser, fail, float_in, positive_int
@@ -34,13 +35,25 @@ PROG = "crawler-gym"
 FORWARDED = {"train": "crawler_gym.training.cli", "evaluate": "crawler_gym.evaluation.cli"}
 
 
+class ReproductionRun(TypedDict):
+    """One run of ``reproduce`` (a row of ``reproduction.json``'s ``runs``)."""
+
+    step_height_m: float
+    climbed: bool
+    climb_time_s: float | None
+    max_pitch_deg: float
+    csv: str
+    png: str
+
+
 def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
     """Paper Sec. 4 at the baseline constant speed: trajectories at 160 and 165 mm and the climb threshold."""
     from .evaluation.runner import progress_bar
     from .plotting import plot_paper_figures, plot_trajectory
 
     out.mkdir(parents=True, exist_ok=True)
-    rows, trajs = [], []
+    rows: list[ReproductionRun] = []
+    trajs = []
     t_start = time.perf_counter()
     with progress_bar(4, "reproduction", progress, unit="run") as bar:
         for h, fig in ((PAPER_CLIMBED_HEIGHT, "fig13"), (PAPER_FAILED_HEIGHT, "fig14")):
@@ -69,13 +82,14 @@ def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
         bar.set_postfix_str(f"threshold bisection at dt = {dt * 5e2:g} ms")
         thr_half = climb_threshold(dt=dt / 2)
         bar.update(1)
+    rigid_limit, rigid_pitch = geometric_step_limit(), math.degrees(geometric_limit_pitch())
     summary = {
         "crawler_gym_version": __version__,
         "baseline_speed_m_s": DEFAULT_PARAMS.baseline_speed,
         "dt_s": dt,
         "paper_static_limit_m": PAPER_STATIC_LIMIT,
-        "rigid_static_limit_m": geometric_step_limit(),
-        "rigid_static_limit_pitch_deg": math.degrees(geometric_limit_pitch()),
+        "rigid_static_limit_m": rigid_limit,
+        "rigid_static_limit_pitch_deg": rigid_pitch,
         "runs": rows,
         "combined_figure": "fig13_14_trajectories.png",
         "threshold_m": thr,
@@ -96,8 +110,7 @@ def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
     )
     print(
         f"static limits: paper {PAPER_STATIC_LIMIT * 1e3:.0f} mm; rigid CG-over-edge limit of this geometry "
-        f"{summary['rigid_static_limit_m'] * 1e3:.1f} mm "
-        f"at {summary['rigid_static_limit_pitch_deg']:.1f}°"
+        f"{rigid_limit * 1e3:.1f} mm at {rigid_pitch:.1f}°"
     )
     print(f"written to {out}/ in {summary['wall_s']:.0f} s")
     return summary

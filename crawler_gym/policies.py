@@ -14,9 +14,10 @@ Both take one observation ``(9,)`` (returning an action ``(1,)``) or a batch ``(
 
 from __future__ import annotations
 
+import os
 import pickle
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -47,6 +48,19 @@ def shipped_model(name: str = "ppo_crawler_step") -> Path:
             f"use shipped_model({RENAMED_MODELS[name]!r})"
         )
     return MODELS_DIR / name / "model.zip"
+
+
+class Policy(Protocol):
+    """What the envs' users call on a policy: SB3's ``predict`` (a model of SB3 or sb3-contrib, or any policy of
+    this module)."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]: ...
 
 
 class ConstantSpeedPolicy:
@@ -99,12 +113,13 @@ class SB3Policy:
             return obs
         return np.asarray(vn.normalize_obs(obs), dtype=np.float32)
 
-    def _stacked(self, obs: np.ndarray, episode_start: np.ndarray | None) -> np.ndarray:
+    def _stacked(self, obs: np.ndarray, episode_start: np.ndarray | None, depth: int) -> np.ndarray:
+        """``obs`` with the previous ``depth - 1`` normalised observations of its row before it."""
         single = obs.ndim == 1
         o = obs[None] if single else obs
         st = self._stack
         if st is None or st.shape[0] != o.shape[0] or st.shape[2] != o.shape[1]:
-            st = self._stack = np.zeros((o.shape[0], self.frame_stack, o.shape[1]), dtype=np.float32)
+            st = self._stack = np.zeros((o.shape[0], depth, o.shape[1]), dtype=np.float32)
         elif episode_start is not None:
             st[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0.0
         st[:, :-1] = st[:, 1:].copy()
@@ -121,7 +136,7 @@ class SB3Policy:
     ) -> tuple[np.ndarray, Any]:
         obs = self.normalize(observation)
         if self.frame_stack:
-            obs = self._stacked(obs, episode_start)
+            obs = self._stacked(obs, episode_start, self.frame_stack)
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
     def __repr__(self) -> str:
@@ -165,7 +180,7 @@ def _algo_class(name: str) -> Any:
 
 
 def load_policy(
-    path: str | Path, algo: str | None = None, device: str = "cpu", frame_stack: int | None = None
+    path: str | os.PathLike[str], algo: str | None = None, device: str = "cpu", frame_stack: int | None = None
 ) -> SB3Policy:
     """Load an SB3 model zip (a file, or a folder holding ``best_model.zip``, ``model.zip`` or one zip) and the
     ``vecnormalize.pkl`` beside it if present.

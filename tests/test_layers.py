@@ -49,6 +49,18 @@ def _known(name: str, mods: dict[str, Path]) -> str | None:
     return None
 
 
+def _type_checking_nodes(tree: ast.AST) -> set[int]:
+    """Ids of the nodes under ``if TYPE_CHECKING:``: imports for annotations only, never executed, so no cycle."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If):
+            test = node.test
+            name = test.id if isinstance(test, ast.Name) else test.attr if isinstance(test, ast.Attribute) else None
+            if name == "TYPE_CHECKING":
+                out.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    return out
+
+
 def imports(root: Path, package: str) -> tuple[dict[str, set[str]], dict[str, set[str]]]:
     """(graph, external): for each module the package modules it imports anywhere in its body (module level,
     inside functions, classes or ``if`` blocks), and the top-level names of the absolute imports outside it."""
@@ -58,7 +70,10 @@ def imports(root: Path, package: str) -> tuple[dict[str, set[str]], dict[str, se
     for mod, path in mods.items():
         is_pkg = path.name == "__init__.py"
         tree = ast.parse(path.read_text(), filename=str(path))
+        type_only = _type_checking_nodes(tree)
         for node in ast.walk(tree):
+            if id(node) in type_only:
+                continue
             targets: list[str] = []
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
@@ -183,7 +198,8 @@ def _write(root: Path, files: dict[str, str]) -> None:
 
 def test_the_check_finds_a_function_level_cycle_and_an_upward_import(tmp_path):
     """The checker on a made-up package: a cycle through a function-level relative import, an upward import, a
-    leaf importing a layer, a forbidden outside import, and a module no rule places are all reported."""
+    leaf importing a layer, a forbidden outside import, and a module no rule places are all reported; an import under
+    ``if TYPE_CHECKING:`` is not."""
     pkg = "fakepkg"
     _write(
         tmp_path,
@@ -194,6 +210,7 @@ def test_the_check_finds_a_function_level_cycle_and_an_upward_import(tmp_path):
             f"{pkg}/physics/a.py": "def g():\n    from ..envs import b\n",
             f"{pkg}/envs/__init__.py": "",
             f"{pkg}/envs/b.py": "from ..physics.a import g\n",
+            f"{pkg}/envs/typed.py": "import typing\nif typing.TYPE_CHECKING:\n    from ..evaluation import c\n",
             f"{pkg}/evaluation/__init__.py": "",
             f"{pkg}/evaluation/c.py": "import benchmarks.recipes\nfrom .. import protocol\nfrom ..physics import a\n",
             f"{pkg}/stray.py": "",
@@ -203,6 +220,7 @@ def test_the_check_finds_a_function_level_cycle_and_an_upward_import(tmp_path):
     assert graph[f"{pkg}.physics"] == {f"{pkg}.physics.a"}  # ``from . import a``: the submodule
     assert graph[f"{pkg}.physics.a"] == {f"{pkg}.envs.b"}  # found inside the function
     assert graph[f"{pkg}.evaluation.c"] == {f"{pkg}.physics.a", f"{pkg}.protocol"}
+    assert graph[f"{pkg}.envs.typed"] == set()  # an import for annotations only is never executed
     assert cycles(graph) == [[f"{pkg}.envs.b", f"{pkg}.physics.a"]]
     bad = "\n".join(violations(graph, external))
     assert f"{pkg}.physics.a (physics) imports {pkg}.envs.b (envs)" in bad

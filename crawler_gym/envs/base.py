@@ -13,7 +13,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numba as nb
@@ -21,9 +21,12 @@ import numpy as np
 
 from ..physics import BatchSimulator
 
+if TYPE_CHECKING:
+    from .rendering import CrawlerRenderer
+
 
 # ------------------------------------------------------------------------------------------------ generators
-def generator_state(rng: np.random.Generator | None) -> dict[str, Any] | None:
+def generator_state(rng: np.random.Generator | None) -> Mapping[str, Any] | None:
     """A copy of ``rng``'s bit-generator state (None for None), restored by ``generator_from_state``."""
     return None if rng is None else copy.deepcopy(rng.bit_generator.state)
 
@@ -110,7 +113,7 @@ class CrawlerEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space, self.action_space = self._make_spaces()
         self.task = self._make_task()
         self.width, self.height = int(width), int(height)
-        self._renderer = None
+        self._renderer: CrawlerRenderer | None = None
         self._last_info: dict[str, Any] = {}
 
     # ----------------------------------------------------------------------------------------------- hooks

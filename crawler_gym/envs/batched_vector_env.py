@@ -32,7 +32,7 @@ this class uses too.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple, SupportsIndex
 
 import numba as nb
 import numpy as np
@@ -42,6 +42,26 @@ from gymnasium.vector.utils import batch_space
 
 from ..physics import BatchSimulator
 from .base import check_action, check_state, generator_from_state, generator_state
+
+if TYPE_CHECKING:
+    from .rendering import CrawlerRenderer
+
+
+class _InfoLayout(NamedTuple):
+    """How ``BatchedVectorEnv._info_blocks`` lays out the step infos (``BatchedVectorEnv._layout``)."""
+
+    #: The keys of the task's ``episode_values`` the layout was built for.
+    episode_keys: tuple[str, ...]
+    #: The dtype of each block (float64 first, bool second, then those of further episode values).
+    kinds: list[np.dtype]
+    #: The number of rows (keys) of each block.
+    sizes: list[int]
+    #: (key, block, row) of every episode value.
+    episode: list[tuple[str, int, int]]
+    #: (block, row) of every info key, in the single env's info order.
+    order: list[tuple[int, int]]
+    #: The info names: each key, then its mask.
+    names: list[str]
 
 
 class BatchedVectorEnv(VectorEnv):
@@ -57,6 +77,8 @@ class BatchedVectorEnv(VectorEnv):
     _WARN_NO_RENDER_MODE = False
     #: ``get_state`` keys of the subclass's own per-sub-env state, beyond the shared ones (``_extra_state``).
     _EXTRA_STATE_KEYS: tuple[str, ...] = ()
+    #: The task's validated config (``EnvConfigMixin``), set by the subclass before ``_setup``.
+    config: Any
 
     @staticmethod
     def _check_num_envs(num_envs: int) -> None:
@@ -106,14 +128,17 @@ class BatchedVectorEnv(VectorEnv):
         # Sub-envs whose episode ended in the last step (NEXT_STEP: reset by the next step; DISABLED: must be
         # reset by the caller) and the last returned observation (what a partial reset returns for the others).
         self._ended = np.zeros(n, dtype=bool)
-        self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
+        obs_shape = self.observation_space.shape
+        if obs_shape is None:
+            raise TypeError(f"{type(self).__name__}: the observation space has no shape: {self.observation_space!r}")
+        self._obs: np.ndarray = np.zeros(obs_shape, dtype=np.float32)
         self._needs_reset = True
-        self._renderer = None
+        self._renderer: CrawlerRenderer | None = None
         self._action_shape = (n, 1)
         # Every sub-env steps (no NEXT_STEP reset pending): read-only, so that no hook can keep and change it.
         self._all_live = np.ones(n, dtype=bool)
         self._all_live.flags.writeable = False
-        self._info_layout: tuple[Any, ...] | None = None  # built by the first ``_info_blocks`` (``_layout``)
+        self._info_layout: _InfoLayout | None = None  # built by the first ``_info_blocks`` (``_layout``)
 
     # ----------------------------------------------------------------------------------------------- hooks
     def _make_spaces(self) -> tuple[Any, Any]:
@@ -124,7 +149,7 @@ class BatchedVectorEnv(VectorEnv):
         """The batch-first task of ``num_envs`` crawlers (``step``, ``observe``, ``noisy``, ``episode_values``)."""
         raise NotImplementedError
 
-    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+    def _parse_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         """One sub-env's validated reset options."""
         raise NotImplementedError
 
@@ -133,8 +158,8 @@ class BatchedVectorEnv(VectorEnv):
         task's rows ``ids`` to them."""
         raise NotImplementedError
 
-    def _render_frame(self, i: int) -> np.ndarray:
-        """The rgb frame of sub-env ``i`` (``self._renderer`` exists)."""
+    def _render_frame(self, renderer: CrawlerRenderer, i: int) -> np.ndarray:
+        """The rgb frame of sub-env ``i``, drawn by ``renderer`` (``self._renderer``)."""
         raise NotImplementedError
 
     def _on_seed(self, i: int) -> None:
@@ -171,10 +196,12 @@ class BatchedVectorEnv(VectorEnv):
         """The seed of every sub-env's generator (-1 / None where unknown / not yet created)."""
         return list(self._rng_seeds)
 
-    def _rng(self, i: int) -> np.random.Generator:
-        if self._rngs[i] is None:
-            self._rngs[i], self._rng_seeds[i] = seeding.np_random()
-        return self._rngs[i]  # type: ignore[return-value]
+    def _rng(self, i: SupportsIndex) -> np.random.Generator:
+        rng = self._rngs[i]
+        if rng is None:
+            rng, self._rng_seeds[i] = seeding.np_random()
+            self._rngs[i] = rng
+        return rng
 
     @property
     def _noisy(self) -> bool:
@@ -204,6 +231,8 @@ class BatchedVectorEnv(VectorEnv):
             # The vector env's own generator too, as gymnasium's VectorEnv.reset does.
             self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         else:
+            if isinstance(seed, bool):
+                raise ValueError(f"seed must be None, an int or a list of {n} ints / None, got {seed!r}")
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"seed must be None, an int or a list of {n} ints / None, got {seed!r}")
@@ -218,7 +247,7 @@ class BatchedVectorEnv(VectorEnv):
         for i in ids:
             if seeds[i] is not None:
                 self._rngs[i], self._rng_seeds[i] = seeding.np_random(seeds[i])
-                self._on_seed(i)
+                self._on_seed(int(i))
         infos = self._reset_ids(ids, [parsed[i] for i in ids], self._obs, {})
         self._needs_reset = False
         return self._obs.copy(), infos
@@ -312,7 +341,7 @@ class BatchedVectorEnv(VectorEnv):
         self._obs[:] = obs
         return obs, reward.astype(np.float64), terminated.copy(), truncated, infos
 
-    def _layout(self, values: Mapping[str, np.ndarray]) -> tuple[Any, ...]:
+    def _layout(self, values: Mapping[str, np.ndarray]) -> _InfoLayout:
         """How ``_info_blocks`` lays out the step infos: one (rows, num_envs) block per dtype (float64 first, bool
         second), each key a row; the keys in the single env's info order. Built once per env: the keys of
         ``episode_values`` and their dtypes are fixed by the config."""
@@ -337,7 +366,7 @@ class BatchedVectorEnv(VectorEnv):
         # The order of the infos: key, then its mask, key by key (as SyncVectorEnv adds them).
         order = [where[k] for k in keys]
         names = [name for k in keys for name in (k, f"_{k}")]
-        return tuple(values), kinds, [len(g) for g in rows], episode, order, names
+        return _InfoLayout(tuple(values), kinds, [len(g) for g in rows], episode, order, names)
 
     def _info_blocks(self, success: np.ndarray, terms: np.ndarray, flags: np.ndarray) -> list[np.ndarray]:
         """The values of every sub-env's step infos as fresh blocks (``_layout``): a few whole-batch copies
@@ -360,7 +389,10 @@ class BatchedVectorEnv(VectorEnv):
         every = mask is self._all_live
         if not every and not mask.any():  # SyncVectorEnv has no key that no sub-env reported
             return {}
-        _, _, _, _, order, names = self._info_layout
+        layout = self._info_layout
+        if layout is None:
+            raise RuntimeError(f"{type(self).__name__}: _step_infos needs the info layout of _info_blocks")
+        _, _, _, _, order, names = layout
         if not every and not mask.all():  # SyncVectorEnv leaves zeros where a sub-env did not report the key
             off = ~mask
             for b in blocks:
@@ -441,7 +473,8 @@ class BatchedVectorEnv(VectorEnv):
             from .rendering import CrawlerRenderer
 
             self._renderer = CrawlerRenderer(self.width, self.height, "rgb_array", self.metadata["render_fps"])
-        return tuple(self._render_frame(i) for i in range(self.num_envs))
+        renderer = self._renderer
+        return tuple(self._render_frame(renderer, i) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

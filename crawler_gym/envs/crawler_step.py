@@ -170,6 +170,7 @@ field by field: ``gym.make(EnvSpec.from_json(env.spec.to_json()))`` rebuilds the
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -242,7 +243,7 @@ class CrawlerStepEnv(CrawlerEnv):
     def _make_task(self) -> CrawlerStepTask:
         return CrawlerStepTask(1, self.config)
 
-    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+    def _parse_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         return parse_options(options)
 
     def _draw_scenario(self, seed: int | None, options: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:

@@ -54,8 +54,8 @@ The seeding, reset, autoreset, infos, state and rendering machinery is ``Batched
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode
@@ -63,6 +63,9 @@ from gymnasium.vector import AutoresetMode
 from .batched_vector_env import BatchedVectorEnv
 from .config import FAIL_FLAGS, REWARD_TERMS
 from .step_task import CRAWLER_STEP_MAX_EPISODE_STEPS, CrawlerStepConfig, CrawlerStepTask, make_spaces, parse_options
+
+if TYPE_CHECKING:
+    from .rendering import CrawlerRenderer
 
 
 class CrawlerStepVectorEnv(BatchedVectorEnv):
@@ -105,7 +108,7 @@ class CrawlerStepVectorEnv(BatchedVectorEnv):
     def _make_task(self) -> CrawlerStepTask:
         return CrawlerStepTask(self.num_envs, self.config)
 
-    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+    def _parse_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         return parse_options(options)
 
     def _reset_scenarios(self, ids: np.ndarray, options: Sequence[dict[str, Any]]) -> None:
@@ -113,9 +116,10 @@ class CrawlerStepVectorEnv(BatchedVectorEnv):
         rows, draws = zip(*(task.draw(self._rng(i), o) for i, o in zip(ids, options, strict=True)), strict=True)
         task.reset(ids, np.array(rows), np.array(draws))
 
-    def _render_frame(self, i: int) -> np.ndarray:
-        return self._renderer.render(self.task.sim, i)
+    def _render_frame(self, renderer: CrawlerRenderer, i: int) -> np.ndarray:
+        return renderer.draw(self.task.sim, i)
 
     def __repr__(self) -> str:
-        spec_id = self.spec.id if getattr(self, "spec", None) is not None else "CrawlerStep"
+        spec = getattr(self, "spec", None)
+        spec_id = spec.id if spec is not None else "CrawlerStep"
         return f"CrawlerStepVectorEnv({spec_id}, num_envs={self.num_envs})"

@@ -154,7 +154,7 @@ sub-env's state can be broadcast to all, to roll out candidates side by side).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode
@@ -171,6 +171,9 @@ from .terrain_task import (
     make_spaces,
     parse_options,
 )
+
+if TYPE_CHECKING:
+    from .rendering import CrawlerRenderer
 
 # What users of the envs read (limits, info keys, the config); the task's code is terrain_task's.
 __all__ = [
@@ -212,7 +215,7 @@ class CrawlerTerrainEnv(CrawlerEnv):
     def _make_task(self) -> TerrainTask:
         return TerrainTask(1, self.config)
 
-    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+    def _parse_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         return parse_options(options, self.config)
 
     def _draw_scenario(self, seed: int | None, options: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -304,7 +307,7 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
     def _make_task(self) -> TerrainTask:
         return TerrainTask(self.num_envs, self.config)
 
-    def _parse_options(self, options: dict[str, Any] | None) -> dict[str, Any]:
+    def _parse_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         return parse_options(options, self.config)
 
     def _on_seed(self, i: int) -> None:
@@ -331,8 +334,8 @@ class CrawlerTerrainVectorEnv(BatchedVectorEnv):
         self._stepped[ids] = False
         self._success[ids] = False
 
-    def _render_frame(self, i: int) -> np.ndarray:
-        return self._renderer.draw(self.task.sim, i)
+    def _render_frame(self, renderer: CrawlerRenderer, i: int) -> np.ndarray:
+        return renderer.draw(self.task.sim, i)
 
     # ---------------------------------------------------------------------------------------------- state
     # get_state / set_state are BatchedVectorEnv's; this env adds its curriculum bookkeeping.

@@ -240,7 +240,9 @@ class DomainRandomization:
         for key in value:
             if key not in allowed:
                 raise ValueError(f"randomization: unknown field {key!r}; allowed: {', '.join(allowed)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
+        # Unchecked values: __post_init__ validates every field.
+        kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}
+        return cls(**kwargs)
 
     @property
     def enabled(self) -> bool:

@@ -17,11 +17,15 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from ..physics import BatchSimulator, kernel
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+    import pygame
 
 #: Drawing scale [px per m] for the default 640 px width (scaled with the width).
 _PX_PER_M = 320.0
@@ -75,10 +79,10 @@ class CrawlerRenderer:
         self.fps = fps
         self.scale = _PX_PER_M * self.width / 640.0
         self.surface = self.pg.Surface((self.width, self.height))
-        self.window = None
-        self.clock = None
-        self._font = None
-        self._small_font = None
+        self.window: pygame.Surface | None = None
+        self.clock: pygame.time.Clock | None = None
+        self._font: pygame.font.Font | Literal[False] | None = None  # False: a pygame build without fonts
+        self._small_font: pygame.font.Font | None = None
         self.legend_rect: tuple[int, int, int, int] | None = None
         self._x_left: float | None = None
         self._scen: tuple[float, float] | None = None
@@ -221,9 +225,12 @@ class CrawlerRenderer:
         scale, and the sticking / slipping point colours. Its box is ``self.legend_rect`` (x, y, w, h) [px];
         None where the frame is too small for it (< 300 px wide or < 150 px high)."""
         self.legend_rect = None
-        if self.width < 300 or self.height < 150 or not self._ensure_font():
+        if self.width < 300 or self.height < 150:
             return
-        pg, surf, font = self.pg, self.surface, self._small_font
+        fonts = self._fonts()
+        if fonts is None:
+            return
+        pg, surf, font = self.pg, self.surface, fonts[1]
         x, y0 = 8, self.height - 8 - font.get_height()
         cy = y0 + font.get_height() // 2
         length = _M_PER_N * self.LEGEND_FORCE_N * self.scale
@@ -244,7 +251,8 @@ class CrawlerRenderer:
             x += text.get_width() + 12
         self.legend_rect = (0, y0 - 4, x, self.height - (y0 - 4))
 
-    def _ensure_font(self) -> bool:
+    def _fonts(self) -> tuple[pygame.font.Font, pygame.font.Font] | None:
+        """The (text, legend) fonts, loaded on first use; None where pygame has no font module."""
         pg = self.pg
         if self._font is None:
             try:
@@ -253,10 +261,13 @@ class CrawlerRenderer:
                 self._small_font = pg.font.Font(None, max(13, int(self.height * 0.04)))
             except Exception:  # pragma: no cover - a pygame build without its font module
                 self._font = False
-        return bool(self._font)
+        if not self._font or self._small_font is None:
+            return None
+        return self._font, self._small_font
 
     def _text(self, sim: BatchSimulator, b: int, info: dict[str, Any] | None) -> None:
-        if not self._ensure_font():
+        fonts = self._fonts()
+        if fonts is None:
             return
         line = (
             f"t {sim.time[b]:5.2f} s   belt {sim.belt[b, 1]:+.2f} m/s (cmd {sim.belt[b, 2]:+.2f})   "
@@ -267,7 +278,7 @@ class CrawlerRenderer:
             line += "   CLIMBED"
         elif info and (info.get("tipped") or info.get("backed_off")):
             line += "   FAILED"
-        self.surface.blit(self._font.render(line, True, _TEXT), (8, 6))
+        self.surface.blit(fonts[0].render(line, True, _TEXT), (8, 6))
 
     # ------------------------------------------------------------------------------------------- output
     def render(self, sim: BatchSimulator, b: int = 0, info: dict[str, Any] | None = None) -> np.ndarray | None:
@@ -281,7 +292,7 @@ class CrawlerRenderer:
     def show(self) -> None:
         """Blit the last drawn frame to the window (created on first use) and keep the frame rate."""
         pg = self.pg
-        if self.window is None:
+        if self.window is None or self.clock is None:
             if not _has_display():
                 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
             pg.display.init()
@@ -335,6 +346,14 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: float) -> Path:
     return path
 
 
+def _rgb_frame(env: gym.Env[Any, Any]) -> np.ndarray:
+    """The frame ``env.render()`` returns in ``rgb_array`` mode."""
+    frame = env.render()
+    if not isinstance(frame, np.ndarray):
+        raise TypeError(f"render() of an rgb_array env must return an array, got {type(frame).__name__}")
+    return frame
+
+
 def render_episode(
     step_height: float,
     policy: Any = "baseline",
@@ -367,11 +386,12 @@ def render_episode(
     Returns the path of the written file, ``crawler_step_<h>mm_<policy>_seed<seed>.<fmt>``."""
     import gymnasium as gym
 
-    from ..policies import ConstantSpeedPolicy, load_policy
+    from ..policies import ConstantSpeedPolicy, Policy, load_policy
 
     fmt = fmt.lower().lstrip(".")
     if fmt not in ("gif", "mp4"):
         raise ValueError(f"fmt must be 'gif' or 'mp4', got {fmt!r}")
+    actor: Policy
     if isinstance(policy, str) and policy == "baseline":
         name, actor = "baseline", ConstantSpeedPolicy(params=env_kwargs.get("params"))
     elif isinstance(policy, (str, os.PathLike)):
@@ -390,7 +410,7 @@ def render_episode(
         every = max(1, int(round(control_fps / fps)))
         fps = control_fps / every
         obs, info = env.reset(seed=seed, options={**(options or {}), "step_height": step_height})
-        frames = [env.render()]
+        frames = [_rgb_frame(env)]
         state, start, k = None, np.ones(1, dtype=bool), 0
         while True:
             action, state = actor.predict(obs, state=state, episode_start=start, deterministic=True)
@@ -399,7 +419,7 @@ def render_episode(
             k += 1
             done = terminated or truncated
             if k % every == 0 or done:
-                frames.append(env.render())
+                frames.append(_rgb_frame(env))
             if done:
                 break
         if info.get("is_success"):  # hold the last frame half a second

@@ -69,7 +69,7 @@ def plot_success(
     plt.close(fig)
 
 
-def plot_profiles(traces: list[tuple[str, dict, bool]], height: float, path: Path) -> None:
+def plot_profiles(traces: Sequence[tuple[str, Mapping[str, np.ndarray], bool]], height: float, path: Path) -> None:
     """Belt speed (commanded, actual) and pitch over time, one column per policy (shared axes)."""
     plt = _plt()
     tip = _tip_deg()
@@ -139,7 +139,7 @@ def plot_robustness(rows: Sequence[Mapping[str, Any]], path: Path, title: str = 
 
 
 def plot_learning_curves(
-    curves: Mapping[str, Sequence[Mapping[str, Sequence[float]]]],
+    curves: Mapping[str, Sequence[Mapping[str, Sequence[float] | np.ndarray]]],
     path: Path,
     metric: str = "success",
     ylabel: str = "evaluation success rate",

@@ -199,7 +199,7 @@ def constant_speed_reference(
         ids = np.flatnonzero(open_)
         hs = np.stack([np.linspace(lo[i], hi[i], 5)[1:-1] for i in ids])
         rr = rates(ids, hs)
-        for row, i in enumerate(ids):
+        for row, i in enumerate(ids.tolist()):
             # The first height (going up) below 50 % closes the bracket, as climb_threshold does.
             fail = np.flatnonzero(rr[row] < 0.5)
             j = int(fail[0]) if len(fail) else hs.shape[1]

@@ -12,7 +12,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict, overload
 
 import numpy as np
 
@@ -45,10 +45,11 @@ def load_policies(specs: Sequence[str]) -> list[NamedPolicy]:
     """``baseline`` (the paper's constant 0.12 m/s) or the path of an SB3 model zip (VecNormalize beside it).
 
     Raises ``FileNotFoundError`` / ``ValueError`` with one line naming the bad spec."""
-    from crawler_gym.policies import ConstantSpeedPolicy, load_policy
+    from crawler_gym.policies import ConstantSpeedPolicy, Policy, load_policy
 
     out: list[NamedPolicy] = []
     for spec in specs:
+        pol: Policy
         if spec == "baseline":
             label, pol = "baseline", ConstantSpeedPolicy()
         else:
@@ -96,7 +97,8 @@ def env_config(env_id: str = DEFAULT_ENV_ID, env_kwargs: Mapping[str, Any] | Non
 
     env = gym.make(env_id, **dict(env_kwargs or {}))
     try:
-        return env.unwrapped.config
+        unwrapped: Any = env.unwrapped  # the env class the registry names; crawler envs have a ``config``
+        return unwrapped.config
     finally:
         env.close()
 
@@ -151,6 +153,63 @@ def _outcome(fi: Mapping[str, Any], j: int) -> str:
     return "time_limit"
 
 
+class _EpisodeResults(TypedDict):
+    success: np.ndarray
+    outcome: np.ndarray
+    steps: np.ndarray
+
+
+class EpisodeResults(_EpisodeResults, total=False):
+    """What ``run_episodes`` returns: per-scenario arrays ``success`` (bool), ``outcome`` (str, one of
+    ``OUTCOMES``) and ``steps`` (int), and with ``draws=True`` the randomization draws, a (n,) float array per
+    drawn parameter."""
+
+    draws: dict[str, np.ndarray]
+
+
+@overload
+def run_episodes(
+    policy: Any,
+    scenarios: Sequence[Scenario],
+    num_envs: int = ...,
+    record: None = None,
+    env_id: str = ...,
+    env_kwargs: Mapping[str, Any] | None = ...,
+    seed: int = ...,
+    progress: Any = ...,
+    draws: bool = ...,
+) -> EpisodeResults: ...
+
+
+@overload
+def run_episodes(
+    policy: Any,
+    scenarios: Sequence[Scenario],
+    num_envs: int = ...,
+    *,
+    record: int,
+    env_id: str = ...,
+    env_kwargs: Mapping[str, Any] | None = ...,
+    seed: int = ...,
+    progress: Any = ...,
+    draws: bool = ...,
+) -> tuple[EpisodeResults, dict[str, np.ndarray]]: ...
+
+
+@overload
+def run_episodes(
+    policy: Any,
+    scenarios: Sequence[Scenario],
+    num_envs: int = ...,
+    record: int | None = ...,
+    env_id: str = ...,
+    env_kwargs: Mapping[str, Any] | None = ...,
+    seed: int = ...,
+    progress: Any = ...,
+    draws: bool = ...,
+) -> EpisodeResults | tuple[EpisodeResults, dict[str, np.ndarray]]: ...
+
+
 def run_episodes(
     policy: Any,
     scenarios: Sequence[Scenario],
@@ -161,7 +220,7 @@ def run_episodes(
     seed: int = 0,
     progress: Any = None,
     draws: bool = False,
-) -> dict[str, np.ndarray] | tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+) -> EpisodeResults | tuple[EpisodeResults, dict[str, np.ndarray]]:
     """Run one episode per scenario on ``gym.make_vec(env_id, num_envs=..., **env_kwargs)``, ``num_envs`` at a
     time (one batched, deterministic ``predict`` per control step), until each ends (success, failure or the
     registered time limit).
@@ -180,8 +239,8 @@ def run_episodes(
         draws: also return ``draws``, the domain randomization's draws of every episode (the reset infos'
             ``rand_<name>``, a (n,) float array per name; empty without randomization).
 
-    Returns per-scenario arrays ``success`` (bool), ``outcome`` (str, one of ``OUTCOMES``) and ``steps``, and
-    with ``record`` also the time series."""
+    Returns per-scenario arrays ``success`` (bool), ``outcome`` (str, one of ``OUTCOMES``) and ``steps``
+    (``EpisodeResults``), and with ``record`` also the time series."""
     import gymnasium as gym
 
     import crawler_gym  # noqa: F401  (registers the env ids)
@@ -193,10 +252,11 @@ def run_episodes(
     drawn: dict[str, np.ndarray] = {}
     trace: dict[str, list] = {k: [] for k in TRACE_KEYS}
     if n == 0:
-        result = {"success": success, "outcome": outcome, "steps": steps}
+        result: EpisodeResults = {"success": success, "outcome": outcome, "steps": steps}
         return (result, {k: np.asarray(v) for k, v in trace.items()}) if record is not None else result
     batch = max(1, min(int(num_envs), n))
-    env = gym.make_vec(env_id, num_envs=batch, **dict(env_kwargs or {}))
+    # The vector env the registry names; the crawler ones (BatchedVectorEnv) take a list of per-sub-env options.
+    env: Any = gym.make_vec(env_id, num_envs=batch, **dict(env_kwargs or {}))
     umax = float(env.unwrapped.config.params.motor.max_speed)
     dt = float(env.unwrapped.dt)
     try:
@@ -204,7 +264,7 @@ def run_episodes(
             ids = np.arange(start, min(start + batch, n))
             k = len(ids)
             # Idle sub-envs of the last batch repeat its last scenario; their results are not used.
-            opts = [scenarios[i].options() for i in ids] + [scenarios[ids[-1]].options()] * (batch - k)
+            opts = [scenarios[int(i)].options() for i in ids] + [scenarios[int(ids[-1])].options()] * (batch - k)
             obs, reset_info = env.reset(seed=int(seed) + b * batch, options=opts)
             for key in (name for name in reset_info if draws and name.startswith("rand_")):
                 drawn.setdefault(key[len("rand_") :], np.full(n, np.nan))[ids] = np.asarray(reset_info[key], float)[:k]
@@ -238,7 +298,7 @@ def run_episodes(
                     fi = infos["final_info"]
                     for j in np.flatnonzero(ended):
                         i = ids[j]
-                        outcome[i] = _outcome(fi, j)
+                        outcome[i] = _outcome(fi, int(j))
                         success[i] = outcome[i] == "success"
                         steps[i] = t
                     active &= ~ended

@@ -175,7 +175,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    per_run, seed_rows, agg_rows, curves = {}, [], [], {}
+    per_run: dict[str, dict[str, dict[str, Any]]] = {}
+    curves: dict[str, list[dict[str, np.ndarray]]] = {}
+    seed_rows, agg_rows = [], []
     n_eps = len(set(heights) | set(success_heights)) * len(gaps)
     for name, pols in loaded.items():
         per_run[name] = {}

@@ -96,8 +96,11 @@ class Height50:
     def describe(self) -> str:
         """One line, e.g. ``162.4 mm (95 % CI 160.3-164.8 mm)`` or ``not bracketed: ...``."""
         lo, hi = (v * 1e3 for v in self.heights_tested)
+        h50, ci_low, ci_high = self.height_50_m, self.ci_low_m, self.ci_high_m
         if self.bracketed:
-            line = f"{self.height_50_m * 1e3:.1f} mm (95 % CI {self.ci_low_m * 1e3:.1f}-{self.ci_high_m * 1e3:.1f} mm)"
+            if h50 is None or ci_low is None or ci_high is None:
+                raise ValueError(f"a bracketed Height50 has an estimate and both interval ends, got {self!r}")
+            line = f"{h50 * 1e3:.1f} mm (95 % CI {ci_low * 1e3:.1f}-{ci_high * 1e3:.1f} mm)"
             if not self.resolved and not self.separated:
                 line += "; the fall is sharper than the height grid: test more heights inside the interval"
             return line
@@ -107,9 +110,11 @@ class Height50:
             return f"not bracketed: success stays at or above 50 % up to the highest tested height, {hi:.1f} mm"
         if self.side == "below":
             return f"not bracketed: success is below 50 % from the lowest tested height, {lo:.1f} mm, on"
-        est = self.height_50_m * 1e3
-        a = f"{self.ci_low_m * 1e3:.1f}" if self.ci_low_m is not None else f"below {lo:.1f}"
-        b = f"{self.ci_high_m * 1e3:.1f}" if self.ci_high_m is not None else f"above {hi:.1f}"
+        if h50 is None:
+            raise ValueError(f"a Height50 without an estimate has a side (above, below or flat), got {self!r}")
+        est = h50 * 1e3
+        a = f"{ci_low * 1e3:.1f}" if ci_low is not None else f"below {lo:.1f}"
+        b = f"{ci_high * 1e3:.1f}" if ci_high is not None else f"above {hi:.1f}"
         return f"not bracketed: {est:.1f} mm but the 95 % CI ({a} to {b} mm) runs past the tested heights"
 
 

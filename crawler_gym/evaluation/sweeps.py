@@ -202,7 +202,9 @@ def speed_profiles(
     if not show:
         show = [policies[0]]
     scen = Scenario(float(height), step_friction, ground_friction, float(gap))
-    traces, csv_rows, info = [], [], {"step_height_m": float(height), "start_gap_m": float(gap), "policies": {}}
+    traces: list[tuple[str, dict[str, np.ndarray], bool]] = []
+    csv_rows: list[dict[str, Any]] = []
+    info: dict[str, Any] = {"step_height_m": float(height), "start_gap_m": float(gap), "policies": {}}
     for pol in show:
         res, tr = run_episodes(pol.policy, [scen], num_envs=1, record=0, env_id=env_id, env_kwargs=env_kwargs)
         ok = bool(res["success"][0])

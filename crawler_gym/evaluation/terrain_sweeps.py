@@ -108,7 +108,8 @@ def run_sweep(
         if not (np.isfinite(v) and lo <= v <= hi):
             raise ValueError(f"sweep values ({option}) must be in [{lo:g}, {hi:g}], got {v!r}")
     n = len(vals) * episodes
-    env = gym.make_vec(env_id, num_envs=n, **(env_kwargs or {}))
+    # A crawler terrain vector env (BatchedVectorEnv): its reset takes a list of seeds and one of options.
+    env: Any = gym.make_vec(env_id, num_envs=n, **(env_kwargs or {}))
     options, seeds = [], []
     for v in vals:
         for j in range(episodes):

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from .run_folder import PROGRESS_FILE, VECNORMALIZE_FILE, atomic, save_model, write_text
 from .weights import init_model_path, load_weights
@@ -47,11 +48,12 @@ class AtomicCheckpointCallback(CheckpointCallback):
         vn = self.model.get_vec_normalize_env()
         if self.save_vecnormalize and vn is not None:
             atomic(vn.save, self._checkpoint_path("vecnormalize_", extension="pkl"))
-        if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+        model = self.model
+        if self.save_replay_buffer and isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
 
             def save_buffer(tmp: str) -> None:
                 with open(tmp, "wb") as fh:
-                    self.model.save_replay_buffer(fh)
+                    model.save_replay_buffer(fh)
 
             atomic(save_buffer, self._checkpoint_path("replay_buffer_", extension="pkl"))
         save_model(self.model, self._checkpoint_path(extension="zip"))
@@ -108,6 +110,8 @@ class ReportCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         ev = self.parent
+        if not isinstance(ev, EvalCallback):
+            raise RuntimeError(f"ReportCallback must be an EvalCallback's callback_after_eval, its parent is {ev!r}")
         succ = ev._is_success_buffer
         record = {
             "num_timesteps": int(ev.num_timesteps),
@@ -150,6 +154,8 @@ class WarmStartCallback(BaseCallback):
         with open(zip_path.parent / VECNORMALIZE_FILE, "rb") as fh:
             src = pickle.load(fh)
         vn = self.model.get_vec_normalize_env()
+        if vn is None:
+            raise RuntimeError("WarmStartCallback: the trained model's env has no VecNormalize to load statistics into")
         vn.obs_rms = src.obs_rms
         vn.ret_rms = src.ret_rms
         print(f"initialised from {zip_path} ({what}, VecNormalize statistics)", flush=True)

@@ -29,11 +29,14 @@ import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from ..protocol import DEFAULT_ENV_ID
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
 #: Algorithm name -> (module, class, default policy). RecurrentPPO and TQC come from sb3-contrib.
 ALGOS: dict[str, tuple[str, str, str]] = {
@@ -116,7 +119,7 @@ def canonical_algo(name: Any) -> str:
     raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {name!r}")
 
 
-def algo_class(name: str) -> type:
+def algo_class(name: str) -> type[BaseAlgorithm]:
     module, cls, _ = ALGOS[canonical_algo(name)]
     try:
         return getattr(importlib.import_module(module), cls)

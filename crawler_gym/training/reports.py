@@ -19,7 +19,7 @@ import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import yaml
@@ -210,11 +210,14 @@ def checkpoint_curve(run: Path, out: str | Path, heights: np.ndarray, label: str
     heights = np.asarray(heights, dtype=float)
     points = []
     for steps, zip_path, vn_path in find_checkpoints(run):
+        wall = checkpoint_wall_time(prog, steps)
+        if wall is None:
+            raise ValueError(f"{run}: {PROGRESS_FILE} records no wall time for the checkpoint at {steps} steps")
         g = grid_eval(checkpoint_policy(cfg, zip_path, vn_path), heights)
         points.append(
             {
                 "steps": off_steps + steps,
-                "wall_s": off_wall + checkpoint_wall_time(prog, steps),
+                "wall_s": off_wall + wall,
                 "success": {f"{r['step_height_m'] * 1e3:.1f}": r["success_rate"] for r in g["rows"]},
             }
         )
@@ -269,6 +272,19 @@ def plot_curves(curve_files: Sequence[str | Path], out: str | Path, title: str =
 
 
 # -------------------------------------------------------------------------------------------------- attribution
+class DrawBin(TypedDict):
+    """Success of the episodes whose draw of ``parameter`` is in [low, high] (a row of ``attribution``'s bins)."""
+
+    parameter: str
+    low: float
+    high: float
+    episodes: int
+    successes: int
+    success_rate: float
+    ci_low: float
+    ci_high: float
+
+
 def _draw_bins(v: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
     """(low, high, mask) bins of one drawn parameter: one per value of an integer draw with few values (the
     latency), else its quartiles."""
@@ -304,7 +320,7 @@ def attribution(
         for j in range(len(scen))
     ]
     succ = np.array([r["outcome"] == "success" for r in rows])
-    table = []
+    table: list[DrawBin] = []
     for name in (k for k in rows[0] if k != "outcome"):
         v = np.array([r[name] for r in rows])
         if np.ptp(v) == 0:
@@ -326,12 +342,9 @@ def attribution(
             )
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    total = {
-        "episodes": len(rows),
-        "successes": int(succ.sum()),
-        "success_rate": float(succ.mean()),
-        "outcomes": {o: sum(r["outcome"] == o for r in rows) for o in sorted({r["outcome"] for r in rows})},
-    }
+    rate = float(succ.mean())
+    outcomes = {o: sum(r["outcome"] == o for r in rows) for o in sorted({r["outcome"] for r in rows})}
+    total = {"episodes": len(rows), "successes": int(succ.sum()), "success_rate": rate, "outcomes": outcomes}
     doc = {
         "run": run,
         "env_id": env_id,
@@ -343,8 +356,7 @@ def attribution(
     }
     out.with_suffix(".json").write_text(json.dumps(doc, indent=1))
     lines = [
-        f"{run} on {env_id} at {height * 1e3:.1f} mm: {100 * total['success_rate']:.1f} % of "
-        f"{total['episodes']} episodes {total['outcomes']}",
+        f"{run} on {env_id} at {height * 1e3:.1f} mm: {100 * rate:.1f} % of {len(rows)} episodes {outcomes}",
         "",
         "| parameter | bin | episodes | success [95 % CI] |",
         "|---|---|---|---|",
@@ -394,7 +406,7 @@ def _references(worlds: Sequence[Any], seeds: Sequence[int], reference_from: str
         refs[w.name] = {
             "per_speed": {str(v): h for v, h in per.items()},
             "best_speed_m_s": best,
-            "height_m": climbed.get(best),
+            "height_m": climbed[best] if best is not None else None,
             "seeds": ref_seeds,
         }
         print(

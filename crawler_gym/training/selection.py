@@ -17,7 +17,7 @@ import pickle
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import yaml
@@ -45,6 +45,17 @@ from .run_folder import (
 
 #: How a checkpoint is chosen on the validation episodes (recorded in the selection's summary).
 SELECTION_RULE = "most successes, the later checkpoint on a tie"
+
+
+class CheckpointScore(TypedDict):
+    """One checkpoint's validation score (``select_checkpoint``'s ``scores`` rows)."""
+
+    run: str
+    steps: int
+    wall_time_s: float | None
+    successes: int
+    episodes: int
+    successes_by_env: dict[str, int]
 
 
 # ----------------------------------------------------------------------------------------------------- policies
@@ -187,7 +198,8 @@ def select_checkpoint(
     gaps = validation_gaps(n_gaps, seed)
     scen = [Scenario(h, PAPER_STEP_FRICTION, PAPER_GROUND_FRICTION, float(g)) for h in heights for g in gaps]
     env_ids = list(env_ids or [DEFAULT_ENV_ID])
-    scores, best = [], None
+    scores: list[CheckpointScore] = []
+    best: tuple[CheckpointScore, Path, Path, dict[str, Any], dict[str, Any]] | None = None
     for run in (Path(r) for r in runs):
         cfg = yaml.safe_load((run / CONFIG_FILE).read_text())
         # A run still training has no recipe summary yet (its selection then names no --init chain).
@@ -201,7 +213,7 @@ def select_checkpoint(
                 for e in env_ids
             }
             k = sum(per_env.values())
-            row = {
+            row: CheckpointScore = {
                 "run": str(run),
                 "steps": steps,
                 "wall_time_s": checkpoint_wall_time(prog, steps),

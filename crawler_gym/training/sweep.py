@@ -227,7 +227,12 @@ def run_trial(params: dict[str, Any]) -> None:
     status = run_status(out)
     fp = fingerprint(cfg)
     mine = status is not None and status.get("fingerprint") == fp
-    if mine and status.get("status") == "complete" and int(status.get("num_timesteps", 0)) >= cfg["total_timesteps"]:
+    if (
+        status is not None
+        and mine
+        and status.get("status") == "complete"
+        and int(status.get("num_timesteps", 0)) >= cfg["total_timesteps"]
+    ):
         summary = json.loads((out / SUMMARY_FILE).read_text())
         tune.report(_final(summary, skipped=True))
         return
@@ -348,7 +353,8 @@ def run_sweep(
     # What this invocation did per trial: "trained" (its run folder was written now), "skipped" (finished before:
     # restored by Tune or found complete in its run folder), "error".
     sessions: dict[str, str] = {}
-    errors = {(r.config or {}).get("trial", {}).get("name") for r in grid if r.error is not None}
+    results = [grid[i] for i in range(len(grid))]  # a ResultGrid is indexed, it has no __iter__
+    errors = {(r.config or {}).get("trial", {}).get("name") for r in results if r.error is not None}
     for t in sw["trials"]:
         run_file = Path(t["out"]) / RUN_FILE
         if t["name"] in errors:

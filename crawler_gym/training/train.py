@@ -171,8 +171,9 @@ def eval_env_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
 def _wrap(venv, cfg: Mapping[str, Any], training: bool, vecnormalize_path: Path | None = None):
     """``VecNormalize`` (new, or loaded from ``vecnormalize_path``) then ``VecFrameStack`` if ``frame_stack``. The
     training and eval envs get the same wrapper chain, which ``sync_envs_normalization`` needs."""
-    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecNormalize
 
+    env: VecEnvWrapper
     if vecnormalize_path is not None:
         env = VecNormalize.load(str(vecnormalize_path), venv)
         env.training = training
@@ -352,7 +353,10 @@ def train(
         eval_cb.evaluate_now()
     if not find_checkpoints(out) or find_checkpoints(out)[-1][0] != steps_done:
         ckpt_cb.save_now()
-    atomic(model.get_vec_normalize_env().save, out / VECNORMALIZE_FILE)
+    vn = model.get_vec_normalize_env()
+    if vn is None:
+        raise RuntimeError("the trained model's env has no VecNormalize (train wraps every env in one)")
+    atomic(vn.save, out / VECNORMALIZE_FILE)
     save_model(model, out / MODEL_FILE)
 
     session_wall = time.perf_counter() - t0
