@@ -1,5 +1,5 @@
 """The import graph of crawler_gym: no cycle (function-level imports included) and no lower layer importing a
-higher one (physics < envs < evaluation < training < cli; protocol, cli_args and plotting are leaves any layer may
+higher one (physics < envs < evaluation < training < cli; protocol, cli_args, plotting and runtime are leaves any layer may
 use); nothing in crawler_gym imports the repository's ``benchmarks`` or top-level ``training`` folders.
 
 Run as a script (``python tests/test_layers.py``) to print every cycle and violation.
@@ -22,7 +22,7 @@ RANKS = {"physics": 0, "envs": 1, "evaluation": 2, "training": 3, "cli": 4}
 #: the SB3 adapter act on the envs; the leaves (see LEAVES) are listed there.
 TOP_LEVEL = {"": "envs", "policies": "envs", "sb3": "envs", "cli": "cli"}
 #: Modules any layer may import; a leaf imports only the physics and other leaves.
-LEAVES = {"protocol", "cli_args", "plotting"}
+LEAVES = {"protocol", "cli_args", "plotting", "runtime"}
 #: Repository folders outside the package that it must never import.
 FORBIDDEN_TOP = {"benchmarks", "training"}
 

@@ -85,3 +85,16 @@ def test_select_defaults_are_the_protocols_validation_set():
     # The gaps the shipped selections recorded: uniform over the grid's range with that seed.
     expected = np.random.default_rng(20261213).uniform(0.10, 0.35, 32)
     np.testing.assert_array_equal(protocol.validation_gaps(), expected)
+
+
+def test_a_stages_select_defaults_are_the_select_commands():
+    """A recipe stage's ``select: {}`` validates on what ``python -m training.recipes select`` does by default."""
+    from crawler_gym import protocol
+    from crawler_gym.training import stages
+    from crawler_gym.training.recipes_cli import build_parser
+
+    args = build_parser().parse_args(["select", "--run", "r", "--out", "o"])
+    sel = stages.resolve_recipe({"stages": [{"select": {}}]}).stages[0].select
+    assert sel is not None
+    assert sel["heights"] == [float(h) for h in args.heights.split(",")] == [0.185, 0.19, 0.195]
+    assert (sel["gaps"], sel["seed"], sel["env_ids"]) == (args.gaps, args.seed, [protocol.DEFAULT_ENV_ID])

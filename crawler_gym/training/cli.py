@@ -1,7 +1,7 @@
 """Train a policy on a crawler_gym env (Stable-Baselines3 / sb3-contrib, native batched env).
 
     python -m training.train --config configs/ppo.yaml [--out DIR] [--resume | --overwrite] [--total-timesteps N]
-                             [--seed S] [--n-envs N] [--set KEY=VALUE ...]
+                             [--seed S] [--n-envs N] [--set KEY=VALUE ...] [--dry-run]
 
 The command line of ``crawler_gym.training.train.train`` (also ``crawler-gym train`` and ``python -m
 crawler_gym.training.cli``): the config file, CLI overrides over it, the run folder. The config's keys are in
@@ -10,6 +10,11 @@ crawler_gym.training.cli``): the config file, CLI overrides over it, the run fol
 A run folder that is not empty is refused unless ``--resume`` (continue from its newest checkpoint; the config must
 have the run's fingerprint, so a foreign config or checkpoint is refused) or ``--overwrite`` (delete it first).
 ``--resume --out DIR`` without ``--config`` continues the run with its own ``DIR/config.yaml``.
+
+A config with ``stages:`` is a recipe (``crawler_gym.training.stages``): its stages run in order into
+``DIR/stages/<i>_<name>/``, each warm-started from the one before, and the chosen model ends in ``DIR`` itself;
+``--resume`` skips the finished stages and continues the unfinished one (without ``--config`` it reads
+``DIR/recipe.yaml``). Overrides apply to every stage. ``--dry-run`` prints the resolved stages (or config) and exits.
 """
 
 from __future__ import annotations
@@ -21,8 +26,9 @@ from typing import Any
 import yaml
 
 from ..cli_args import ArgumentParser
-from .config import ConfigError, load_config
+from .config import ConfigError, apply_overrides, effective_timesteps, read_config, resolve_config
 from .run_folder import CONFIG_FILE
+from .stages import RECIPE_FILE, RECIPE_RUN_FILE, describe_recipe, is_recipe, resolve_recipe, run_recipe
 from .train import train
 
 
@@ -44,19 +50,26 @@ def build_parser(prog: str = "crawler-gym train") -> argparse.ArgumentParser:
         help="override any config key, dotted for sections (eval.n_envs=8); VALUE is YAML",
     )
     ap.add_argument("--no-progress-bar", action="store_true", help="no tqdm/rich progress bar")
+    ap.add_argument(
+        "--dry-run", action="store_true", help="print the resolved stages (or config) and exit without training"
+    )
     return ap
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    """Parse ``argv``, load the config with its overrides and train; returns the training summary. User errors
-    end in one line on stderr (exit status 2), before anything is written."""
+    """Parse ``argv``, load the config (or recipe) with its overrides and train; returns the training summary. User
+    errors end in one line on stderr (exit status 2), before anything is written (a stage of a recipe refused on a
+    resume: before anything more is written)."""
     ap = build_parser()
     args = ap.parse_args(argv)
     config_path = args.config
     if config_path is None:
-        if not (args.resume and args.out and (Path(args.out) / CONFIG_FILE).is_file()):
-            ap.error("--config is required (without it, --resume --out DIR reads DIR/config.yaml)")
-        config_path = Path(args.out) / CONFIG_FILE
+        # A recipe's folder holds the last stage's config.yaml too: its recipe comes first.
+        found = [Path(args.out) / n for n in (RECIPE_FILE, CONFIG_FILE)] if args.resume and args.out else []
+        found = [p for p in found if p.is_file() and (p.name != RECIPE_FILE or (p.parent / RECIPE_RUN_FILE).is_file())]
+        if not found:
+            ap.error("--config is required (without it, --resume --out DIR reads DIR/recipe.yaml or DIR/config.yaml)")
+        config_path = found[0]
     overrides: dict[str, Any] = {}
     for item in args.set:
         key, sep, value = item.partition("=")
@@ -71,12 +84,29 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             overrides[key] = value
     if args.no_progress_bar:
         overrides["progress_bar"] = False
-    try:
-        cfg = load_config(config_path, overrides)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        ap.error(str(exc) if isinstance(exc, ValueError) else f"--config {config_path}: {exc}")
     out = Path(args.out) if args.out else Path("runs") / Path(config_path).stem
     try:
+        raw = read_config(config_path)
+        if is_recipe(raw):
+            recipe = resolve_recipe(raw, str(config_path), overrides)
+        else:
+            cfg = resolve_config(apply_overrides(raw, overrides), source=str(config_path))
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        ap.error(str(exc) if isinstance(exc, ValueError) else f"--config {config_path}: {exc}")
+    if args.dry_run:
+        if is_recipe(raw):
+            print(describe_recipe(recipe, out))
+            return {"dry_run": True, "stages": [s.name for s in recipe.stages]}
+        end = effective_timesteps(cfg)
+        print(
+            f"config {config_path}: {cfg['total_timesteps']:,} steps"
+            + (f" (-> {end:,}: whole rollouts)" if end not in (None, cfg["total_timesteps"]) else "")
+            + f", seed {cfg['seed']}, {cfg['algo']} on {cfg['env_id']} -> {out}"
+        )
+        return {"dry_run": True, "stages": []}
+    try:
+        if is_recipe(raw):
+            return run_recipe(recipe, out, resume=args.resume, overwrite=args.overwrite)
         return train(cfg, out, resume=args.resume, overwrite=args.overwrite)
     except ConfigError as exc:  # values the env or algorithm refuse, run folder conflicts (nothing written)
         ap.error(str(exc))

@@ -27,6 +27,7 @@ import importlib
 import inspect
 import json
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -206,6 +207,27 @@ def _mapping(value: Any, where: str, source: str) -> dict[str, Any]:
     return dict(value)
 
 
+#: ``lin_X`` (RL Zoo notation: linear from X at the start of the run to 0 at its end) or ``lin_X_Y`` (from X to Y:
+#: a decay planned over a longer run and cut short, as a stage of a recipe does).
+_LINEAR_SCHEDULE = re.compile(r"lin_([0-9.eE+-]+)(?:_([0-9.eE+-]+))?")
+#: The hyperparameters that may be schedules.
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+
+
+def parse_schedule(value: Any, name: str) -> tuple[float, float] | None:
+    """(start, end) of a linear schedule ``lin_X`` / ``lin_X_Y``; None for anything else but a string (numbers pass
+    through); a one-line ValueError for any other string."""
+    if not isinstance(value, str):
+        return None
+    m = _LINEAR_SCHEDULE.fullmatch(value.strip())
+    try:
+        if m:
+            return float(m.group(1)), float(m.group(2) or 0.0)
+    except ValueError:
+        pass
+    raise ValueError(f"{name} must be a number, 'lin_<start>' or 'lin_<start>_<end>', got {value!r}")
+
+
 def _positive_int(value: Any, where: str, source: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ValueError(f"{source}: {where} must be an int >= {minimum}, got {value!r}")
@@ -230,14 +252,15 @@ def read_config(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any
     base_path = (path.parent / base).resolve()
     if base_path in _seen:
         raise ValueError(f"config {path}: base {base} includes itself")
-    return _merge(read_config(base_path, (*_seen, path.resolve())), raw)
+    return merge(read_config(base_path, (*_seen, path.resolve())), raw)
 
 
-def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` merged over ``base`` (copies): mappings key by key, anything else replaced."""
     out = copy.deepcopy(dict(base))
     for key, value in over.items():
         if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = _merge(out[key], value)
+            out[key] = merge(out[key], value)
         else:
             out[key] = copy.deepcopy(value)
     return out
@@ -272,6 +295,11 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Mapping[str, Any]) -> dic
 def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, Any]:
     """``raw`` merged over ``DEFAULTS`` (sections key by key) and validated; raises a one-line ValueError."""
     raw = dict(raw)
+    if "stages" in raw:
+        raise ValueError(
+            f"{source}: a recipe (it has stages:) is no single config: run it with crawler-gym train or "
+            "crawler_gym.training.stages.run_recipe"
+        )
     cfg = copy.deepcopy(DEFAULTS)
     algo = canonical_algo(raw.get("algo", cfg["algo"]))
     hyper = hyperparameter_names(algo)
@@ -337,6 +365,12 @@ def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, 
     if ev["seed"] is not None:
         _positive_int(ev["seed"], "eval.seed", source, minimum=0)
     _positive_int(cfg["checkpoint"]["save_freq"], "checkpoint.save_freq", source)
+    for key in SCHEDULE_KEYS:
+        if key in cfg:
+            try:
+                parse_schedule(cfg[key], key)
+            except ValueError as exc:
+                raise ValueError(f"{source}: {exc}") from None
     for key in ("n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts", "gradient_steps"):
         if key in cfg and not (algo not in ON_POLICY and key == "gradient_steps" and cfg[key] == -1):
             _positive_int(cfg[key], key, source, minimum=0 if key == "learning_starts" else 1)

@@ -8,7 +8,8 @@ previous link of the chain, which :func:`chain_totals` follows.
 
 A warm start loads the weights with ``weights.load_weights`` (re-exported here) and the VecNormalize statistics
 (``callbacks.WarmStartCallback``). The command line is ``python -m training.recipes train``
-(``crawler_gym.training.recipes_cli``).
+(``crawler_gym.training.recipes_cli``). A whole chain written as one config (``stages:``, step budgets, selection,
+resumable) is ``crawler_gym.training.stages`` (``crawler-gym train --config <recipe>``).
 """
 
 from __future__ import annotations

@@ -20,6 +20,10 @@ multi-seed aggregates, learning curves and robustness reports.
     python -m training.recipes robust --policy LABEL=RUN_DIR ... --out results/robust [--reference-from JSON]
     python -m training.recipes attribution --run RUN_DIR --out results/attribution [--height 0.175]
 
+A chain of stages with step budgets and a selection, written as one config, runs with ``crawler-gym train --config
+configs/<recipe>.yaml`` (``crawler_gym.training.stages``; the shipped default: ``configs/ppo_crawler_step.yaml``);
+the subcommands here are the single steps.
+
 Why beside ``training.train`` / ``training.evaluate``: ``training.train`` stops at ``total_timesteps``, not at a
 wall-clock budget, and cannot start from another run's weights; the evaluation CLI draws its start gaps at random,
 while the recipes' goals are stated on the fixed 26-gap grid. The work is the library's:
@@ -37,6 +41,7 @@ import numpy as np
 import yaml
 
 from ..protocol import DEFAULT_ENV_ID, VALIDATION_GAPS, VALIDATION_SEED
+from .selection import VALIDATION_HEIGHTS
 
 
 def _heights(text: str) -> np.ndarray:
@@ -162,7 +167,7 @@ def build_parser(prog: str = "python -m training.recipes") -> argparse.ArgumentP
     sl = sub.add_parser("select", help="the best checkpoint of a seed's runs on a validation set")
     sl.add_argument("--run", action="append", required=True)
     sl.add_argument("--out", required=True)
-    sl.add_argument("--heights", default="0.185,0.19,0.195")
+    sl.add_argument("--heights", default=",".join(str(h) for h in VALIDATION_HEIGHTS))
     sl.add_argument("--gaps", type=int, default=VALIDATION_GAPS)
     sl.add_argument("--seed", type=int, default=VALIDATION_SEED)
     sl.add_argument(

@@ -45,6 +45,9 @@ from .run_folder import (
 
 #: How a checkpoint is chosen on the validation episodes (recorded in the selection's summary).
 SELECTION_RULE = "most successes, the later checkpoint on a tie"
+#: Validation step heights [m] unless told otherwise: those of the 190 mm goal, where the recipe's checkpoints
+#: differ (lower steps every checkpoint climbs, higher ones none).
+VALIDATION_HEIGHTS: tuple[float, ...] = (0.185, 0.19, 0.195)
 
 
 class CheckpointScore(TypedDict):

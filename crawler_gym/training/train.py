@@ -3,9 +3,10 @@
 The config (``configs/*.yaml``, see ``crawler_gym.training.config``) names the algorithm (``algo``: PPO,
 RecurrentPPO, SAC or TQC), the env id (any registered crawler_gym id; its registered ``kwargs`` apply under
 ``env_kwargs``), the algorithm's hyperparameters as top-level keys (``learning_rate`` may be ``lin_3e-4`` for a
-linear decay, as in the RL Zoo), ``normalize`` (``VecNormalize`` arguments), an optional ``frame_stack`` (observation
-history through ``VecFrameStack``), ``eval`` and ``checkpoint``. Every key is validated against the class that takes
-it before anything is written: a typo is one line naming the key and the allowed ones.
+linear decay to 0, as in the RL Zoo, or ``lin_3e-4_1e-4`` from one rate to another), ``normalize`` (``VecNormalize``
+arguments), an optional ``frame_stack`` (observation history through ``VecFrameStack``), ``eval`` and
+``checkpoint``. Every key is validated against the class that takes it before anything is written: a typo is one
+line naming the key and the allowed ones.
 
 The crawlers of all ``n_envs`` run in one physics batch (``crawler_gym.sb3.CrawlerVecEnv`` over the id's native
 vector env), wrapped in ``VecMonitor``, ``VecNormalize`` and (if asked) ``VecFrameStack``. What the run folder gets
@@ -21,7 +22,6 @@ import copy
 import json
 import os
 import platform
-import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..runtime import configure_threads
 from .config import (
     DEFAULTS,
     ConfigError,
@@ -39,6 +40,7 @@ from .config import (
     fingerprint,
     hyperparameter_names,
     load_config,
+    parse_schedule,
     resolve_config,
     rollout_size,
     tuples,
@@ -103,14 +105,15 @@ def ppo_hyperparameter_names() -> set[str]:
 
 # ------------------------------------------------------------------------------------------------------ config
 def _schedule(value: Any, name: str) -> Any:
-    """``lin_X`` (RL Zoo notation): linear decay from X to 0 over training; numbers pass through."""
-    if isinstance(value, str):
-        m = re.fullmatch(r"lin_([0-9.eE+-]+)", value.strip())
-        if not m:
-            raise ValueError(f"{name} must be a number or 'lin_<number>', got {value!r}")
-        start = float(m.group(1))
+    """``lin_X`` (RL Zoo notation): linear decay from X to 0 over training, ``lin_X_Y`` from X to Y; numbers pass
+    through."""
+    linear = parse_schedule(value, name)
+    if linear is None:
+        return value
+    start, end = linear
+    if end == 0.0:  # the RL Zoo's own form, term for term
         return lambda progress_remaining: progress_remaining * start
-    return value
+    return lambda progress_remaining: end + (start - end) * progress_remaining
 
 
 def _policy_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
@@ -213,6 +216,7 @@ def train(
             stops training (the run still ends with an evaluation and a save). SB3 ``BaseCallback`` instances are
             added to ``learn()``'s callbacks as they are.
     """
+    configure_threads()  # before torch starts its OpenMP runtime and before any parallel kernel call (runtime.py)
     import torch
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
@@ -223,6 +227,7 @@ def train(
         SaveBestCallback,
         restore_eval_history,
     )
+    from .thread_tuner import NumbaThreadTuner
 
     t0 = time.perf_counter()
     try:
@@ -305,6 +310,9 @@ def train(
 
     reports = [c for c in callbacks if not isinstance(c, BaseCallback)]
     sb3_callbacks = [c for c in callbacks if isinstance(c, BaseCallback)]
+    # The kernel's thread count, measured per rollout (NUMBA_NUM_THREADS=1 fixes it; the module says why).
+    thread_tuner = NumbaThreadTuner()
+    sb3_callbacks.append(thread_tuner)
     curriculum_cb = None
     if cfg["env_kwargs"].get("curriculum"):  # terrain levels: their mean to TensorBoard after every rollout
         from crawler_gym.envs.curriculum import CurriculumLogCallback
@@ -387,6 +395,7 @@ def train(
         if curriculum_cb is None
         else [[int(t), float(m)] for t, m in curriculum_cb.history],
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+        "threads": {**thread_tuner.summary(), "torch_threads": int(cfg["torch_threads"]), **configure_threads()},
         "note": "wall_time_s counts earlier sessions up to the checkpoint resumed from (checkpoints/progress.json)",
     }
     write_text(out / SUMMARY_FILE, json.dumps(summary, indent=2))
