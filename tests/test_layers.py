@@ -1,6 +1,6 @@
 """The import graph of crawler_gym: no cycle (function-level imports included) and no lower layer importing a
-higher one (physics < envs < evaluation < training < cli; protocol, cli_args, plotting and runtime are leaves any layer may
-use); nothing in crawler_gym imports the repository's ``benchmarks`` or top-level ``training`` folders.
+higher one (physics < envs < evaluation < training < cli; protocol, cli_args, plotting and runtime are leaves any
+layer may use); nothing in crawler_gym imports the repository's ``benchmarks`` or top-level ``training`` folders.
 
 Run as a script (``python tests/test_layers.py``) to print every cycle and violation.
 """
