@@ -14,7 +14,7 @@ import yaml
 
 from crawler_gym import protocol
 from crawler_gym.training import cli as train_cli
-from crawler_gym.training import stages
+from crawler_gym.training import stage_runner, stages
 from crawler_gym.training.config import load_config, resolve_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -94,10 +94,10 @@ def tiny_run(tmp_path_factory):
     path = _write(root / "tiny.yaml", TINY)
     out = root / "run"
     recipe = stages.load_recipe(path)
-    partial = stages.run_recipe(recipe, out, callbacks=[AtStart()], stop_after=1)
+    partial = stage_runner.run_recipe(recipe, out, callbacks=[AtStart()], stop_after=1)
     stage1 = out / "stages" / "1_first"
     before = _snapshot(stage1)
-    summary = stages.run_recipe(stages.load_recipe(path), out, resume=True, callbacks=[AtStart()])
+    summary = stage_runner.run_recipe(stages.load_recipe(path), out, resume=True, callbacks=[AtStart()])
     return {
         "path": path,
         "out": out,
@@ -278,7 +278,7 @@ def test_overrides_apply_to_every_stage(tmp_path):
     recipe = stages.load_recipe(_write(tmp_path / "r.yaml", TINY), {"seed": 7, "learning_rate": 5e-4})
     assert [s.cfg["seed"] for s in recipe.stages] == [7, 7]
     assert [s.cfg["learning_rate"] for s in recipe.stages] == [5e-4, 5e-4]  # over stage 2's own 1e-3
-    assert "--set seed=7" in stages._command(recipe, tmp_path / "o")
+    assert "--set seed=7" in stage_runner._command(recipe, tmp_path / "o")
 
 
 # ------------------------------------------------------------------------------------- the shipped default's recipe

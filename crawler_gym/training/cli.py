@@ -28,7 +28,8 @@ import yaml
 from ..cli_args import ArgumentParser
 from .config import ConfigError, apply_overrides, effective_timesteps, read_config, resolve_config
 from .run_folder import CONFIG_FILE
-from .stages import RECIPE_FILE, RECIPE_RUN_FILE, describe_recipe, is_recipe, resolve_recipe, run_recipe
+from .stage_runner import run_recipe
+from .stages import RECIPE_FILE, RECIPE_RUN_FILE, describe_recipe, is_recipe, resolve_recipe
 from .train import train
 
 

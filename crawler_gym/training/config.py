@@ -298,7 +298,7 @@ def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, 
     if "stages" in raw:
         raise ValueError(
             f"{source}: a recipe (it has stages:) is no single config: run it with crawler-gym train or "
-            "crawler_gym.training.stages.run_recipe"
+            "crawler_gym.training.stage_runner.run_recipe"
         )
     cfg = copy.deepcopy(DEFAULTS)
     algo = canonical_algo(raw.get("algo", cfg["algo"]))
