@@ -18,9 +18,11 @@ import math
 import sys
 import time
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
-from typing import TypedDict
+from typing import Any, TypedDict
 
 from . import __version__
 from .cli_args import ArgumentParser, fail, float_in, positive_int
@@ -46,16 +48,55 @@ class ReproductionRun(TypedDict):
     png: str
 
 
+class _ProgressLines:
+    """A stand-in for a tqdm bar where tqdm (optional) is not installed: a line on stderr as each stage starts
+    (``set_postfix_str``) and when all are done, so a run of minutes still shows that it is alive."""
+
+    def __init__(self, total: int, desc: str, unit: str) -> None:
+        self.total, self.desc, self.unit, self.n = total, desc, unit, 0
+
+    def _line(self, text: str) -> None:
+        print(f"{self.desc}: {self.n}/{self.total} {self.unit}s done{text}", file=sys.stderr, flush=True)
+
+    def set_postfix_str(self, text: str) -> None:
+        self._line(f", now {text}")
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+    def close(self) -> None:
+        if self.n:
+            self._line("")
+
+
+@contextmanager
+def _progress(total: int, desc: str, enabled: bool, unit: str) -> Iterator[Any]:
+    """The evaluation's tqdm bar on stderr, or ``_ProgressLines`` where tqdm is not installed."""
+    from .evaluation.runner import progress_bar
+
+    if enabled:
+        try:
+            import tqdm  # noqa: F401
+        except ImportError:
+            lines = _ProgressLines(total, desc, unit)
+            try:
+                yield lines
+            finally:
+                lines.close()
+            return
+    with progress_bar(total, desc, enabled, unit=unit) as bar:
+        yield bar
+
+
 def reproduce(out: Path, dt: float = 0.001, progress: bool = True) -> dict:
     """Paper Sec. 4 at the baseline constant speed: trajectories at 160 and 165 mm and the climb threshold."""
-    from .evaluation.runner import progress_bar
     from .plotting import plot_paper_figures, plot_trajectory
 
     out.mkdir(parents=True, exist_ok=True)
     rows: list[ReproductionRun] = []
     trajs = []
     t_start = time.perf_counter()
-    with progress_bar(4, "reproduction", progress, unit="run") as bar:
+    with _progress(4, "reproduction", progress, unit="run") as bar:
         for h, fig in ((PAPER_CLIMBED_HEIGHT, "fig13"), (PAPER_FAILED_HEIGHT, "fig14")):
             bar.set_postfix_str(f"{h * 1e3:.0f} mm run")
             tr = simulate(h, dt=dt)
@@ -153,14 +194,21 @@ def _step_height_type():
 def _render(args: argparse.Namespace) -> None:
     from .envs.rendering import render_episode
 
-    path = render_episode(
-        args.step_height,
-        policy=args.policy,
-        out_dir=args.out,
-        fmt=args.format,
-        seed=args.seed,
-        max_steps=args.max_steps,
-    )
+    try:
+        path = render_episode(
+            args.step_height,
+            policy=args.policy,
+            out_dir=args.out,
+            fmt=args.format,
+            seed=args.seed,
+            max_steps=args.max_steps,
+        )
+    except ValueError as exc:
+        if args.policy == "baseline":
+            raise
+        # The options are checked already: what is left is the model (not loadable here, e.g. SB3 missing and
+        # no numpy export beside it).
+        fail(f"{PROG} render", f"--policy {args.policy}: {exc}")
     print(f"wrote {path}")
 
 
@@ -274,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _all(args)
     except (zipfile.BadZipFile, ImportError) as exc:  # a file that is no SB3 model, a missing extra
-        fail(prog, f"{type(exc).__name__}: {exc}")
+        # A MissingExtraError's message already says what is missing and which extra installs it.
+        fail(prog, str(exc) if getattr(exc, "extra", None) else f"{type(exc).__name__}: {exc}")
     except KeyboardInterrupt:
         sys.exit(130)
     return 0

@@ -5,11 +5,17 @@
 - ``load_policy(path)``: a trained SB3 / sb3-contrib model (``.zip``; PPO unless the run's ``config.yaml`` names
   another ``algo``), with the observation normalisation of a ``VecNormalize`` saved beside it as
   ``vecnormalize.pkl`` and the config's ``frame_stack`` history applied inside ``predict``, so it acts on the raw
-  observations of the env.
+  observations of the env. Where SB3 (or torch) cannot be imported it runs the model's numpy export instead
+  (``crawler_gym.inference.NumpyPolicy``); every shipped model carries one.
+- ``load_sb3(path)``: the SB3 model and its ``VecNormalize`` for code that uses SB3's own API.
 - ``DelayedActionPolicy(policy, steps)``: another policy's actions, ``steps`` control steps late (actuation
   latency on the evaluation side).
 
-Both take one observation ``(9,)`` (returning an action ``(1,)``) or a batch ``(n, 9)`` (returning ``(n, 1)``).
+All take one observation ``(9,)`` (returning an action ``(1,)``) or a batch ``(n, 9)`` (returning ``(n, 1)``).
+
+Numpy exports: ``crawler_gym.inference`` runs them (``NumpyPolicy``, numpy only) and ``crawler_gym.policy_export``
+writes them (``export_policy``, needs SB3); the names of ``crawler_gym.inference`` that callers use are re-exported
+here.
 """
 
 from __future__ import annotations
@@ -17,15 +23,22 @@ from __future__ import annotations
 import os
 import pickle
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from .inference import EXPORT_FORMAT as EXPORT_FORMAT
+from .inference import EXPORT_SUFFIX as EXPORT_SUFFIX
+from .inference import EXPORT_TOLERANCE as EXPORT_TOLERANCE
+from .inference import EXPORT_VERSION as EXPORT_VERSION
+from .inference import VECNORMALIZE_FILE as VECNORMALIZE_FILE
+from .inference import FrameStack as FrameStack
+from .inference import NumpyPolicy as NumpyPolicy
+from .inference import export_path as export_path
+from .inference import max_action_difference as max_action_difference
 from .physics import DEFAULT_PARAMS, CrawlerParams
 from .physics.parameters import check_range
 
-#: File name of the VecNormalize statistics that ``load_policy`` looks for beside the model.
-VECNORMALIZE_FILE = "vecnormalize.pkl"
 #: The policies shipped inside the package (installed with it as package data), one folder each.
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
@@ -95,8 +108,8 @@ class ConstantSpeedPolicy:
 class SB3Policy:
     """An SB3 model whose ``predict`` first applies the saved ``VecNormalize`` observation normalisation and, for a
     model trained on ``VecFrameStack(n_stack=frame_stack)``, stacks the last ``frame_stack`` normalised
-    observations as that wrapper does (oldest first; zeros before the episode's first observation; a row restarts
-    where ``episode_start`` is True, or when the batch size changes)."""
+    observations as that wrapper does (``FrameStack``: oldest first; zeros before the episode's first observation;
+    a row restarts where ``episode_start`` is True, or when the batch size changes)."""
 
     def __init__(self, model: Any, vecnormalize: Any | None = None, frame_stack: int | None = None) -> None:
         if frame_stack is not None and (isinstance(frame_stack, bool) or int(frame_stack) < 1):
@@ -104,7 +117,7 @@ class SB3Policy:
         self.model = model
         self.vecnormalize = vecnormalize
         self.frame_stack = int(frame_stack) if frame_stack and int(frame_stack) > 1 else None
-        self._stack: np.ndarray | None = None  # (n, frame_stack, obs_dim)
+        self._stacker = FrameStack(self.frame_stack) if self.frame_stack else None
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
         obs = np.asarray(observation, dtype=np.float32)
@@ -112,20 +125,6 @@ class SB3Policy:
         if vn is None or not getattr(vn, "norm_obs", False):
             return obs
         return np.asarray(vn.normalize_obs(obs), dtype=np.float32)
-
-    def _stacked(self, obs: np.ndarray, episode_start: np.ndarray | None, depth: int) -> np.ndarray:
-        """``obs`` with the previous ``depth - 1`` normalised observations of its row before it."""
-        single = obs.ndim == 1
-        o = obs[None] if single else obs
-        st = self._stack
-        if st is None or st.shape[0] != o.shape[0] or st.shape[2] != o.shape[1]:
-            st = self._stack = np.zeros((o.shape[0], depth, o.shape[1]), dtype=np.float32)
-        elif episode_start is not None:
-            st[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0.0
-        st[:, :-1] = st[:, 1:].copy()
-        st[:, -1] = o
-        flat = st.reshape(o.shape[0], -1).copy()
-        return flat[0] if single else flat
 
     def predict(
         self,
@@ -135,8 +134,8 @@ class SB3Policy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
         obs = self.normalize(observation)
-        if self.frame_stack:
-            obs = self._stacked(obs, episode_start, self.frame_stack)
+        if self._stacker is not None:
+            obs = self._stacker(obs, episode_start)
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
     def __repr__(self) -> str:
@@ -165,34 +164,34 @@ def _run_config(model_path: Path) -> dict[str, Any]:
     return {}
 
 
-def _algo_class(name: str) -> Any:
+def _algo_module(name: str) -> Any:
+    """The module that defines algorithm ``name`` (sb3_contrib or stable_baselines3); raises ``ImportError`` when
+    it (or torch) is not installed."""
     import importlib
 
-    module = "sb3_contrib" if name in CONTRIB_ALGOS else "stable_baselines3"
-    try:
-        mod = importlib.import_module(module)
-    except ImportError:
-        raise ValueError(f"algo {name} needs {module.replace('_', '-')}: pip install 'crawler_gym[train]'") from None
+    return importlib.import_module("sb3_contrib" if name in CONTRIB_ALGOS else "stable_baselines3")
+
+
+def _missing_sb3(name: str) -> str:
+    module = "sb3-contrib" if name in CONTRIB_ALGOS else "stable-baselines3"
+    return f"algo {name} needs {module}: pip install 'crawler_gym[train]'"
+
+
+def _algo_class(name: str, mod: Any = None) -> Any:
+    if mod is None:
+        try:
+            mod = _algo_module(name)
+        except ImportError:
+            raise ValueError(_missing_sb3(name)) from None
     cls = getattr(mod, name, None)
     if cls is None:
         raise ValueError(f"algo must name a stable_baselines3 or sb3_contrib algorithm (e.g. 'PPO'), got {name!r}")
     return cls
 
 
-def load_policy(
-    path: str | os.PathLike[str], algo: str | None = None, device: str = "cpu", frame_stack: int | None = None
-) -> SB3Policy:
-    """Load an SB3 model zip (a file, or a folder holding ``best_model.zip``, ``model.zip`` or one zip) and the
-    ``vecnormalize.pkl`` beside it if present.
-
-    Args:
-        path: the model zip or its folder.
-        algo: the algorithm class name that saved it (``PPO``, ``SAC``, ``RecurrentPPO``, ``TQC``, ...); None: the
-            ``algo`` of the run's ``config.yaml`` (beside the model or one folder up), else "PPO".
-        device: torch device for the policy (default "cpu": inference of a small MLP).
-        frame_stack: the ``VecFrameStack`` depth it was trained with; None: the config's ``frame_stack``, else
-            none.
-    """
+def _model_file(path: str | os.PathLike[str]) -> Path:
+    """The model zip ``path`` names: the file, ``path.zip``, or in a folder ``best_model.zip``, ``model.zip`` or
+    its one zip."""
     p = Path(path)
     if p.is_dir():
         zips = sorted(p.glob("*.zip"))
@@ -207,18 +206,127 @@ def load_policy(
         p = p.with_suffix(".zip")
     if not p.is_file():
         raise FileNotFoundError(f"policy file not found: {path}")
+    return p
+
+
+def _load_vecnormalize(model_path: Path) -> Any | None:
+    """The ``vecnormalize.pkl`` beside ``model_path`` (unpickling it needs SB3), set to evaluation; None if absent."""
+    vn_path = model_path.parent / VECNORMALIZE_FILE
+    if not vn_path.is_file():
+        return None
+    with open(vn_path, "rb") as fh:
+        vn = pickle.load(fh)  # a VecNormalize without its venv: normalize_obs needs only its statistics
+    vn.training = False
+    vn.norm_reward = False
+    return vn
+
+
+#: ``load_policy``'s backends: "auto" (SB3 if it imports, else the numpy export), "sb3" or "numpy".
+BACKENDS = ("auto", "sb3", "numpy")
+
+
+def load_policy(
+    path: str | os.PathLike[str],
+    algo: str | None = None,
+    device: str = "cpu",
+    frame_stack: int | None = None,
+    backend: Literal["auto", "sb3", "numpy"] = "auto",
+) -> SB3Policy | NumpyPolicy:
+    """Load an SB3 model zip (a file, or a folder holding ``best_model.zip``, ``model.zip`` or one zip) and the
+    ``vecnormalize.pkl`` beside it if present.
+
+    Args:
+        path: the model zip or its folder (or, for the numpy backend, the ``.npz`` export itself).
+        algo: the algorithm class name that saved it (``PPO``, ``SAC``, ``RecurrentPPO``, ``TQC``, ...); None: the
+            ``algo`` of the run's ``config.yaml`` (beside the model or one folder up), else "PPO".
+        device: torch device for the policy (default "cpu": inference of a small MLP); unused by numpy.
+        frame_stack: the ``VecFrameStack`` depth it was trained with; None: the config's ``frame_stack`` (the
+            export's, for numpy), else none.
+        backend: "sb3" loads the zip with SB3 (``SB3Policy``); "numpy" runs the export ``<stem>.npz`` beside it
+            (``NumpyPolicy``: the same actions within float32 rounding, no torch); "auto"
+            is "sb3" when SB3 (and for its algorithms sb3-contrib) can be imported, else "numpy" if the export
+            exists.
+
+    Raises:
+        FileNotFoundError: no such model.
+        ValueError: an unknown algo or backend; SB3 missing and no export beside the zip; an export made from
+            another model.zip or vecnormalize.pkl than the ones beside it.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if Path(path).suffix == EXPORT_SUFFIX and Path(path).is_file():
+        if backend == "sb3":
+            raise ValueError(f"backend 'sb3' needs the model zip, not its numpy export {path}")
+        return NumpyPolicy.load(path, algo=algo, frame_stack=frame_stack)
+    p = _model_file(path)
     cfg = _run_config(p) if algo is None or frame_stack is None else {}
-    name = algo or str(cfg.get("algo") or "PPO")
-    cls = _algo_class(_ALGO_NAMES.get(name.lower(), name))
+    named = algo or cfg.get("algo")  # an export records its algorithm: check it only against a stated one
+    wanted = _ALGO_NAMES.get(str(named).lower(), str(named)) if named else None
+    name = wanted or "PPO"
+    if backend == "numpy":
+        return NumpyPolicy.load(export_path(p), algo=wanted, frame_stack=frame_stack)
+    try:
+        mod = _algo_module(name)
+    except ImportError:
+        npz = export_path(p)
+        if backend == "auto" and npz.is_file():
+            # No SB3 or torch here (a plain install): the shipped numpy export acts the same.
+            return NumpyPolicy.load(npz, algo=wanted, frame_stack=frame_stack)
+        hint = f"; or, where SB3 is installed, export it to {npz.name}: crawler_gym.policy_export.export_policy('{p}')"
+        raise ValueError(_missing_sb3(name) + ("" if backend == "sb3" else hint)) from None
+    cls = _algo_class(name, mod)
     model = cls.load(str(p), device=device)
-    vn = None
-    vn_path = p.parent / VECNORMALIZE_FILE
-    if vn_path.is_file():
-        with open(vn_path, "rb") as fh:
-            vn = pickle.load(fh)  # a VecNormalize without its venv: normalize_obs needs only its statistics
-        vn.training = False
+    vn = _load_vecnormalize(p)
     stack = frame_stack if frame_stack is not None else cfg.get("frame_stack")
     return SB3Policy(model, vn, frame_stack=stack)
+
+
+def load_sb3(
+    path: str | os.PathLike[str], env: Any = None, algo: str | None = None, device: str = "cpu"
+) -> tuple[Any, Any]:
+    """The SB3 model of a run folder or shipped model and its saved ``VecNormalize``, for code that uses SB3's own
+    API (``model.predict``, ``evaluate_policy``, ``model.learn`` to fine-tune).
+
+    Why it is needed: every shipped policy was trained behind ``VecNormalize``, so the network expects observations
+    shifted and scaled by the training statistics in ``vecnormalize.pkl``; ``PPO.load("model.zip")`` alone knows
+    nothing of them, and on the raw observations the shipped step policies still climb a 100 mm step but wait in
+    front of a 170 mm one until the time limit.
+    (``load_policy`` applies the statistics inside ``predict`` and needs none of this.)
+
+    Args:
+        path: the model zip or its folder (as ``load_policy`` takes it).
+        env: None, or an env to wrap: a ``VecEnv`` or a Gymnasium env (put in a ``DummyVecEnv``); it becomes
+            ``VecNormalize(env)`` with the saved statistics, then ``VecFrameStack`` if the run's config has a
+            ``frame_stack``, and is attached to the model (``model.get_env()``).
+        algo: as ``load_policy``'s (None: the run config's, else PPO).
+        device: torch device.
+
+    Returns ``(model, vecnormalize)``. Without ``env``, ``vecnormalize`` is the saved statistics object (None
+    when there is no ``vecnormalize.pkl`` beside the model): call ``vecnormalize.normalize_obs(obs)`` on each raw
+    observation before ``model.predict`` (and stack frames yourself for a frame-stacked run). With ``env``, it is
+    the wrapped ``VecEnv`` to step: its observations come out normalised (and stacked). The statistics are frozen
+    either way: ``training=False`` (evaluation must not move them) and ``norm_reward=False`` (rewards are the env's).
+    """
+    p = _model_file(path)
+    cfg = _run_config(p)
+    name = algo or str(cfg.get("algo") or "PPO")
+    name = _ALGO_NAMES.get(name.lower(), name)
+    cls = _algo_class(name)
+    if env is None:
+        return cls.load(str(p), device=device), _load_vecnormalize(p)
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecNormalize
+
+    venv = env if isinstance(env, VecEnv) else DummyVecEnv([lambda: env])
+    wrapped: Any = venv
+    vn_path = p.parent / VECNORMALIZE_FILE
+    if vn_path.is_file():
+        wrapped = VecNormalize.load(str(vn_path), venv)
+        wrapped.training = False
+        wrapped.norm_reward = False
+    if cfg.get("frame_stack") and int(cfg["frame_stack"]) > 1:
+        wrapped = VecFrameStack(wrapped, n_stack=int(cfg["frame_stack"]))
+    # load(env=...), not set_env: the env may have another number of sub-envs than the training one.
+    return cls.load(str(p), env=wrapped, device=device), wrapped
 
 
 class DelayedActionPolicy:

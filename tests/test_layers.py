@@ -20,7 +20,7 @@ PACKAGE = "crawler_gym"
 RANKS = {"physics": 0, "envs": 1, "evaluation": 2, "training": 3, "cli": 4}
 #: Top-level modules of the package and their layer: the package root registers the env ids and the policies and
 #: the SB3 adapter act on the envs; the leaves (see LEAVES) are listed there.
-TOP_LEVEL = {"": "envs", "policies": "envs", "sb3": "envs", "cli": "cli"}
+TOP_LEVEL = {"": "envs", "policies": "envs", "inference": "envs", "policy_export": "envs", "sb3": "envs", "cli": "cli"}
 #: Modules any layer may import; a leaf imports only the physics and other leaves.
 LEAVES = {"protocol", "cli_args", "plotting", "runtime"}
 #: Repository folders outside the package that it must never import.

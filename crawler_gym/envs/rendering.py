@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from gymnasium.error import DependencyNotInstalled
 
 from ..physics import BatchSimulator, kernel
 
@@ -53,14 +54,23 @@ def _has_display() -> bool:
     return True
 
 
+class MissingExtraError(ImportError, DependencyNotInstalled):
+    """An optional dependency is missing; the one-line message names what needs it and the extra that installs it.
+
+    An ``ImportError`` (``name`` is the missing package) and gymnasium's ``DependencyNotInstalled``, so code that
+    catches either sees it; ``extra`` is the extra's name (the CLI prints the message alone for these)."""
+
+    def __init__(self, feature: str, package: str, extra: str) -> None:
+        super().__init__(f'{feature} needs {package}: pip install "crawler_gym[{extra}]"', name=package)
+        self.extra = extra
+
+
 def _import_pygame():
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     try:
         import pygame
-    except ImportError as exc:  # pragma: no cover - pygame is a declared extra
-        from gymnasium.error import DependencyNotInstalled
-
-        raise DependencyNotInstalled('pygame is needed for rendering: pip install "crawler_gym[render]"') from exc
+    except ImportError as exc:
+        raise MissingExtraError("rendering", "pygame", "render") from exc
     return pygame
 
 
@@ -315,6 +325,18 @@ class CrawlerRenderer:
 # ---------------------------------------------------------------------------------------------------------------
 
 
+def _image_sequence_clip() -> Any:
+    """moviepy's ``ImageSequenceClip`` (moviepy 2, else 1.x); ``MissingExtraError`` without moviepy."""
+    try:
+        from moviepy import ImageSequenceClip
+    except ImportError:
+        try:
+            from moviepy.editor import ImageSequenceClip  # moviepy 1.x
+        except ImportError as exc:
+            raise MissingExtraError("MP4 output", "moviepy", "video") from exc
+    return ImageSequenceClip
+
+
 def write_video(frames: list[np.ndarray], path: str | Path, fps: float) -> Path:
     """Write ``frames`` as a GIF (Pillow) or an MP4 (moviepy) depending on ``path``'s suffix."""
     path = Path(path)
@@ -329,16 +351,7 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: float) -> Path:
         duration = max(20, int(round(100.0 / fps)) * 10)
         images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=False)
     elif suffix == ".mp4":
-        try:
-            from moviepy import ImageSequenceClip
-        except ImportError:
-            try:
-                from moviepy.editor import ImageSequenceClip  # moviepy 1.x
-            except ImportError as exc:
-                from gymnasium.error import DependencyNotInstalled
-
-                raise DependencyNotInstalled('MP4 output needs moviepy: pip install "crawler_gym[video]"') from exc
-        clip = ImageSequenceClip(list(frames), fps=fps)
+        clip = _image_sequence_clip()(list(frames), fps=fps)
         clip.write_videofile(str(path), codec="libx264", audio=False, logger=None)
         clip.close()
     else:
@@ -391,6 +404,10 @@ def render_episode(
     fmt = fmt.lower().lstrip(".")
     if fmt not in ("gif", "mp4"):
         raise ValueError(f"fmt must be 'gif' or 'mp4', got {fmt!r}")
+    # A missing extra fails now, before the policy loads and the episode runs.
+    _import_pygame()
+    if fmt == "mp4":
+        _image_sequence_clip()
     actor: Policy
     if isinstance(policy, str) and policy == "baseline":
         name, actor = "baseline", ConstantSpeedPolicy(params=env_kwargs.get("params"))

@@ -35,7 +35,7 @@ from .config import NOT_IN_FINGERPRINT, ConfigError, config_diff, resolve_config
 
 #: Files of a run (beside each other, as ``crawler_gym.policies.load_policy`` expects them).
 MODEL_FILE = "model.zip"
-VECNORMALIZE_FILE = _VECNORMALIZE_FILE  # one home: crawler_gym.policies, which loads it
+VECNORMALIZE_FILE = _VECNORMALIZE_FILE  # one home: crawler_gym.inference, which loads it
 CONFIG_FILE = "config.yaml"
 SUMMARY_FILE = "training_summary.json"
 RUN_FILE = "run.json"
