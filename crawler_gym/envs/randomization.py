@@ -16,6 +16,9 @@ CG, and ``height_scan``). The terrain envs' ``randomization=`` converts a ``Doma
 env a ``TerrainDomainRandomization``) where the components exist; a non-zero std of a component the other
 observation lacks (``step_distance``, ``step_height``; ``height_scan``) is a ``ValueError`` naming it.
 
+(Over 500 lines because this docstring is the one documentation of every draw, which the env cards link to; the
+code is about 360 lines.)
+
 ## What is drawn, in this order (``DRAW_ORDER``)
 
 After the scenario (step env: step height, step friction, ground friction, start gap, see ``CrawlerStepEnv``;
