@@ -155,16 +155,8 @@ def test_fast_rest_pose_agrees_with_the_10s_settle(values):
 def test_nominal_values_are_the_nominal_crawler_bitwise():
     g, c, m = P.geometry, P.contact, P.motor
     sim = BatchSimulator(3)
-    sim.set_crawler(
-        mass=g.mass,
-        inertia=g.pitch_inertia,
-        cg_forward=g.cg_forward,
-        cg_up=g.cg_up,
-        k=c.k,
-        b=c.b,
-        max_speed=m.max_speed,
-        max_accel=m.max_accel,
-    )
+    body = {"mass": g.mass, "inertia": g.pitch_inertia, "cg_forward": g.cg_forward, "cg_up": g.cg_up}
+    sim.set_crawler(**body, k=c.k, b=c.b, max_speed=m.max_speed, max_accel=m.max_accel)
     ref = BatchSimulator(3)
     for s in (sim, ref):
         s.place(step_x=0.6, step_height=np.array([0.12, 0.16, 0.17]))

@@ -330,15 +330,17 @@ def test_randomized_vector_infos_match_sync_vector_env(mode):
 
 def assert_same_infos_close(a: dict, b: dict):
     assert sorted(a) == sorted(b)
-    for key in a:
-        if isinstance(a[key], dict):
-            assert_same_infos_close(a[key], b[key])
+    for key, x in a.items():
+        y = b[key]
+        if isinstance(x, dict):
+            assert_same_infos_close(x, y)
         elif key == "final_obs":
-            for x, y in zip(a[key], b[key], strict=True):
-                assert (x is None and y is None) or np.allclose(x, y, rtol=0, atol=1e-6)
+            assert all(
+                (p is None and q is None) or np.allclose(p, q, rtol=0, atol=1e-6) for p, q in zip(x, y, strict=True)
+            )
         else:
-            assert np.asarray(a[key]).dtype == np.asarray(b[key]).dtype, key
-            np.testing.assert_allclose(np.asarray(a[key], float), np.asarray(b[key], float), rtol=0, atol=1e-9)
+            assert np.asarray(x).dtype == np.asarray(y).dtype, key
+            np.testing.assert_allclose(np.asarray(x, float), np.asarray(y, float), rtol=0, atol=1e-9)
 
 
 def test_sb3_check_env_is_clean_for_the_randomized_variant():

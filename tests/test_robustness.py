@@ -55,22 +55,9 @@ def test_files_and_columns(suite):
     for name in ("robustness.csv", "reference.csv", "robustness.json", "robustness.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     with open(out / "robustness.csv", newline="") as fh:
-        assert (
-            next(csv.reader(fh))
-            == list(robustness.ROBUSTNESS_COLUMNS)
-            == [
-                "perturbation",
-                "policy",
-                "step_height_m",
-                "episodes",
-                "successes",
-                "success_rate",
-                "ci_low",
-                "ci_high",
-                "reference_height_m",
-                "reference_speed_m_s",
-            ]
-        )
+        expected = "perturbation policy step_height_m episodes successes success_rate ci_low ci_high"
+        expected += " reference_height_m reference_speed_m_s"
+        assert next(csv.reader(fh)) == list(robustness.ROBUSTNESS_COLUMNS) == expected.split()
     with open(out / "reference.csv", newline="") as fh:
         assert next(csv.reader(fh)) == ["perturbation", "speed_m_s", "height_m", "episodes_per_height"]
     per = {r["perturbation"]: int(r["episodes_per_height"]) for r in _read(out / "reference.csv")}

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from test_training import _refused, _snapshot
 
 from crawler_gym import protocol
 from crawler_gym.training import cli as train_cli
@@ -37,26 +38,6 @@ TINY = {
 def _write(path: Path, recipe: dict) -> Path:
     path.write_text(yaml.safe_dump(recipe, sort_keys=False))
     return path
-
-
-def _snapshot(root: Path) -> dict[str, tuple[int, int, bytes]]:
-    """Every file under ``root`` with its size, mtime and content: 'nothing changed on disk'."""
-    return {
-        str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns, p.read_bytes())
-        for p in sorted(root.rglob("*"))
-        if p.is_file()
-    }
-
-
-def _refused(argv: list[str], capsys) -> str:
-    """The CLI ends in a user error: exit 2 and exactly one line on stderr (returned)."""
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as exc:
-        train_cli.main(argv)
-    err = capsys.readouterr().err.strip()
-    assert exc.value.code == 2, err
-    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    return err
 
 
 def _state_dict(zip_path: Path) -> dict:

@@ -218,17 +218,8 @@ def test_sweep_on_a_ray_cluster_through_address(tmp_path):
     try:
         path = _sweep_file(tmp_path, stem="sweep_cluster", seeds=[0])
         out = tmp_path / "sweeps"
-        cmd = [
-            sys.executable,
-            "-m",
-            "training.sweep",
-            "--config",
-            str(path),
-            "--out",
-            str(out),
-            "--address",
-            f"127.0.0.1:{port}",
-        ]
+        sweep = [sys.executable, "-m", "training.sweep", "--config", str(path)]
+        cmd = [*sweep, "--out", str(out), "--address", f"127.0.0.1:{port}"]
         done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], head.poll())
         run = out / "sweep_cluster" / "runs" / "ppo_smoke_s0"
@@ -251,17 +242,8 @@ def test_address_without_a_cluster_is_one_line(tmp_path):
     pytest.importorskip("ray.tune", reason="Ray Tune is not installed (pip install 'crawler_gym[sweep]')")
     path = _sweep_file(tmp_path, seeds=[0])
     env = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_MODE"}
-    cmd = [
-        sys.executable,
-        "-m",
-        "training.sweep",
-        "--config",
-        str(path),
-        "--out",
-        str(tmp_path / "s"),
-        "--address",
-        f"127.0.0.1:{_free_port()}",
-    ]
+    sweep = [sys.executable, "-m", "training.sweep", "--config", str(path)]
+    cmd = [*sweep, "--out", str(tmp_path / "s"), "--address", f"127.0.0.1:{_free_port()}"]
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     err = done.stderr.strip().splitlines()[-1]

@@ -11,6 +11,8 @@ import pytest
 import yaml
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from test_vector_env import assert_same as _assert_same
+from test_vector_env import assert_same_infos as _assert_same_infos
 
 import crawler_gym  # noqa: F401  (registers the ids)
 from crawler_gym.envs.crawler_terrain import CrawlerTerrainEnv, CrawlerTerrainVectorEnv
@@ -18,24 +20,6 @@ from crawler_gym.envs.terrain_task import TerrainTaskConfig
 from crawler_gym.physics import terrain as terrain_mod
 
 IDS = ("CrawlerStairs-v0", "CrawlerTerrain-v0")
-
-
-def _assert_same(x, y):
-    x, y = np.asarray(x), np.asarray(y)
-    assert x.shape == y.shape and x.dtype == y.dtype, (x.dtype, y.dtype)
-    np.testing.assert_allclose(x.astype(float), y.astype(float), rtol=0, atol=1e-12)
-
-
-def _assert_same_infos(a, b):
-    assert sorted(a) == sorted(b)
-    for key in a:
-        if isinstance(a[key], dict):
-            _assert_same_infos(a[key], b[key])
-        elif key == "final_obs":
-            for x, y in zip(a[key], b[key], strict=True):
-                assert (x is None and y is None) or np.allclose(x, y, rtol=0, atol=1e-12)
-        else:
-            _assert_same(a[key], b[key])
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -56,17 +40,12 @@ def test_vector_env_matches_sync_vector_env_of_single_envs(env_id):
     kw = {"curriculum": True, "max_init_level": 5}
     native = gym.make_vec(env_id, num_envs=n, max_episode_steps=15, **kw)
     assert isinstance(native.unwrapped, CrawlerTerrainVectorEnv)
+    same_step = {"autoreset_mode": AutoresetMode.SAME_STEP}
     sync = gym.make_vec(
-        env_id,
-        num_envs=n,
-        vectorization_mode="sync",
-        max_episode_steps=15,
-        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
-        **kw,
+        env_id, num_envs=n, vectorization_mode="sync", max_episode_steps=15, vector_kwargs=same_step, **kw
     )
     assert isinstance(sync, SyncVectorEnv)
-    a_obs, a_info = native.reset(seed=3)
-    b_obs, b_info = sync.reset(seed=3)
+    (a_obs, a_info), (b_obs, b_info) = native.reset(seed=3), sync.reset(seed=3)
     _assert_same(a_obs, b_obs)
     _assert_same_infos(a_info, b_info)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 1)).astype(np.float32)

@@ -35,6 +35,8 @@ from crawler_gym.envs.crawler_terrain import CrawlerTerrainEnv, CrawlerTerrainVe
 from crawler_gym.envs.randomization import (
     EVERYTHING_TOGETHER,
     EVERYTHING_TOGETHER_TERRAIN,
+    OFFSETS,
+    SCALES,
     TERRAIN_OBS_NAMES,
     DomainRandomization,
     TerrainDomainRandomization,
@@ -269,17 +271,7 @@ def test_registered_variants_have_the_everything_together_ranges(env_id, base):
     assert spec.max_episode_steps == plain.max_episode_steps and spec.kwargs["kind"] == plain.kwargs["kind"]
     r = gym.make(env_id).unwrapped.config.randomization
     assert r == EVERYTHING_TOGETHER_TERRAIN and type(r) is TerrainDomainRandomization
-    for name in (
-        "mass_scale",
-        "inertia_scale",
-        "contact_k_scale",
-        "contact_b_scale",
-        "max_accel_scale",
-        "max_speed_scale",
-        "cg_forward_offset",
-        "cg_up_offset",
-        "latency_steps",
-    ):
+    for name in (*SCALES, *OFFSETS, "latency_steps"):
         assert getattr(r, name) == getattr(EVERYTHING_TOGETHER, name), name
     assert r.obs_noise_std == {
         "pitch": 0.02,

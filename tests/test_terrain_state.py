@@ -112,11 +112,11 @@ def test_set_state_rejects_foreign_or_malformed_states():
 @pytest.mark.parametrize("env_id", RAND_IDS)
 def test_vector_get_state_set_state_per_sub_env_and_broadcast(env_id):
     envs = gym.make_vec(env_id, num_envs=4, autoreset_mode=AutoresetMode.NEXT_STEP, max_episode_steps=45, **KW)
-    u = envs.unwrapped
     envs.reset(seed=2)
     acts = np.random.default_rng(2).uniform(0.0, 1.0, (90, 4, 1)).astype(np.float32)
     for a in acts[:30]:
         envs.step(a)
+    u = envs.unwrapped
     one = u.get_state(indices=[2])
     assert one["task"]["sim.state"].shape == (1, 6) and one["steps"].tolist() == [30]
     assert len(one["task"]["terrains"]) == 1 and set(one["curriculum"]) == {"fresh", "stepped", "success"}

@@ -400,19 +400,8 @@ def test_hyperparameters_are_checked_against_the_chosen_algorithm(tmp_path):
 
 def test_frame_stack_gives_the_policy_an_observation_history(tmp_path):
     out = tmp_path / "run"
-    train_cli.main(
-        [
-            "--config",
-            str(SMOKE),
-            "--out",
-            str(out),
-            "--total-timesteps",
-            "1024",
-            "--set",
-            "frame_stack=3",
-            "--no-progress-bar",
-        ]
-    )
+    argv = ["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1024"]
+    train_cli.main([*argv, "--set", "frame_stack=3", "--no-progress-bar"])
     model = train.algo_class("PPO").load(out / "model.zip")
     single = _obs(1).shape[1]
     assert model.observation_space.shape == (3 * single,)
@@ -481,19 +470,8 @@ def test_the_randomized_variant_trains_with_its_registered_randomization(tmp_pat
     if "CrawlerStepRandomized-v0" not in gym.registry:
         pytest.skip("CrawlerStepRandomized-v0 is not registered in this checkout")
     out = tmp_path / "run"
-    train_cli.main(
-        [
-            "--config",
-            str(SMOKE),
-            "--out",
-            str(out),
-            "--total-timesteps",
-            "1024",
-            "--no-progress-bar",
-            "--set",
-            "env_id=CrawlerStepRandomized-v0",
-        ]
-    )
+    argv = ["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1024"]
+    train_cli.main([*argv, "--no-progress-bar", "--set", "env_id=CrawlerStepRandomized-v0"])
     venv = train.make_env(train.load_config(out / "config.yaml"), 2, seed=0)
     assert venv.venv.venv.config.randomization == gym.spec("CrawlerStepRandomized-v0").kwargs["randomization"]
     venv.close()

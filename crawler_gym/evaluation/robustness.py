@@ -35,7 +35,7 @@ from ..cli_args import ArgumentParser, parse_list, parse_range, positive_int
 from ..physics import DEFAULT_PARAMS
 from ..protocol import DEFAULT_ENV_ID, DEFAULT_NUM_ENVS, PAPER_GROUND_FRICTION, PAPER_STEP_FRICTION
 from .runner import GAP_GRID_SPEC, NamedPolicy, Scenario, env_config, load_policies, progress_bar, run_episodes
-from .sweeps import table_row, write_csv
+from .sweeps import HEIGHT_COLUMNS, table_row, write_csv
 from .worlds import Perturbation, control_steps, default_suite, has_random_draws, scaled_params, select
 
 #: The name the training recipes import (``worlds.has_random_draws``).
@@ -62,18 +62,7 @@ __all__ = [
     "select",
 ]
 
-ROBUSTNESS_COLUMNS = (
-    "perturbation",
-    "policy",
-    "step_height_m",
-    "episodes",
-    "successes",
-    "success_rate",
-    "ci_low",
-    "ci_high",
-    "reference_height_m",
-    "reference_speed_m_s",
-)
+ROBUSTNESS_COLUMNS = ("perturbation", *HEIGHT_COLUMNS, "reference_height_m", "reference_speed_m_s")
 REFERENCE_COLUMNS = ("perturbation", "speed_m_s", "height_m", "episodes_per_height")
 DEFAULT_HEIGHTS = (0.165, 0.170, 0.175)
 DEFAULT_GAPS = GAP_GRID_SPEC
@@ -369,11 +358,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     write_csv(out / "robustness.csv", rows, ROBUSTNESS_COLUMNS)
     write_csv(out / "reference.csv", refs, REFERENCE_COLUMNS)
-    plot_robustness(
-        rows,
-        out / "robustness.png",
-        f"success under perturbations\n({len(gaps)} gaps x {len(seeds)} seeds a cell; Wilson 95 % CI in brackets)",
-    )
+    title = f"success under perturbations\n({len(gaps)} gaps x {len(seeds)} seeds a cell; Wilson 95 % CI in brackets)"
+    plot_robustness(rows, out / "robustness.png", title)
     summary = {
         "crawler_gym_version": crawler_gym.__version__,
         "settings": {

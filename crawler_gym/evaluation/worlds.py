@@ -139,18 +139,8 @@ def select(suite: Sequence[Perturbation], names: str) -> list[Perturbation]:
 def has_random_draws(world: Perturbation) -> bool:
     """Whether episodes of ``world`` differ between seeds for a policy that ignores its observations: a physics
     or latency range that is not a single value (sensor noise and bias do not matter to such a policy)."""
-    from ..envs.randomization import DomainRandomization
+    from ..envs.randomization import OFFSETS, SCALES, DomainRandomization
 
     rnd = DomainRandomization.coerce(world.env_kwargs.get("randomization"))
-    names = (
-        "mass_scale",
-        "inertia_scale",
-        "contact_k_scale",
-        "contact_b_scale",
-        "max_accel_scale",
-        "max_speed_scale",
-        "cg_forward_offset",
-        "cg_up_offset",
-        "latency_steps",
-    )
+    names = (*SCALES, *OFFSETS, "latency_steps")
     return any(getattr(rnd, n)[0] != getattr(rnd, n)[1] for n in names)

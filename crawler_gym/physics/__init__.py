@@ -22,29 +22,9 @@ from .parameters import (
 from .simulate import Trajectory, climb_threshold, climbs, simulate
 from .simulator import BatchSimulator, settled_pose
 
-__all__ = [
-    "BatchSimulator",
-    "CONCRETE",
-    "ContactLaw",
-    "CrawlerGeometry",
-    "CrawlerParams",
-    "DEFAULT_PARAMS",
-    "DivergenceError",
-    "Friction",
-    "ImplausibleStateError",
-    "MotorLimits",
-    "NonFiniteStateError",
-    "StabilityWarning",
-    "TILE",
-    "Trajectory",
-    "build_orbit",
-    "climb_threshold",
-    "climbs",
-    "geometric_limit_pitch",
-    "geometric_step_limit",
-    "numeric_step_limit",
-    "paper_step_limit",
-    "settled_pose",
-    "simulate",
-    "static_limit_curve",
-]
+# The public names, by the module they come from.
+__all__ = ["DivergenceError", "ImplausibleStateError", "NonFiniteStateError", "StabilityWarning"]
+__all__ += ["build_orbit", "geometric_limit_pitch", "geometric_step_limit", "numeric_step_limit", "paper_step_limit"]
+__all__ += ["static_limit_curve"]
+__all__ += ["CONCRETE", "DEFAULT_PARAMS", "TILE", "ContactLaw", "CrawlerGeometry", "CrawlerParams", "Friction"]
+__all__ += ["MotorLimits", "Trajectory", "climb_threshold", "climbs", "simulate", "BatchSimulator", "settled_pose"]

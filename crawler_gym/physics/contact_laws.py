@@ -11,6 +11,11 @@ step see the current closing speed). The functions are inlined into the compiled
 options; called from Python they compile on their own (without its fast-math flags).
 """
 
+# Formatting: the compiled kernels' long signatures and call sites (~20 arrays each; the contact laws' 16 values in
+# and out) stay compact between ``# fmt: off`` / ``# fmt: on`` (signatures: ``# fmt: skip``): one argument a line,
+# as ``ruff format`` writes them, would repeat the same 20 lines at every call site. Layout only: the arguments, their
+# order and the compiled code are unchanged.
+
 from __future__ import annotations
 
 import math
@@ -79,19 +84,9 @@ def normal_law(
 
 @nb.njit(cache=True, inline="always")
 def tangential_law(
-    xi: float,
-    vt: float,
-    fc: float,
-    pexp: float,
-    mus: float,
-    mud: float,
-    k: float,
-    bd: float,
-    nexp: float,
-    unit: float,
-    inv_u: float,
-    dt: float,
-) -> tuple[float, float, int, float, bool, float]:
+    xi: float, vt: float, fc: float, pexp: float, mus: float, mud: float, k: float, bd: float, nexp: float,
+    unit: float, inv_u: float, dt: float,
+) -> tuple[float, float, int, float, bool, float]:  # fmt: skip
     """Eqs. 6-7 of one closed contact: displacement ``xi``, tangential speed ``vt``, Coulomb bound on ``fc``.
     Returns the tangential force ``ft``, the new ``xi`` (before this substep's travel), the new state (STICK /
     SLIP), the coefficient of the implicit term along the tangent and whether it applies, and the predictor (STICK
@@ -123,36 +118,11 @@ def tangential_law(
 
 @nb.njit(cache=True, inline="always")
 def contact_terms(
-    depth: float,
-    nx: float,
-    nz: float,
-    rx: float,
-    rz: float,
-    pvx: float,
-    pvz: float,
-    xi: float,
-    state: int,
-    pexp: float,
-    mus: float,
-    mud: float,
-    k: float,
-    bd: float,
-    nexp: float,
-    unit: float,
-    dt: float,
-    fx: float,
-    fz: float,
-    tq: float,
-    m00: float,
-    m01: float,
-    m02: float,
-    m11: float,
-    m12: float,
-    m22: float,
-    prx: float,
-    prz: float,
-    prt: float,
-) -> ContactTerms:
+    depth: float, nx: float, nz: float, rx: float, rz: float, pvx: float, pvz: float, xi: float, state: int,
+    pexp: float, mus: float, mud: float, k: float, bd: float, nexp: float, unit: float, dt: float, fx: float,
+    fz: float, tq: float, m00: float, m01: float, m02: float, m11: float, m12: float, m22: float, prx: float,
+    prz: float, prt: float,
+) -> ContactTerms:  # fmt: skip
     """Forces of one contact (Eqs. 5-7) on the crawler, added with their implicit terms to the accumulators.
 
     (nx, nz): terrain outward normal; (rx, rz): contact point relative to the CG; (pvx, pvz): velocity of the belt
@@ -197,34 +167,10 @@ def contact_terms(
 
 @nb.njit(cache=True, inline="always")
 def level_contact_terms(
-    depth: float,
-    rx: float,
-    rz: float,
-    pvx: float,
-    pvz: float,
-    xi: float,
-    state: int,
-    pexp: float,
-    mus: float,
-    mud: float,
-    k: float,
-    bd: float,
-    nexp: float,
-    unit: float,
-    dt: float,
-    fx: float,
-    fz: float,
-    tq: float,
-    m00: float,
-    m01: float,
-    m02: float,
-    m11: float,
-    m12: float,
-    m22: float,
-    prx: float,
-    prz: float,
-    prt: float,
-) -> ContactTerms:
+    depth: float, rx: float, rz: float, pvx: float, pvz: float, xi: float, state: int, pexp: float, mus: float,
+    mud: float, k: float, bd: float, nexp: float, unit: float, dt: float, fx: float, fz: float, tq: float, m00: float,
+    m01: float, m02: float, m11: float, m12: float, m22: float, prx: float, prz: float, prt: float,
+) -> ContactTerms:  # fmt: skip
     """``contact_terms`` for the terrain normal ``(nx, nz) = (+-0, 1)`` (a level face: most shoe contacts): the
     same law (``normal_law``, ``tangential_law``) with the accumulations' products by 0 and 1 left out. What is
     left out adds a zero or multiplies by one (exact for finite values): the results are the same values, up to the
@@ -265,73 +211,19 @@ def level_contact_terms(
 
 @nb.njit(cache=True, inline="always")
 def contact_force(
-    depth: float,
-    nx: float,
-    nz: float,
-    rx: float,
-    rz: float,
-    pvx: float,
-    pvz: float,
-    xi: float,
-    state: int,
-    pexp: float,
-    mus: float,
-    mud: float,
-    k: float,
-    bd: float,
-    nexp: float,
-    unit: float,
-    dt: float,
-    acc: np.ndarray,
-) -> tuple[float, float, float, int]:
+    depth: float, nx: float, nz: float, rx: float, rz: float, pvx: float, pvz: float, xi: float, state: int,
+    pexp: float, mus: float, mud: float, k: float, bd: float, nexp: float, unit: float, dt: float, acc: np.ndarray,
+) -> tuple[float, float, float, int]:  # fmt: skip
     """``contact_terms`` with the accumulators in the array ``acc`` (slots A_*). Returns fn, ft, new xi, new
     state."""
+    # fmt: off
     (
-        fn,
-        ft,
-        xi,
-        st,
-        acc[A_FX],
-        acc[A_FZ],
-        acc[A_TQ],
-        acc[A_M00],
-        acc[A_M01],
-        acc[A_M02],
-        acc[A_M11],
-        acc[A_M12],
-        acc[A_M22],
-        acc[A_PX],
-        acc[A_PZ],
-        acc[A_PT],
+        fn, ft, xi, st, acc[A_FX], acc[A_FZ], acc[A_TQ], acc[A_M00], acc[A_M01], acc[A_M02], acc[A_M11], acc[A_M12],
+        acc[A_M22], acc[A_PX], acc[A_PZ], acc[A_PT],
     ) = contact_terms(
-        depth,
-        nx,
-        nz,
-        rx,
-        rz,
-        pvx,
-        pvz,
-        xi,
-        state,
-        pexp,
-        mus,
-        mud,
-        k,
-        bd,
-        nexp,
-        unit,
-        dt,
-        acc[A_FX],
-        acc[A_FZ],
-        acc[A_TQ],
-        acc[A_M00],
-        acc[A_M01],
-        acc[A_M02],
-        acc[A_M11],
-        acc[A_M12],
-        acc[A_M22],
-        acc[A_PX],
-        acc[A_PZ],
+        depth, nx, nz, rx, rz, pvx, pvz, xi, state, pexp, mus, mud, k, bd, nexp, unit, dt, acc[A_FX], acc[A_FZ],
+        acc[A_TQ], acc[A_M00], acc[A_M01], acc[A_M02], acc[A_M11], acc[A_M12], acc[A_M22], acc[A_PX], acc[A_PZ],
         acc[A_PT],
     )
+    # fmt: on
     return fn, ft, xi, st

@@ -11,6 +11,11 @@ the contact law (``contact_laws``), the belt's geometry and distance (``belt``),
 energy cap and the entry points are re-exported here (``kernel.C_MASS``, ``kernel.O_FN``, ``kernel.energy_cap``).
 """
 
+# Formatting: the compiled kernels' long signatures and call sites (~20 arrays each; the contact laws' 16 values in
+# and out) stay compact between ``# fmt: off`` / ``# fmt: on`` (signatures: ``# fmt: skip``): one argument a line,
+# as ``ruff format`` writes them, would repeat the same 20 lines at every call site. Layout only: the arguments, their
+# order and the compiled code are unchanged.
+
 from __future__ import annotations
 
 import math
@@ -19,45 +24,18 @@ import numba as nb
 import numpy as np
 
 from .belt import belt_closest, orbit_point, orbit_row
+
+# Compact as well (the names re-exported below; one a line they repeat substep's import list).
+# isort: off
+# fmt: off
 from .layout import (
-    C_AMAX,
-    C_B,
-    C_DT,
-    C_GX,
-    C_GZ,
-    C_INERTIA,
-    C_K,
-    C_LEN,
-    C_MASS,
-    C_N,
-    C_OX,
-    C_OZ,
-    C_PG,
-    C_PW,
-    C_RHO,
-    C_RMAX,
-    C_UMAX,
-    C_UNIT,
-    C_ZREF,
-    EDGE_OVERFLOW,
-    FREE,
-    IMPLAUSIBLE,
-    N_CONST,
-    N_OUT,
-    NON_FINITE,
-    O_DEPTH,
-    O_FN,
-    O_FT,
-    O_NX,
-    O_NZ,
-    O_X,
-    O_XI,
-    O_Z,
-    OK,
-    SLIP,
-    STICK,
-    pack_constants,
+    C_AMAX, C_B, C_DT, C_GX, C_GZ, C_INERTIA, C_K, C_LEN, C_MASS, C_N, C_OX, C_OZ, C_PG, C_PW, C_RHO, C_RMAX, C_UMAX,
+    C_UNIT, C_ZREF, EDGE_OVERFLOW, FREE, IMPLAUSIBLE, N_CONST, N_OUT, NON_FINITE, O_DEPTH, O_FN, O_FT, O_NX, O_NZ,
+    O_X, O_XI, O_Z, OK, SLIP, STICK, pack_constants,
 )
+# fmt: on
+# isort: on
+
 from .parallel import advance_parallel
 from .substep import advance_range, edge_slot, energy_cap, scratch_arrays
 from .terrain_batch import K_CX, K_CZ, K_R, S_CB
@@ -131,111 +109,40 @@ def check_belts(belt: np.ndarray, cst: np.ndarray, status: np.ndarray) -> None:
 
 @nb.njit(cache=True)
 def advance_serial(
-    n_sub: int,
-    state: np.ndarray,
-    belt: np.ndarray,
-    xis: np.ndarray,
-    contact: np.ndarray,
-    cnrm: np.ndarray,
-    eslot: np.ndarray,
-    segs: np.ndarray,
-    nseg: np.ndarray,
-    cors: np.ndarray,
-    cells: np.ndarray,
-    ncell: np.ndarray,
-    x0: np.ndarray,
-    zr: np.ndarray,
-    table: np.ndarray,
-    feats: np.ndarray,
-    cst: np.ndarray,
-    out: np.ndarray,
+    n_sub: int, state: np.ndarray, belt: np.ndarray, xis: np.ndarray, contact: np.ndarray, cnrm: np.ndarray,
+    eslot: np.ndarray, segs: np.ndarray, nseg: np.ndarray, cors: np.ndarray, cells: np.ndarray, ncell: np.ndarray,
+    x0: np.ndarray, zr: np.ndarray, table: np.ndarray, feats: np.ndarray, cst: np.ndarray, out: np.ndarray,
     status: np.ndarray,
-) -> None:
+) -> None:  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps on one thread (no thread start-up cost for small batches)."""
     kin, cull = scratch_arrays(contact, eslot)
+    # fmt: off
     advance_range(
-        np.int64(0),
-        np.int64(state.shape[0]),
-        n_sub,
-        state,
-        belt,
-        xis,
-        contact,
-        cnrm,
-        eslot,
-        segs,
-        nseg,
-        cors,
-        cells,
-        ncell,
-        x0,
-        zr,
-        table,
-        feats,
-        cst,
-        out,
-        status,
-        kin,
-        cull,
+        np.int64(0), np.int64(state.shape[0]), n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells,
+        ncell, x0, zr, table, feats, cst, out, status, kin, cull,
     )
+    # fmt: on
 
 
 @nb.njit(cache=True)
 def advance_record(
-    n_rec: int,
-    every: int,
-    state: np.ndarray,
-    belt: np.ndarray,
-    xis: np.ndarray,
-    contact: np.ndarray,
-    cnrm: np.ndarray,
-    eslot: np.ndarray,
-    segs: np.ndarray,
-    nseg: np.ndarray,
-    cors: np.ndarray,
-    cells: np.ndarray,
-    ncell: np.ndarray,
-    x0: np.ndarray,
-    zr: np.ndarray,
-    table: np.ndarray,
-    feats: np.ndarray,
-    cst: np.ndarray,
-    out: np.ndarray,
-    status: np.ndarray,
-    rec: np.ndarray,
-    max_pitch: float,
-) -> int:
+    n_rec: int, every: int, state: np.ndarray, belt: np.ndarray, xis: np.ndarray, contact: np.ndarray,
+    cnrm: np.ndarray, eslot: np.ndarray, segs: np.ndarray, nseg: np.ndarray, cors: np.ndarray, cells: np.ndarray,
+    ncell: np.ndarray, x0: np.ndarray, zr: np.ndarray, table: np.ndarray, feats: np.ndarray, cst: np.ndarray,
+    out: np.ndarray, status: np.ndarray, rec: np.ndarray, max_pitch: float,
+) -> int:  # fmt: skip
     """Crawler 0: ``n_rec`` times advance ``every`` substeps and record (x, z, pitch, vx, vz, omega, belt speed)
     into ``rec[i]``; stops after a record with |pitch| > ``max_pitch`` or when the crawler diverges (its record
     is then not written). Returns the number of records written. (``simulate``'s loop, without Python per
     record.)"""
     kin, cull = scratch_arrays(contact, eslot)
     for i in range(n_rec):
+        # fmt: off
         advance_range(
-            np.int64(0),
-            np.int64(1),
-            every,
-            state,
-            belt,
-            xis,
-            contact,
-            cnrm,
-            eslot,
-            segs,
-            nseg,
-            cors,
-            cells,
-            ncell,
-            x0,
-            zr,
-            table,
-            feats,
-            cst,
-            out,
-            status,
-            kin,
-            cull,
+            np.int64(0), np.int64(1), every, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell,
+            x0, zr, table, feats, cst, out, status, kin, cull,
         )
+        # fmt: on
         if status[0] != 0:
             return i
         for q in range(6):
@@ -248,20 +155,10 @@ def advance_record(
 
 @nb.njit(cache=True)
 def contact_depths(
-    state: np.ndarray,
-    belt: np.ndarray,
-    eslot: np.ndarray,
-    segs: np.ndarray,
-    nseg: np.ndarray,
-    cors: np.ndarray,
-    cells: np.ndarray,
-    ncell: np.ndarray,
-    x0: np.ndarray,
-    table: np.ndarray,
-    feats: np.ndarray,
-    cst: np.ndarray,
+    state: np.ndarray, belt: np.ndarray, eslot: np.ndarray, segs: np.ndarray, nseg: np.ndarray, cors: np.ndarray,
+    cells: np.ndarray, ncell: np.ndarray, x0: np.ndarray, table: np.ndarray, feats: np.ndarray, cst: np.ndarray,
     depth: np.ndarray,
-) -> None:
+) -> None:  # fmt: skip
     """(B, N + E) contact depths [m] of the current state, with the kernel's geometry: the shoes at their current
     belt phase, then the edge slots (a slot's corner, or a corner that touches now and would take that free slot,
     as the next substep assigns them); <= 0 is no contact. For diagnostics (``mechanical_energy``)."""

@@ -5,6 +5,11 @@ of crawlers, each range advanced by exactly one thread (claimed with an atomic t
 parallel byte for byte.
 """
 
+# Formatting: the compiled kernels' long signatures and call sites (~20 arrays each; the contact laws' 16 values in
+# and out) stay compact between ``# fmt: off`` / ``# fmt: on`` (signatures: ``# fmt: skip``): one argument a line,
+# as ``ruff format`` writes them, would repeat the same 20 lines at every call site. Layout only: the arguments, their
+# order and the compiled code are unchanged.
+
 from __future__ import annotations
 
 import numba as nb
@@ -62,27 +67,11 @@ def _claim(tickets, seg: int, lo: int, hi: int, from_back: bool) -> int:
 
 @nb.njit(cache=True, parallel=True)
 def advance_parallel(
-    n_sub: int,
-    state: np.ndarray,
-    belt: np.ndarray,
-    xis: np.ndarray,
-    contact: np.ndarray,
-    cnrm: np.ndarray,
-    eslot: np.ndarray,
-    segs: np.ndarray,
-    nseg: np.ndarray,
-    cors: np.ndarray,
-    cells: np.ndarray,
-    ncell: np.ndarray,
-    x0: np.ndarray,
-    zr: np.ndarray,
-    table: np.ndarray,
-    feats: np.ndarray,
-    cst: np.ndarray,
-    out: np.ndarray,
-    status: np.ndarray,
-    n_threads: int,
-) -> None:
+    n_sub: int, state: np.ndarray, belt: np.ndarray, xis: np.ndarray, contact: np.ndarray, cnrm: np.ndarray,
+    eslot: np.ndarray, segs: np.ndarray, nseg: np.ndarray, cors: np.ndarray, cells: np.ndarray, ncell: np.ndarray,
+    x0: np.ndarray, zr: np.ndarray, table: np.ndarray, feats: np.ndarray, cst: np.ndarray, out: np.ndarray,
+    status: np.ndarray, n_threads: int,
+) -> None:  # fmt: skip
     """Advance all crawlers ``n_sub`` substeps, crawlers spread over ``n_threads`` threads (``numba.get_num_threads()``)
     with work stealing: the batch's ranges of crawlers are split into one contiguous segment per thread; a thread
     advances its own segment from the front, then takes what is left of the others' from their backs.

@@ -10,6 +10,11 @@ class whose set-up, terrain, stepping and read-out methods all work on the same 
 the others.
 """
 
+# Formatting: the compiled kernels' long signatures and call sites (~20 arrays each; the contact laws' 16 values in
+# and out) stay compact between ``# fmt: off`` / ``# fmt: on`` (signatures: ``# fmt: skip``): one argument a line,
+# as ``ruff format`` writes them, would repeat the same 20 lines at every call site. Layout only: the arguments, their
+# order and the compiled code are unchanged.
+
 from __future__ import annotations
 
 import math
@@ -589,47 +594,24 @@ class BatchSimulator:
         depth = np.zeros((self.batch_size, self.n_shoes + self.edge_slots))
         tb = self.tb
         kernel.check_belts(self.belt, self.cst, self.status)
+        # fmt: off
         kernel.contact_depths(
-            self.state,
-            self.belt,
-            self.edge_corner,
-            tb.segs,
-            tb.nseg,
-            tb.corners,
-            tb.cells,
-            tb.ncell,
-            tb.x0,
-            self.table,
-            self.feats,
-            self.cst,
-            depth,
+            self.state, self.belt, self.edge_corner, tb.segs, tb.nseg, tb.corners, tb.cells, tb.ncell, tb.x0,
+            self.table, self.feats, self.cst, depth,
         )
+        # fmt: on
         return depth
 
     def kernel_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays the compiled kernels take after ``n_sub`` (``kernel.advance_*``), in their order, up to
         ``status``: state, belt, contact state and the terrain arrays, orbit, constants, output."""
         tb = self.tb
+        # fmt: off
         return (
-            self.state,
-            self.belt,
-            self.xi,
-            self.contact,
-            self.contact_normal,
-            self.edge_corner,
-            tb.segs,
-            tb.nseg,
-            tb.corners,
-            tb.cells,
-            tb.ncell,
-            tb.x0,
-            tb.zrange,
-            self.table,
-            self.feats,
-            self.cst,
-            self.out,
-            self.status,
+            self.state, self.belt, self.xi, self.contact, self.contact_normal, self.edge_corner, tb.segs, tb.nseg,
+            tb.corners, tb.cells, tb.ncell, tb.x0, tb.zrange, self.table, self.feats, self.cst, self.out, self.status,
         )
+        # fmt: on
 
     def mechanical_energy(self) -> np.ndarray:
         """(B,) kinetic + gravitational + elastic energy [J] of the current state, all taken after the last substep:

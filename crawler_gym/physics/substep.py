@@ -33,9 +33,13 @@ numba's cache checks only the file of the cached function itself: after editing 
 ``NUMBA_CACHE_DIR`` (or touch this file) or the cached kernel keeps the old code.
 
 Longer than the other modules: the substep is one function (``_advance_one``) whose loop cannot be cut into
-separately compiled calls without changing its compiled code, and the formatter writes its contact-law calls (16
-accumulated values in, 16 out) one argument per line.
+separately compiled calls without changing its compiled code.
 """
+
+# Formatting: the compiled kernels' long signatures and call sites (~20 arrays each; the contact laws' 16 values in
+# and out) stay compact between ``# fmt: off`` / ``# fmt: on`` (signatures: ``# fmt: skip``): one argument a line,
+# as ``ruff format`` writes them, would repeat the same 20 lines at every call site. Layout only: the arguments, their
+# order and the compiled code are unchanged.
 
 from __future__ import annotations
 
@@ -166,30 +170,9 @@ def energy_cap(m: float, umax: float, g: float, step_height: float, z_ref: float
 # Inlined into ``advance_range``, whose compile options it runs with (fastmath, error model).
 @nb.njit(cache=True, inline="always")
 def _advance_one(
-    b,
-    n_sub,
-    state,
-    belt,
-    xis,
-    contact,
-    cnrm,
-    eslot,
-    segs,
-    nseg,
-    cors,
-    cells,
-    ncell,
-    x0,
-    zr,
-    table,
-    feats,
-    cst,
-    out,
-    status,
-    kin,
-    cull,
-    box,
-):
+    b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table, feats, cst, out,
+    status, kin, cull, box,
+):  # fmt: skip
     if status[b] != 0:
         return
     cb = cst[b]
@@ -338,97 +321,26 @@ def _advance_one(
             cnb[i, 0] = nx
             cnb[i, 1] = nz
             if nx == 0.0 and nz == 1.0 and table2:  # Table 2's n and unit as constants the compiler folds
+                # fmt: off
                 fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = level_contact_terms(
-                    depth,
-                    rx,
-                    rz,
-                    pvx,
-                    pvz,
-                    xi,
-                    ctb[i],
-                    pexp,
-                    mus,
-                    mud,
-                    k,
-                    bd,
-                    1.5,
-                    1.0,
-                    dt,
-                    fx,
-                    fz,
-                    tq,
-                    m00,
-                    m01,
-                    m02,
-                    m11,
-                    m12,
-                    m22,
-                    prx,
-                    prz,
-                    prt,
+                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, 1.5, 1.0, dt, fx, fz, tq, m00, m01,
+                    m02, m11, m12, m22, prx, prz, prt,
                 )
+                # fmt: on
             elif nx == 0.0 and nz == 1.0:
+                # fmt: off
                 fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = level_contact_terms(
-                    depth,
-                    rx,
-                    rz,
-                    pvx,
-                    pvz,
-                    xi,
-                    ctb[i],
-                    pexp,
-                    mus,
-                    mud,
-                    k,
-                    bd,
-                    nexp,
-                    unit,
-                    dt,
-                    fx,
-                    fz,
-                    tq,
-                    m00,
-                    m01,
-                    m02,
-                    m11,
-                    m12,
-                    m22,
-                    prx,
-                    prz,
-                    prt,
+                    depth, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt, fx, fz, tq, m00, m01,
+                    m02, m11, m12, m22, prx, prz, prt,
                 )
+                # fmt: on
             else:
+                # fmt: off
                 fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = contact_terms(
-                    depth,
-                    nx,
-                    nz,
-                    rx,
-                    rz,
-                    pvx,
-                    pvz,
-                    xi,
-                    ctb[i],
-                    pexp,
-                    mus,
-                    mud,
-                    k,
-                    bd,
-                    nexp,
-                    unit,
-                    dt,
-                    fx,
-                    fz,
-                    tq,
-                    m00,
-                    m01,
-                    m02,
-                    m11,
-                    m12,
-                    m22,
-                    prx,
-                    prz,
-                    prt,
+                    depth, nx, nz, rx, rz, pvx, pvz, xi, ctb[i], pexp, mus, mud, k, bd, nexp, unit, dt, fx, fz, tq,
+                    m00, m01, m02, m11, m12, m22, prx, prz, prt,
                 )
+                # fmt: on
             xb[i] = xi
             ctb[i] = st
             if last:
@@ -472,37 +384,12 @@ def _advance_one(
             pvx = vx - w * rz + u * (c * btx - s * btz)
             pvz = vz + w * rx + u * (s * btx + c * btz)
             mus, mud, pexp = corner_surface(cr, sg, cid, nx, nz)
+            # fmt: off
             fn, ft, xi, st, fx, fz, tq, m00, m01, m02, m11, m12, m22, prx, prz, prt = contact_terms(
-                depth,
-                nx,
-                nz,
-                rx,
-                rz,
-                pvx,
-                pvz,
-                xb[ie],
-                ctb[ie],
-                pexp,
-                mus,
-                mud,
-                k,
-                bd,
-                nexp,
-                unit,
-                dt,
-                fx,
-                fz,
-                tq,
-                m00,
-                m01,
-                m02,
-                m11,
-                m12,
-                m22,
-                prx,
-                prz,
-                prt,
+                depth, nx, nz, rx, rz, pvx, pvz, xb[ie], ctb[ie], pexp, mus, mud, k, bd, nexp, unit, dt, fx, fz, tq,
+                m00, m01, m02, m11, m12, m22, prx, prz, prt,
             )
+            # fmt: on
             xb[ie] = xi
             ctb[ie] = st
             if last:
@@ -565,58 +452,20 @@ def _advance_one(
 # which the finiteness check flags as NON_FINITE, instead of an exception out of the compiled loop).
 @nb.njit(cache=True, fastmath=_FAST, parallel=True, error_model="numpy")
 def advance_range(
-    b0: int,
-    b1: int,
-    n_sub: int,
-    state: np.ndarray,
-    belt: np.ndarray,
-    xis: np.ndarray,
-    contact: np.ndarray,
-    cnrm: np.ndarray,
-    eslot: np.ndarray,
-    segs: np.ndarray,
-    nseg: np.ndarray,
-    cors: np.ndarray,
-    cells: np.ndarray,
-    ncell: np.ndarray,
-    x0: np.ndarray,
-    zr: np.ndarray,
-    table: np.ndarray,
-    feats: np.ndarray,
-    cst: np.ndarray,
-    out: np.ndarray,
-    status: np.ndarray,
-    kin: np.ndarray,
-    cull: np.ndarray,
-) -> None:
+    b0: int, b1: int, n_sub: int, state: np.ndarray, belt: np.ndarray, xis: np.ndarray, contact: np.ndarray,
+    cnrm: np.ndarray, eslot: np.ndarray, segs: np.ndarray, nseg: np.ndarray, cors: np.ndarray, cells: np.ndarray,
+    ncell: np.ndarray, x0: np.ndarray, zr: np.ndarray, table: np.ndarray, feats: np.ndarray, cst: np.ndarray,
+    out: np.ndarray, status: np.ndarray, kin: np.ndarray, cull: np.ndarray,
+) -> None:  # fmt: skip
     """``_advance_one`` for crawlers ``b0 .. b1 - 1``."""
     box = belt_box(feats)  # the batch's one belt geometry (per-crawler CG offsets are applied to the query point)
     for b in range(b0, b1):
+        # fmt: off
         _advance_one(
-            b,
-            n_sub,
-            state,
-            belt,
-            xis,
-            contact,
-            cnrm,
-            eslot,
-            segs,
-            nseg,
-            cors,
-            cells,
-            ncell,
-            x0,
-            zr,
-            table,
-            feats,
-            cst,
-            out,
-            status,
-            kin,
-            cull,
-            box,
+            b, n_sub, state, belt, xis, contact, cnrm, eslot, segs, nseg, cors, cells, ncell, x0, zr, table, feats,
+            cst, out, status, kin, cull, box,
         )
+        # fmt: on
 
 
 @nb.njit(cache=True, inline="always")

@@ -25,6 +25,11 @@ The queries read the packed rows of ``terrain_batch`` for the segments ``[lo, hi
 (``segment_window``).
 """
 
+# Formatting: the compiled kernels' long signatures and call sites (~20 arrays each; the contact laws' 16 values in
+# and out) stay compact between ``# fmt: off`` / ``# fmt: on`` (signatures: ``# fmt: skip``): one argument a line,
+# as ``ruff format`` writes them, would repeat the same 20 lines at every call site. Layout only: the arguments, their
+# order and the compiled code are unchanged.
+
 from __future__ import annotations
 
 import math
@@ -283,17 +288,9 @@ def corner_surface(cors: np.ndarray, segs: np.ndarray, cid: int, nx: float, nz: 
 
 @nb.njit(cache=True)
 def query_batch(
-    segs: np.ndarray,
-    nseg: np.ndarray,
-    cors: np.ndarray,
-    cells: np.ndarray,
-    ncell: np.ndarray,
-    x0: np.ndarray,
-    b: int,
-    px: np.ndarray,
-    pz: np.ndarray,
-    window: float = 0.5,
-) -> np.ndarray:
+    segs: np.ndarray, nseg: np.ndarray, cors: np.ndarray, cells: np.ndarray, ncell: np.ndarray, x0: np.ndarray,
+    b: int, px: np.ndarray, pz: np.ndarray, window: float = 0.5,
+) -> np.ndarray:  # fmt: skip
     """The compiled point query for an array of points of crawler ``b`` (through the spatial index, each point
     with its own window of +/- ``window`` m): depth, nx, nz, seg, mu_s, mu_d, p arrays."""
     n = px.shape[0]

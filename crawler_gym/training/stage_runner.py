@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from . import run_folder
 from .config import (
     fingerprint,
 )
@@ -34,8 +35,6 @@ from .run_folder import (
     RunFolderError,
     atomic,
     check_run_folder,
-    clear_run_folder,
-    find_checkpoints,
     read_progress,
     run_status,
     versions,
@@ -170,7 +169,7 @@ def _train_stage(
     if summary is not None:
         print(f"stage {stage.index} ({stage.name}): trained already ({summary['num_timesteps']:,} steps)")
         return summary
-    checkpoints = find_checkpoints(d)
+    checkpoints = run_folder.find_checkpoints(d)
     cbs: list[Any] = []
     if init is not None and not checkpoints:  # a resumed stage continues its own checkpoint, not the warm start
         from .callbacks import WarmStartCallback
@@ -260,7 +259,7 @@ def run_recipe(
     if stored is not None:
         _check_stages(recipe, out)
     if overwrite and out.is_dir():
-        clear_run_folder(out)
+        run_folder.clear_run_folder(out)
     out.mkdir(parents=True, exist_ok=True)
     if stored is not None and stored.get("recipe") == recipe.raw:
         command = stored["command"]  # the same recipe: the command that started it still reproduces it
