@@ -2,9 +2,9 @@
 
     python benchmarks/bench_threads.py [--steps 250000] [--repeats 3] [--config configs/ppo.yaml]
 
-Each repeat runs, in alternation, the default command (its own thread choice) and the same command with
-``NUMBA_NUM_THREADS=1``: once alone, then two at a time (two seeds on a 2-core machine, the common case). It prints
-each setting's median wall time and the ratios the training stack promises: two default runs side by side within
+After one untimed warm-up run, each repeat runs, in alternation, the default command, the same command with
+``NUMBA_NUM_THREADS=1`` and with two numba threads (``--set numba_threads=2``): once alone, then two at a time (two
+seeds on a 2-core machine, the common case). It prints each setting's median wall time and the ratios the training stack promises: two default runs side by side within
 1/0.85 of the one-thread pair (no collapse), and a default run alone no slower than one with one thread.
 """
 
@@ -19,20 +19,28 @@ import time
 from pathlib import Path
 from statistics import median
 
-SETTINGS = {"default": {}, "numba_1_thread": {"NUMBA_NUM_THREADS": "1"}}
+#: name -> (environment, extra command-line arguments): the default command, the same with numba limited to one
+#: thread from the start, and the parallel kernel (two numba threads) while training.
+SETTINGS: dict[str, tuple[dict[str, str], list[str]]] = {
+    "default": ({}, []),
+    "numba_1_thread": ({"NUMBA_NUM_THREADS": "1"}, []),
+    "numba_2_threads": ({}, ["--set", "numba_threads=2"]),
+}
 
 
-def _start(config: str, steps: int, out: Path, extra_env: dict[str, str]) -> subprocess.Popen:
+def _start(config: str, steps: int, out: Path, extra: tuple[dict[str, str], list[str]]) -> subprocess.Popen:
+    extra_env, extra_args = extra
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_NUM_THREADS", "OMP_WAIT_POLICY")}
     env.update(extra_env)
     cmd = [sys.executable, "-m", "crawler_gym.training.cli", "--config", config, "--total-timesteps", str(steps)]
     cmd += ["--out", str(out), "--no-progress-bar", "--set", "verbose=0", "--set", "eval.n_eval_episodes=64"]
+    cmd += extra_args
     return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def _run(config: str, steps: int, root: Path, tag: str, copies: int, extra_env: dict[str, str]) -> float:
+def _run(config: str, steps: int, root: Path, tag: str, copies: int, extra: tuple[dict[str, str], list[str]]) -> float:
     t0 = time.perf_counter()
-    procs = [_start(config, steps, root / f"{tag}_{i}", extra_env) for i in range(copies)]
+    procs = [_start(config, steps, root / f"{tag}_{i}", extra) for i in range(copies)]
     for p in procs:
         _, err = p.communicate()
         if p.returncode != 0:
@@ -49,6 +57,7 @@ def main(argv: list[str] | None = None) -> None:
     walls: dict[tuple[str, int], list[float]] = {(s, c): [] for s in SETTINGS for c in (1, 2)}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
+        _run(args.config, args.steps, root, "warmup", 1, SETTINGS["default"])  # caches, page cache, first imports
         for r in range(args.repeats):
             for copies in (1, 2):
                 for name, extra in SETTINGS.items():

@@ -5,7 +5,8 @@ they sleep (``OMP_WAIT_POLICY`` ACTIVE-like by default): alone on a machine that
 (a second training seed, torch's update) the spinning workers take the cores the other threads need, and both jobs
 slow down several times over. ``PASSIVE`` lets idle workers sleep at once; it is read when the OpenMP runtime
 starts, i.e. at the first parallel kernel call, so the commands call :func:`configure_threads` first. A value the
-user has set is kept.
+user has set is kept. Training also runs the kernel on one numba thread by default (``numba_threads`` in the
+training config, :func:`set_numba_threads`): torch's update and any second run share the cores with it.
 """
 
 from __future__ import annotations
@@ -23,3 +24,15 @@ def configure_threads() -> dict[str, str]:
     for key, value in OPENMP_ENV.items():
         os.environ.setdefault(key, value)
     return {key: os.environ[key] for key in OPENMP_ENV}
+
+
+def set_numba_threads(n: int) -> int:
+    """``numba.set_num_threads`` with ``n`` capped at what numba allows here (``NUMBA_NUM_THREADS``); returns the
+    count in effect. The kernel splits its batch by ``numba.get_num_threads()`` at every call."""
+    import numba
+
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"numba_threads must be an int >= 1, got {n!r}")
+    allowed = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    numba.set_num_threads(min(n, allowed))
+    return numba.get_num_threads()

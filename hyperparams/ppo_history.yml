@@ -10,10 +10,10 @@ CrawlerStep-v0: &crawler-step-ppo-history
     step_mu_d_range: [1.0, 1.4]
     ground_mu_d_range: [0.4, 0.6]
     start_gap_range: [0.10, 0.35]
-  # configs/ppo.yaml's max_episode_steps (20 s training episodes; the registered limit is 1500 steps).
-  env_wrapper:
-    - gymnasium.wrappers.TimeLimit:
-        max_episode_steps: 1000
+    # configs/ppo_history.yaml's max_episode_steps (20 s episodes; registered: 1500 steps). An env kwarg: gym.make puts
+    # its TimeLimit inside the Zoo's Monitor. An env_wrapper would sit outside it, Monitor would never see the
+    # episodes it cuts end, and the Zoo's evaluation (EvalCallback, --optimize) would wait for them forever.
+    max_episode_steps: 1000
   # configs/ppo_history.yaml: the last 4 observations.
   frame_stack: 4
   normalize: "{'norm_obs': True, 'norm_reward': True, 'clip_obs': 10.0}"

@@ -9,9 +9,10 @@ CrawlerStep-v0: &crawler-step-sac
     step_mu_d_range: [1.0, 1.4]
     ground_mu_d_range: [0.4, 0.6]
     start_gap_range: [0.10, 0.35]
-  env_wrapper:
-    - gymnasium.wrappers.TimeLimit:
-        max_episode_steps: 1000
+    # configs/sac.yaml's max_episode_steps (20 s episodes; registered: 1500 steps). An env kwarg: gym.make puts
+    # its TimeLimit inside the Zoo's Monitor. An env_wrapper would sit outside it, Monitor would never see the
+    # episodes it cuts end, and the Zoo's evaluation (EvalCallback, --optimize) would wait for them forever.
+    max_episode_steps: 1000
   normalize: "{'norm_obs': True, 'norm_reward': False, 'clip_obs': 10.0}"
   monitor_kwargs: "dict(info_keywords=('is_success',))"
   buffer_size: 1000000

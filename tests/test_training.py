@@ -476,3 +476,20 @@ def test_the_randomized_variant_trains_with_its_registered_randomization(tmp_pat
     assert venv.venv.venv.config.randomization == gym.spec("CrawlerStepRandomized-v0").kwargs["randomization"]
     venv.close()
     assert train.run_status(out)["env_id"] == "CrawlerStepRandomized-v0"
+
+
+def test_thread_settings_are_validated_and_recorded(tmp_path):
+    """numba_threads / torch_threads must be ints >= 1 (one line naming the key); a run records what it used and
+    leaves the process's numba thread count as it found it."""
+    import numba
+
+    from crawler_gym.training.config import load_config
+    from crawler_gym.training.train import train
+
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="numba_threads must be an int >= 1"):
+            load_config("configs/ppo_smoke.yaml", {"numba_threads": bad})
+    before = numba.get_num_threads()
+    summary = train(load_config("configs/ppo_smoke.yaml", {"total_timesteps": 512}), tmp_path / "run")
+    assert summary["threads"]["numba_threads"] == 1 and summary["threads"]["OMP_WAIT_POLICY"]
+    assert numba.get_num_threads() == before

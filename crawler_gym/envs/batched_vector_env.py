@@ -15,7 +15,8 @@ same conventions, implemented here once:
   ended sub-envs' last observation / info in ``infos["final_obs"]`` / ``infos["final_info"]`` with masks),
   ``NEXT_STEP`` (the next ``step`` ignores the ended sub-envs' actions and returns their reset) or ``DISABLED``
   (a ``step`` with an ended sub-env raises ``RuntimeError``). The infos have the layout that
-  ``gymnasium.vector.SyncVectorEnv`` builds from the single env's infos in the same mode.
+  ``gymnasium.vector.SyncVectorEnv`` builds from the single env's infos in the same mode. RLlib's env runners
+  (``gym_env_vectorize_mode="vector_entry_point"``) assume NEXT_STEP: built by one in SAME_STEP, the env warns.
 - Rendering: ``render_mode="rgb_array"``; ``render()`` returns a tuple of one frame per sub-env.
 
 - States: ``get_state(indices)`` / ``set_state(state, indices)`` copy and restore sub-envs (task rows,
@@ -31,6 +32,7 @@ this class uses too.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple, SupportsIndex
 
@@ -44,6 +46,8 @@ from ..physics import BatchSimulator
 from .base import check_action, check_state, generator_from_state, generator_state
 
 if TYPE_CHECKING:
+    from types import FrameType
+
     from .rendering import CrawlerRenderer
 
 
@@ -62,6 +66,27 @@ class _InfoLayout(NamedTuple):
     order: list[tuple[int, int]]
     #: The info names: each key, then its mask.
     names: list[str]
+
+
+#: Warned when an RLlib env runner builds the env in SAME_STEP (``_built_by_rllib``).
+RLLIB_SAME_STEP_WARNING = (
+    "RLlib's env runners assume NEXT_STEP autoreset. In SAME_STEP (this env's default) they record every episode "
+    "but a sub-env's first one step short, ending it on the next episode's first observation and info (no "
+    "is_success), without an error. Pass env_config={'autoreset_mode': gymnasium.vector.AutoresetMode.NEXT_STEP} "
+    "(docs/ecosystem.md)."
+)
+
+
+def _built_by_rllib() -> bool:
+    """Whether RLlib code is on the stack (its env runner's ``make_env`` calling ``gym.make_vec`` or an env
+    creator). RLlib passes the env nothing of its own (``num_envs`` and the user's ``env_config`` only), so the
+    stack is the one sign; walked once per construction, a few dozen frames."""
+    frame: FrameType | None = sys._getframe(1)
+    while frame is not None:
+        if str(frame.f_globals.get("__name__", "")).startswith("ray.rllib."):
+            return True
+        frame = frame.f_back
+    return False
 
 
 class BatchedVectorEnv(VectorEnv):
@@ -109,6 +134,10 @@ class BatchedVectorEnv(VectorEnv):
         except ValueError:
             allowed = ", ".join(f"{m.name} ({m.value!r})" for m in AutoresetMode)
             raise ValueError(f"autoreset_mode must be one of {allowed}, got {autoreset_mode!r}") from None
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and _built_by_rllib():
+            import gymnasium as gym
+
+            gym.logger.warn(RLLIB_SAME_STEP_WARNING)
         self.num_envs = n = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
         self.render_mode = render_mode

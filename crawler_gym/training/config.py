@@ -83,11 +83,14 @@ DEFAULTS: dict[str, Any] = {
     "progress_bar": True,
     "device": "cpu",
     "torch_threads": 1,
+    # The kernel's numba threads while training: one, because torch and a second run on the same cores make a
+    # parallel kernel wait for its slowest thread (benchmarks/bench_threads.py measures both choices side by side).
+    "numba_threads": 1,
     "verbose": 1,
 }
 SECTIONS = ("normalize", "eval", "checkpoint")
 #: Keys that do not define a run: a resume may change them (a longer run, another console or device).
-NOT_IN_FINGERPRINT = ("total_timesteps", "progress_bar", "verbose", "device", "torch_threads")
+NOT_IN_FINGERPRINT = ("total_timesteps", "progress_bar", "verbose", "device", "torch_threads", "numba_threads")
 #: Constructor arguments that train() sets itself.
 _NOT_HYPERPARAMS = {
     "self",
@@ -351,7 +354,7 @@ def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, 
         source,
     )
 
-    for key in ("n_envs", "total_timesteps"):
+    for key in ("n_envs", "total_timesteps", "torch_threads", "numba_threads"):
         _positive_int(cfg[key], key, source)
     if cfg["max_episode_steps"] is not None:
         _positive_int(cfg["max_episode_steps"], "max_episode_steps", source)

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..runtime import configure_threads
+from ..runtime import configure_threads, set_numba_threads
 from .config import (
     DEFAULTS,
     ConfigError,
@@ -227,7 +227,6 @@ def train(
         SaveBestCallback,
         restore_eval_history,
     )
-    from .thread_tuner import NumbaThreadTuner
 
     t0 = time.perf_counter()
     try:
@@ -240,6 +239,10 @@ def train(
     algo = cfg["algo"]
     cls = algo_class(algo)
     torch.set_num_threads(int(cfg["torch_threads"]))
+    import numba
+
+    threads_before = numba.get_num_threads()  # restored when the run ends: the setting is the process's
+    numba_threads = set_numba_threads(int(cfg["numba_threads"]))
     n_envs, seed, total = cfg["n_envs"], cfg["seed"], cfg["total_timesteps"]
     tb_dir = out / TENSORBOARD_DIR
 
@@ -310,9 +313,6 @@ def train(
 
     reports = [c for c in callbacks if not isinstance(c, BaseCallback)]
     sb3_callbacks = [c for c in callbacks if isinstance(c, BaseCallback)]
-    # The kernel's thread count, measured per rollout (NUMBA_NUM_THREADS=1 fixes it; the module says why).
-    thread_tuner = NumbaThreadTuner()
-    sb3_callbacks.append(thread_tuner)
     curriculum_cb = None
     if cfg["env_kwargs"].get("curriculum"):  # terrain levels: their mean to TensorBoard after every rollout
         from crawler_gym.envs.curriculum import CurriculumLogCallback
@@ -395,7 +395,7 @@ def train(
         if curriculum_cb is None
         else [[int(t), float(m)] for t, m in curriculum_cb.history],
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
-        "threads": {**thread_tuner.summary(), "torch_threads": int(cfg["torch_threads"]), **configure_threads()},
+        "threads": {"numba_threads": numba_threads, "torch_threads": int(cfg["torch_threads"]), **configure_threads()},
         "note": "wall_time_s counts earlier sessions up to the checkpoint resumed from (checkpoints/progress.json)",
     }
     write_text(out / SUMMARY_FILE, json.dumps(summary, indent=2))
@@ -405,4 +405,5 @@ def train(
         print(f"trained {algo} {steps_done} steps in {summary['wall_time_s']:.0f} s -> {out / MODEL_FILE}")
     venv.close()
     eval_venv.close()
+    numba.set_num_threads(threads_before)
     return summary
