@@ -4,8 +4,9 @@
 
 After one untimed warm-up run, each repeat runs, in alternation, the default command, the same command with
 ``NUMBA_NUM_THREADS=1`` and with two numba threads (``--set numba_threads=2``): once alone, then two at a time (two
-seeds on a 2-core machine, the common case). It prints each setting's median wall time and the ratios the training stack promises: two default runs side by side within
-1/0.85 of the one-thread pair (no collapse), and a default run alone no slower than one with one thread.
+seeds on a 2-core machine, the common case). It prints each setting's median wall time and the ratios the training stack
+promises: two default runs side by side within 1/0.85 of the one-thread pair (no collapse), and a default run alone no
+slower than one with one thread.
 """
 
 from __future__ import annotations
