@@ -1,6 +1,7 @@
 """CrawlerStep-v0: a planar tracked crawler drives from rest on the ground into one step and has to climb it.
 
-## Description
+Description
+-----------
 
 The crawler of "Fundamental Contact Dynamics Model of a Crawler-Type Vehicle Simulation" (660 mm, 25 kg, belt
 contacts with Hunt-Crossley normal and stick-spring / Coulomb tangential forces, ``crawler_gym.physics``) starts
@@ -15,28 +16,33 @@ The task logic (scenario draws, observation, reward, termination) is written onc
 (a ``CrawlerEnv``, ``base.py``) and ``CrawlerStepVectorEnv`` its batch of ``num_envs``, so both produce the same
 trajectory for the same scenario and actions.
 
-## Action Space
+Action Space
+------------
 
 ``Box(-1, 1, (1,), float32)``: the belt speed command as a fraction of ``params.motor.max_speed`` (0.6 m/s),
 positive forward. The belt follows the command rate-limited by ``max_accel`` (1.5 m/s^2). Finite actions
 outside [-1, 1] are clipped; NaN or infinite actions and actions of another shape raise ``ValueError``.
 
-## Observation Space
+Observation Space
+-----------------
 
 ``Box(low, high, (9,), float32)`` of what the crawler's own sensors give (IMU, belt encoder, a forward range
 sensor, its height sensor):
 
-| Num | Observation                                                   | Unit  | Min   | Max  |
-|-----|---------------------------------------------------------------|-------|-------|------|
-| 0   | pitch (nose up positive)                                      | rad   | -pi   | pi   |
-| 1   | pitch rate                                                    | rad/s | -10   | 10   |
-| 2   | CG velocity along the body x axis (forward)                   | m/s   | -2    | 2    |
-| 3   | CG velocity along the body z axis (up)                        | m/s   | -2    | 2    |
-| 4   | belt speed command / max_speed                                | -     | -1    | 1    |
-| 5   | actual belt speed / max_speed                                 | -     | -1    | 1    |
-| 6   | horizontal distance from the belt's front-most point to the step face (negative once past it) | m | -1 | 1 |
-| 7   | step height (the range sensor's reading of the edge)          | m     | 0     | 0.5  |
-| 8   | CG height above the ground                                    | m     | 0     | 1    |
+===  ====================================================  =====  ===  ===
+Num  Observation                                           Unit   Min  Max
+===  ====================================================  =====  ===  ===
+0    pitch (nose up positive)                              rad    -pi  pi
+1    pitch rate                                            rad/s  -10  10
+2    CG velocity along the body x axis (forward)           m/s    -2   2
+3    CG velocity along the body z axis (up)                m/s    -2   2
+4    belt speed command / max_speed                        --     -1   1
+5    actual belt speed / max_speed                         --     -1   1
+6    horizontal distance from the belt's front-most point  m      -1   1
+     to the step face (negative once past it)
+7    step height (the range sensor's reading of the edge)  m      0    0.5
+8    CG height above the ground                            m      0    1
+===  ====================================================  =====  ===  ===
 
 Values are clipped to these bounds (e.g. the front distance saturates at -1 m, beyond any successful climb,
 and at +1 m). With ``obs_noise > 0`` zero-mean Gaussian noise of that standard deviation, in each component's
@@ -44,7 +50,8 @@ own unit, is added to every sensed component (all but the command, index 4) befo
 ``randomization`` argument adds a standard deviation per component and a per-episode bias (see below).
 The command (index 4) is the last command the agent sent (with actuation latency the belt receives it later).
 
-## Rewards
+Rewards
+-------
 
 ``reward = forward + height + ctrl + success + failure``, each term also in ``info`` as ``reward_<term>``:
 
@@ -55,7 +62,8 @@ The command (index 4) is the last command the agent sent (with actuation latency
 - ``success = success_reward`` on the step that meets the climb criterion (default +10).
 - ``failure = -failure_penalty`` on tipping over or backing away (default -10).
 
-## Starting State
+Starting State
+--------------
 
 At rest on flat ground (the settled pose of ``crawler_gym.physics.settled_pose``), CG at x = 0, belt stopped.
 Every reset draws, independently and uniformly, from the env's generator:
@@ -70,7 +78,8 @@ All four are always drawn (so the generator advances alike); ``reset(options=...
 ``step_height`` [m] in [0, 0.4], ``step_friction`` and ``ground_friction`` as ``(mu_s, mu_d)`` with
 0 <= mu_d <= mu_s <= 5, ``start_gap`` [m] in [0, 1]. An unknown key or out-of-range value raises ``ValueError``.
 
-## Episode End
+Episode End
+-----------
 
 1. Termination (success): the physics' climb criterion ``BatchSimulator.climbed()``: the whole belt is beyond
    the step face and on top, level and settled. ``info["is_success"]`` is True.
@@ -81,16 +90,15 @@ All four are always drawn (so the generator advances alike); ``reset(options=...
    30 s at the default 50 Hz, enough for the 0.12 m/s baseline to climb from the largest gap: it needs about
    10 s).
 
-## Arguments
+Arguments
+---------
 
-```python
 >>> import gymnasium as gym
 >>> env = gym.make("crawler_gym:CrawlerStep-v0", render_mode="rgb_array", obs_noise=0.0)
 >>> obs, info = env.reset(seed=0, options={"step_height": 0.16, "start_gap": 0.2})
 >>> envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=64)  # CrawlerStepVectorEnv, one physics batch
 >>> from gymnasium.vector import AutoresetMode  # gymnasium's vector wrappers need NEXT_STEP (default: SAME_STEP)
 >>> envs = gym.make_vec("crawler_gym:CrawlerStep-v0", num_envs=64, autoreset_mode=AutoresetMode.NEXT_STEP)
-```
 
 ``gym.make_vec`` also takes ``autoreset_mode`` (``SAME_STEP`` by default; ``NEXT_STEP``;
 ``DISABLED``): see ``crawler_gym.envs.crawler_step_vector`` for which to use with what.
@@ -99,32 +107,37 @@ All arguments are keyword arguments. Every one but ``render_mode``, ``width`` an
 ``CrawlerStepConfig``, which validates it and holds its default (the one home of the defaults below); an unknown
 name raises ``ValueError`` naming it and the allowed ones.
 
-| Parameter               | Type          | Default         | Description                                              |
-|-------------------------|---------------|-----------------|----------------------------------------------------------|
-| `frame_skip`            | int           | 20              | physics substeps (of `params.dt` = 1 ms) per action      |
-| `step_height_range`     | (float,float) | (0.10, 0.20)    | step height draw [m], within [0, 0.4]                    |
-| `step_mu_d_range`       | (float,float) | (1.0, 1.4)      | dynamic friction draw of the step; mu_s = 1.2 mu_d       |
-| `ground_mu_d_range`     | (float,float) | (0.4, 0.6)      | dynamic friction draw of the ground; mu_s = 1.2 mu_d     |
-| `start_gap_range`       | (float,float) | (0.10, 0.35)    | front-to-step-face gap draw [m], within [0, 1]           |
-| `forward_reward_weight` | float         | 10.0            | reward per metre of CG progress                          |
-| `height_reward_weight`  | float         | 10.0            | reward per metre of CG height gain                       |
-| `ctrl_cost_weight`      | float         | 0.01            | cost per step of the squared normalised command          |
-| `success_reward`        | float         | 10.0            | bonus on success                                         |
-| `failure_penalty`       | float         | 10.0            | penalty on tipping over or backing away                  |
-| `max_pitch_deg`         | float         | 80.0            | tipping threshold [deg]                                  |
-| `max_backoff`           | float         | 0.3             | allowed retreat of the CG behind its start [m]           |
-| `obs_noise`             | float         | 0.0             | std of the Gaussian sensor noise (component units)       |
-| `params`                | CrawlerParams | DEFAULT_PARAMS  | all physics parameters (or their nested dict)            |
-| `randomization`         | DomainRandomization, dict or None | off | per-episode domain randomization (below)        |
-| `smooth_step_corners`   | bool          | False           | step-edge contact rules: v0's, or continuous (below)     |
-| `render_mode`           | str or None   | None            | "rgb_array" (640x400x3 uint8 frames) or "human" (pygame) |
-| `width`, `height`       | int           | 640, 400        | frame size [px]                                          |
+=========================  =============  ==============  ====================================================
+Parameter                  Type           Default         Description
+=========================  =============  ==============  ====================================================
+``frame_skip``             int            20              physics substeps (of ``params.dt`` = 1 ms) per action
+``step_height_range``      (float,float)  (0.10, 0.20)    step height draw [m], within [0, 0.4]
+``step_mu_d_range``        (float,float)  (1.0, 1.4)      dynamic friction draw of the step; mu_s = 1.2 mu_d
+``ground_mu_d_range``      (float,float)  (0.4, 0.6)      dynamic friction draw of the ground; mu_s = 1.2 mu_d
+``start_gap_range``        (float,float)  (0.10, 0.35)    front-to-step-face gap draw [m], within [0, 1]
+``forward_reward_weight``  float          10.0            reward per metre of CG progress
+``height_reward_weight``   float          10.0            reward per metre of CG height gain
+``ctrl_cost_weight``       float          0.01            cost per step of the squared normalised command
+``success_reward``         float          10.0            bonus on success
+``failure_penalty``        float          10.0            penalty on tipping over or backing away
+``max_pitch_deg``          float          80.0            tipping threshold [deg]
+``max_backoff``            float          0.3             allowed retreat of the CG behind its start [m]
+``obs_noise``              float          0.0             std of the Gaussian sensor noise (component units)
+``params``                 CrawlerParams  DEFAULT_PARAMS  all physics parameters (or their nested dict)
+``randomization``          dataclass      None (off)      per-episode domain randomization (below):
+                                                          ``DomainRandomization``, a dict of its fields or None
+``smooth_step_corners``    bool           False           step-edge contact rules: v0's, or continuous (below)
+``render_mode``            str or None    None            "rgb_array" (640x400x3 uint8 frames) or "human"
+                                                          (pygame)
+``width``, ``height``      int            640, 400        frame size [px]
+=========================  =============  ==============  ====================================================
 
 ``metadata["render_fps"]`` is the control rate ``1 / (frame_skip * params.dt)`` (50 by default), so recorded
 videos (gymnasium's ``RecordVideo``, needs the ``video`` extra: ``pip install crawler_gym[video]``) play in real
 time.
 
-## Domain randomization
+Domain randomization
+--------------------
 
 ``randomization=DomainRandomization(...)`` (or a dict of its fields; ``crawler_gym.envs.randomization``) draws,
 at every reset and from the env's own generator after the scenario, the crawler's mass, pitch inertia, CG
@@ -137,13 +150,12 @@ drawn: ``CrawlerStep-v0``'s trajectories stay bitwise those of its recording). E
 ``CrawlerStepRandomized-v0`` registers the "everything together" ranges (``randomization.EVERYTHING_TOGETHER``:
 every randomization at once; the table is in that module's docstring):
 
-```python
 >>> env = gym.make("crawler_gym:CrawlerStepRandomized-v0")
 >>> obs, info = env.reset(seed=0, options={"mass_scale": 1.2, "latency_steps": 3})
 >>> info["rand_contact_k_scale"]  # drawn from 0.5-2
-```
 
-## Copies and states
+Copies and states
+-----------------
 
 ``copy.deepcopy`` and pickle copy an env mid-episode whole (physics, task bookkeeping, generator, wrappers): the
 copy continues bitwise as the original would. For planning and model-predictive control without copying
@@ -155,7 +167,8 @@ config; ``CrawlerStepVectorEnv.get_state(indices)`` / ``set_state(state, indices
 ``params`` also takes the nested dict form of ``CrawlerParams`` (what ``EnvSpec.to_json`` writes), validated
 field by field: ``gym.make(EnvSpec.from_json(env.spec.to_json()))`` rebuilds the env.
 
-## Version History
+Version History
+---------------
 
 * v0: Initial version. Later, without changing ``CrawlerStep-v0``'s trajectories (tested bitwise against a
   recording): keyword-only arguments (the defaults live in ``CrawlerStepConfig``), ``randomization`` and

@@ -1,6 +1,7 @@
 """CrawlerStairs-v0 and CrawlerTerrain-v0: the crawler of ``CrawlerStep-v0`` on general terrain.
 
-## Description
+Description
+-----------
 
 The same planar tracked crawler, physics and control as ``CrawlerStep-v0`` (``crawler_gym.envs.crawler_step``),
 on a terrain of its own per episode (``crawler_gym.physics.terrain``):
@@ -19,25 +20,29 @@ Both are registered from the entry points of this module with the ``kind`` keywo
 ``CrawlerTerrainVectorEnv`` its batch of ``num_envs`` (a ``BatchedVectorEnv``, one physics call), as for
 ``CrawlerStep-v0``.
 
-## Action Space
+Action Space
+------------
 
 ``Box(-1, 1, (1,), float32)``: the belt speed command as a fraction of ``max_speed`` (0.6 m/s), as in
 ``CrawlerStep-v0`` (finite values clipped, NaN / inf / wrong shape raise ``ValueError``).
 
-## Observation Space
+Observation Space
+-----------------
 
 ``Box(low, high, (7 + scan_points,), float32)`` (23 by default):
 
-| Num      | Observation                                                           | Unit  | Min  | Max |
-|----------|-----------------------------------------------------------------------|-------|------|-----|
-| 0        | pitch (nose up positive)                                              | rad   | -pi  | pi  |
-| 1        | pitch rate                                                            | rad/s | -10  | 10  |
-| 2        | CG velocity along the body x axis                                     | m/s   | -2   | 2   |
-| 3        | CG velocity along the body z axis                                     | m/s   | -2   | 2   |
-| 4        | belt speed command / max_speed                                        | -     | -1   | 1   |
-| 5        | actual belt speed / max_speed                                         | -     | -1   | 1   |
-| 6        | CG height above the terrain directly below the CG                     | m     | 0    | 1   |
-| 7 ...    | height scan: terrain height minus CG height at ``scan_points`` points | m     | -1.5 | 1.5 |
+=====  =====================================================================  =====  ====  ===
+Num    Observation                                                            Unit   Min   Max
+=====  =====================================================================  =====  ====  ===
+0      pitch (nose up positive)                                               rad    -pi   pi
+1      pitch rate                                                             rad/s  -10   10
+2      CG velocity along the body x axis                                      m/s    -2    2
+3      CG velocity along the body z axis                                      m/s    -2    2
+4      belt speed command / max_speed                                         --     -1    1
+5      actual belt speed / max_speed                                          --     -1    1
+6      CG height above the terrain directly below the CG                      m      0     1
+7 ...  height scan: terrain height minus CG height at ``scan_points`` points  m      -1.5  1.5
+=====  =====================================================================  =====  ====  ===
 
 The scan samples are at horizontal distances ``scan_start + linspace(0, scan_length, scan_points)`` ahead of the
 CG (0.1-1.5 m by default), as legged-robot envs (legged_gym ``_get_heights``) sample the terrain around the
@@ -48,14 +53,16 @@ components' names (``randomization.TERRAIN_OBS_NAMES``) are ``pitch``, ``pitch_r
 ``vertical_velocity``, ``belt_command``, ``belt_speed``, ``cg_height`` and ``height_scan`` (all scan samples). The
 command (index 4) is the last command the agent sent (with actuation latency the belt receives it later).
 
-## Rewards
+Rewards
+-------
 
 ``reward = forward + height + ctrl + success + failure`` with ``CrawlerStep-v0``'s terms and default weights, each
 in ``info`` as ``reward_<term>``: ``forward`` = 10 per m of CG progress (the course's progress reward),
 ``height`` = 10 per m of CG height gain (on a course a drop gives it back), ``ctrl`` = -0.01 a^2,
 ``success`` = +10, ``failure`` = -10.
 
-## Starting State
+Starting State
+--------------
 
 At rest on flat ground (each crawler's rest pose), CG at x = 0, belt stopped. Stairs: the first face lies
 ``start_gap`` (0.10-0.35 m) ahead of the belt's front-most point; courses start flat up to x = 1 m. Reset
@@ -63,7 +70,8 @@ options: stairs ``n_steps``, ``rise``, ``run``, ``start_gap``, ``level``; course
 ``level``; both every randomization draw (``terrain_task.DRAW_ORDER``: ``mass_scale``, ..., ``latency_steps``,
 ``obs_bias_<name>``). Unknown keys or values out of range raise ``ValueError``.
 
-## Episode End
+Episode End
+-----------
 
 1. Termination (success): stairs: the whole belt beyond the last face, on the top landing, level and settled
    (the step env's climb criterion, ``climb_criterion``, at the top); course: CG x >= the goal.
@@ -73,45 +81,48 @@ options: stairs ``n_steps``, ``rise``, ``run``, ``start_gap``, ``level``; course
 3. Truncation: ``max_episode_steps`` 2000 (stairs, 40 s: the 0.12 m/s baseline needs ~30 s for 5 long steps)
    or 3000 (course, 60 s: 6 m at 0.12 m/s is 50 s): ``TERRAIN_MAX_EPISODE_STEPS_BY_KIND``.
 
-## Curriculum
+Curriculum
+----------
 
 ``curriculum=True`` gives each (sub-)env a terrain level (``curriculum.py``): up after a success, down after a
 failure or time-out, on every reset that follows an episode (autoresets included); the level fixes the stair rise
 (``rise_range`` split into ``n_levels``) or the course difficulty. ``info["level"]`` reports it.
 
-## Arguments
+Arguments
+---------
 
 All keyword arguments are ``TerrainTaskConfig`` fields (one home of the defaults), plus ``render_mode``,
 ``width``, ``height`` (and for the vector env ``num_envs``, ``max_episode_steps``, ``autoreset_mode``).
 
-| Parameter          | Default       | Description                                                              |
-|--------------------|---------------|--------------------------------------------------------------------------|
-| `kind`             | "stairs"      | "stairs" or "course" (set by the registered id)                          |
-| `frame_skip`       | 20            | physics substeps (1 ms) per action                                       |
-| `n_steps_range`    | (3, 5)        | number of stairs, drawn uniformly (inclusive)                            |
-| `rise_range`       | (0.10, 0.20)  | stair rise draw [m]                                                      |
-| `run_range`        | (0.25, 0.45)  | stair run draw [m]                                                       |
-| `start_gap_range`  | (0.10, 0.35)  | gap from the belt front to the first face [m]                            |
-| `difficulty`       | None          | fixed course difficulty in [0, 1]; None: drawn from `difficulty_range`   |
-| `difficulty_range` | (0.0, 1.0)    | course difficulty draw                                                   |
-| `course_length`    | 5.0           | course length [m] after `course_start` (1 m)                             |
-| `curriculum`       | False         | terrain levels (see Curriculum), `n_levels` 10, `max_init_level` 0       |
-| `scan_points`      | 16            | height-scan samples; `scan_start` 0.1 m, `scan_length` 1.4 m             |
-| `scan_noise`       | 0.0           | std of the scan noise [m]; `obs_noise`: proprioception noise std         |
-| reward weights     | as CrawlerStep| `forward_reward_weight`, `height_reward_weight`, `ctrl_cost_weight`, ... |
-| `max_pitch_deg`    | 80            | tipping threshold [deg]; `max_backoff` 0.3 m                             |
-| `params`           | DEFAULT_PARAMS| physics parameters                                                       |
-| `randomization`    | None (off)    | per-episode domain randomization: ``TerrainDomainRandomization``, a dict |
-|                    |               | of its fields, a ``DomainRandomization`` (converted) or None (below)     |
+====================  ==============  ==============================================================================
+Parameter             Default         Description
+====================  ==============  ==============================================================================
+``kind``              "stairs"        "stairs" or "course" (set by the registered id)
+``frame_skip``        20              physics substeps (1 ms) per action
+``n_steps_range``     (3, 5)          number of stairs, drawn uniformly (inclusive)
+``rise_range``        (0.10, 0.20)    stair rise draw [m]
+``run_range``         (0.25, 0.45)    stair run draw [m]
+``start_gap_range``   (0.10, 0.35)    gap from the belt front to the first face [m]
+``difficulty``        None            fixed course difficulty in [0, 1]; None: drawn from ``difficulty_range``
+``difficulty_range``  (0.0, 1.0)      course difficulty draw
+``course_length``     5.0             course length [m] after ``course_start`` (1 m)
+``curriculum``        False           terrain levels (see Curriculum), ``n_levels`` 10, ``max_init_level`` 0
+``scan_points``       16              height-scan samples; ``scan_start`` 0.1 m, ``scan_length`` 1.4 m
+``scan_noise``        0.0             std of the scan noise [m]; ``obs_noise``: proprioception noise std
+reward weights        as CrawlerStep  ``forward_reward_weight``, ``height_reward_weight``, ``ctrl_cost_weight``, ...
+``max_pitch_deg``     80              tipping threshold [deg]; ``max_backoff`` 0.3 m
+``params``            DEFAULT_PARAMS  physics parameters
+``randomization``     None (off)      per-episode domain randomization: ``TerrainDomainRandomization``, a dict
+                                      of its fields, a ``DomainRandomization`` (converted) or None (below)
+====================  ==============  ==============================================================================
 
-```python
 >>> import gymnasium as gym
 >>> env = gym.make("crawler_gym:CrawlerStairs-v0")
 >>> obs, info = env.reset(seed=0, options={"rise": 0.15, "n_steps": 4})
 >>> envs = gym.make_vec("crawler_gym:CrawlerTerrain-v0", num_envs=64, curriculum=True)
-```
 
-## Domain randomization
+Domain randomization
+--------------------
 
 ``randomization=`` is ``CrawlerStep-v0``'s (``crawler_gym.envs.randomization``, one implementation for all envs):
 at every reset, from the env's own generator after the level and the terrain, it draws the crawler's mass, pitch
@@ -126,13 +137,12 @@ default (nothing more is drawn: both envs' trajectories stay bitwise those of th
 ``CrawlerStairsRandomized-v0`` and ``CrawlerTerrainRandomized-v0`` register the "everything together" ranges
 (every randomization at once) with the height scan's noise (``randomization.EVERYTHING_TOGETHER_TERRAIN``):
 
-```python
 >>> env = gym.make("crawler_gym:CrawlerStairsRandomized-v0")
 >>> obs, info = env.reset(seed=0, options={"mass_scale": 1.2, "latency_steps": 3})
 >>> info["rand_contact_k_scale"]  # drawn from 0.5-2
-```
 
-## Copies and states
+Copies and states
+-----------------
 
 ``copy.deepcopy`` and pickle copy an env mid-episode whole (physics, terrain, task bookkeeping, curriculum level,
 latency queue, generator, wrappers): the copy continues bitwise as the original would. For planning and
@@ -143,7 +153,8 @@ shared) and ``set_state(state)`` restores it into any env of the same config, al
 ``CrawlerTerrainVectorEnv.get_state(indices)`` / ``set_state(state, indices)`` do the same per sub-env (one
 sub-env's state can be broadcast to all, to roll out candidates side by side).
 
-## Version History
+Version History
+---------------
 
 * v0: Initial version. Later, without changing the trajectories of ``CrawlerStairs-v0`` / ``CrawlerTerrain-v0``
   (tested bitwise against a recording): ``randomization`` and the ``*Randomized-v0`` variants, the randomization

@@ -19,25 +19,28 @@ observation lacks (``step_distance``, ``step_height``; ``height_scan``) is a ``V
 (Over 500 lines because this docstring is the one documentation of every draw, which the env cards link to; the
 code is about 360 lines.)
 
-## What is drawn, in this order (``DRAW_ORDER``)
+What is drawn, in this order (``DRAW_ORDER``)
+---------------------------------------------
 
 After the scenario (step env: step height, step friction, ground friction, start gap, see ``CrawlerStepEnv``;
 terrain envs: the curriculum level, then the stairs or the course, see ``crawler_terrain.py``), and only if the
 randomization is enabled (any field not at its default; "off" draws nothing, so ``CrawlerStep-v0``,
 ``CrawlerStairs-v0`` and ``CrawlerTerrain-v0`` are bitwise unchanged):
 
-| Name                | Draw                          | Applied as                                           |
-|---------------------|-------------------------------|------------------------------------------------------|
-| `mass_scale`        | uniform(`mass_scale`)         | mass = 25 kg x scale                                 |
-| `inertia_scale`     | uniform(`inertia_scale`)      | pitch inertia = nominal x scale (mass independent)   |
-| `cg_forward_offset` | uniform(`cg_forward_offset`)  | CG this far [m] forward of the nominal (belt frame)  |
-| `cg_up_offset`      | uniform(`cg_up_offset`)       | CG this far [m] above the nominal                    |
-| `contact_k_scale`   | uniform(`contact_k_scale`)    | contact stiffness k = Table 2 x scale                |
-| `contact_b_scale`   | uniform(`contact_b_scale`)    | contact damping b = Table 2 x scale                  |
-| `max_accel_scale`   | uniform(`max_accel_scale`)    | motor max_accel = 1.5 m/s^2 x scale                  |
-| `max_speed_scale`   | uniform(`max_speed_scale`)    | motor max_speed = 0.6 m/s x scale (note 1)           |
-| `latency_steps`     | integer in [low, high]        | the action of step t is applied in step t + k        |
-| `obs_bias_<name>`   | normal(0, `obs_bias_std[n]`)  | added to component n for the whole episode (note 2)  |
+=====================  ==============================  ===================================================
+Name                   Draw                            Applied as
+=====================  ==============================  ===================================================
+``mass_scale``         uniform(``mass_scale``)         mass = 25 kg x scale
+``inertia_scale``      uniform(``inertia_scale``)      pitch inertia = nominal x scale (mass independent)
+``cg_forward_offset``  uniform(``cg_forward_offset``)  CG this far [m] forward of the nominal (belt frame)
+``cg_up_offset``       uniform(``cg_up_offset``)       CG this far [m] above the nominal
+``contact_k_scale``    uniform(``contact_k_scale``)    contact stiffness k = Table 2 x scale
+``contact_b_scale``    uniform(``contact_b_scale``)    contact damping b = Table 2 x scale
+``max_accel_scale``    uniform(``max_accel_scale``)    motor max_accel = 1.5 m/s^2 x scale
+``max_speed_scale``    uniform(``max_speed_scale``)    motor max_speed = 0.6 m/s x scale (note 1)
+``latency_steps``      integer in [low, high]          the action of step t is applied in step t + k
+``obs_bias_<name>``    normal(0, ``obs_bias_std[n]``)  added to component n for the whole episode (note 2)
+=====================  ==============================  ===================================================
 
 Note 1: the action stays a fraction of the crawler's own max_speed; the observed belt speed (index 5) is
 normalised by the nominal 0.6 m/s (the sensor's constant), so it saturates at 1 above it.
@@ -53,7 +56,8 @@ value, so the generator advances alike and widening one range leaves the other d
 physics values reach the simulator through ``BatchSimulator.set_crawler`` (which also settles each crawler in
 its own pose); ``info["rand_<name>"]`` reports every value of the episode.
 
-## Sensor noise and latency
+Sensor noise and latency
+------------------------
 
 - ``obs_noise_std[name]``: the standard deviation of zero-mean Gaussian noise drawn afresh at every observation,
   per component, in that component's unit (rad, rad/s, m/s, fraction of max speed, m). It adds in quadrature to
@@ -72,7 +76,8 @@ its own pose); ``info["rand_<name>"]`` reports every value of the episode.
   0, so the crawler waits at rest where it was placed. The observation's command component (index 4) is the
   last command the agent sent, which the controller knows; the belt speed (index 5) shows what the belt does.
 
-## Ranges of the registered ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``) and terrain variants
+Ranges of the registered ``CrawlerStepRandomized-v0`` (``EVERYTHING_TOGETHER``) and terrain variants
+----------------------------------------------------------------------------------------------------
 
 The "everything together" world (every randomization at once): sensor noise std pitch 0.02 rad, pitch rate
 0.1 rad/s, body velocities 0.05 m/s, belt speed 2 % of max, step distance 0.01 m, step height 0.005 m, CG height
