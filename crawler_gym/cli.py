@@ -5,6 +5,7 @@
     crawler-gym train --config configs/ppo.yaml --out runs/ppo      (crawler_gym.training.cli, same options)
     crawler-gym evaluate --policy baseline --policy MODEL.zip       (crawler_gym.evaluation.cli, same options)
     crawler-gym evaluate robustness --policy MODEL.zip              (the robustness suite)
+    crawler-gym ceiling --env CrawlerStep-v0 --step-height 0.19 --out DIR   (the privileged planner's ceiling)
     crawler-gym all --out results/        reproduction + evaluation of the baseline and the shipped policy
 
 Every user error ends with one line on stderr naming the option and what it allows, exit status 2.
@@ -34,7 +35,11 @@ from .protocol import DEFAULT_EPISODES, DEFAULT_NUM_ENVS
 
 PROG = "crawler-gym"
 #: Subcommands whose arguments belong to another module's parser (forwarded as they are).
-FORWARDED = {"train": "crawler_gym.training.cli", "evaluate": "crawler_gym.evaluation.cli"}
+FORWARDED = {
+    "train": "crawler_gym.training.cli",
+    "evaluate": "crawler_gym.evaluation.cli",
+    "ceiling": "crawler_gym.evaluation.ceiling",
+}
 
 
 class ReproductionRun(TypedDict):
@@ -272,6 +277,11 @@ def build_parser() -> ArgumentParser:
         add_help=False,
         help="evaluate policies (crawler-gym evaluate --help; crawler-gym evaluate robustness --help)",
     )
+    sub.add_parser(
+        "ceiling",
+        add_help=False,
+        help="the privileged planner's success per step height, rise or difficulty (crawler-gym ceiling --help)",
+    )
     a = sub.add_parser(
         "all",
         help="the main job: reproduction and evaluation, every figure and table",
@@ -291,7 +301,7 @@ def _forward(cmd: str, argv: list[str]) -> int:
 
     try:
         mod = importlib.import_module(FORWARDED[cmd])
-    except ImportError as exc:
+    except ImportError as exc:  # train and evaluate import SB3 (the ceiling needs no extra)
         fail(f"{PROG} {cmd}", f"needs the train extra ({exc.name} is missing): pip install 'crawler_gym[train]'")
     mod.main(argv)
     return 0

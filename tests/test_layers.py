@@ -1,6 +1,7 @@
 """The import graph of crawler_gym: no cycle (function-level imports included) and no lower layer importing a
-higher one (physics < envs < evaluation < training < cli; protocol, cli_args, plotting and runtime are leaves any
-layer may use); nothing in crawler_gym imports the repository's ``benchmarks`` or top-level ``training`` folders.
+higher one (physics < envs < planning < evaluation < training < cli; protocol, cli_args, plotting and runtime are
+leaves any layer may use); nothing in crawler_gym imports the repository's ``benchmarks`` or top-level
+``training`` folders.
 
 Run as a script (``python tests/test_layers.py``) to print every cycle and violation.
 """
@@ -17,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "crawler_gym"
 
 #: Layer ranks: a module may import its own layer and lower ones.
-RANKS = {"physics": 0, "envs": 1, "evaluation": 2, "training": 3, "cli": 4}
+RANKS = {"physics": 0, "envs": 1, "planning": 2, "evaluation": 3, "training": 4, "cli": 5}
 #: Top-level modules of the package and their layer: the package root registers the env ids and the policies and
 #: the SB3 adapter act on the envs; the leaves (see LEAVES) are listed there.
 TOP_LEVEL = {"": "envs", "policies": "envs", "inference": "envs", "policy_export": "envs", "sb3": "envs", "cli": "cli"}
@@ -238,6 +239,7 @@ def test_the_check_finds_a_function_level_cycle_and_an_upward_import(tmp_path):
         ("crawler_gym.protocol", "leaf"),
         ("crawler_gym.cli", "cli"),
         ("crawler_gym.evaluation.cli", "evaluation"),
+        ("crawler_gym.planning.sampling", "planning"),
         ("crawler_gym.physics.kernel", "physics"),
         ("crawler_gym.training.train", "training"),
         ("crawler_gym.unknown", None),

@@ -42,9 +42,11 @@ class NamedPolicy:
 
 
 def load_policies(specs: Sequence[str]) -> list[NamedPolicy]:
-    """``baseline`` (the paper's constant 0.12 m/s) or the path of an SB3 model zip (VecNormalize beside it).
+    """``baseline`` (the paper's constant 0.12 m/s), ``planner[:key=value,...]`` (the privileged sampling planner,
+    ``crawler_gym.planning.PlannerConfig.from_spec``) or the path of an SB3 model zip (VecNormalize beside it).
 
     Raises ``FileNotFoundError`` / ``ValueError`` with one line naming the bad spec."""
+    from crawler_gym.planning import PlannerPolicy
     from crawler_gym.policies import ConstantSpeedPolicy, Policy, load_policy
 
     out: list[NamedPolicy] = []
@@ -52,6 +54,9 @@ def load_policies(specs: Sequence[str]) -> list[NamedPolicy]:
         pol: Policy
         if spec == "baseline":
             label, pol = "baseline", ConstantSpeedPolicy()
+        elif spec == "planner" or spec.startswith("planner:"):
+            planner = PlannerPolicy.from_spec(spec)
+            label, pol = planner.config.spec(), planner
         else:
             p = Path(spec)
             if not (p.is_file() or p.is_dir() or p.with_suffix(".zip").is_file()):
@@ -228,7 +233,9 @@ def run_episodes(
     Args:
         policy: an object with SB3's ``predict(obs, state, episode_start, deterministic)`` (its recurrent state
             is carried, ``episode_start`` is True on each batch's first step); if it has ``bind_batch(ids)``, that
-            is called with the scenario index of every sub-env before each batch.
+            is called with the scenario index of every sub-env before each batch; ``bind_env(env)`` (a privileged
+            policy such as ``planning.PlannerPolicy``) is called once with the env, ``set_active(active)`` before
+            every step with the sub-envs whose episode still runs.
         scenarios: the reset options of each episode.
         num_envs: crawlers simulated at once.
         record: the index of one scenario whose time series (``TRACE_KEYS``, state after each step) to return.
@@ -259,6 +266,8 @@ def run_episodes(
     env: Any = gym.make_vec(env_id, num_envs=batch, **dict(env_kwargs or {}))
     umax = float(env.unwrapped.config.params.motor.max_speed)
     dt = float(env.unwrapped.dt)
+    if hasattr(policy, "bind_env"):  # a privileged policy (the planner) plans from the env's true state
+        policy.bind_env(env)
     try:
         for b, start in enumerate(range(0, n, batch)):
             ids = np.arange(start, min(start + batch, n))
@@ -277,6 +286,8 @@ def run_episodes(
             # SB3's predict signature: recurrent policies (and the action-delay wrapper) reset on episode_start.
             state, starts = None, np.ones(batch, dtype=bool)
             while active.any():
+                if hasattr(policy, "set_active"):  # ended episodes need no commands (the planner skips them)
+                    policy.set_active(active)
                 act, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
                 starts = np.zeros(batch, dtype=bool)
                 act = np.asarray(act, dtype=np.float32).reshape(batch, 1)

@@ -120,8 +120,14 @@ def run_sweep(
             seeds.append(seed + j)
     obs, _ = env.reset(seed=seeds, options=options)
     outcome = np.full(n, "", dtype=object)
+    if hasattr(policy, "bind_env"):  # a privileged policy (the planner) plans from the env's true state
+        policy.bind_env(env)
+    starts = np.ones(n, dtype=bool)
     while (outcome == "").any():
-        act, _ = policy.predict(obs, deterministic=True)
+        if hasattr(policy, "set_active"):
+            policy.set_active(outcome == "")
+        act, _ = policy.predict(obs, episode_start=starts, deterministic=True)
+        starts[:] = False
         obs, _, term, trunc, infos = env.step(np.asarray(act, dtype=np.float32).reshape(n, 1))
         done = (term | trunc) & (outcome == "")
         if done.any():

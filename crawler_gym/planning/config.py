@@ -1,0 +1,105 @@
+"""``PlannerConfig``: the validated settings of the sampling planner (``sampling.py``), the one home of their
+defaults.
+
+The defaults are the budget the ceilings in the docs are measured with; ``PlannerConfig(samples=..., ...)`` or the
+``planner:samples=64,horizon=1.5`` policy spec (``PlannerConfig.from_spec``) changes them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+#: The planners: ``"sampling"`` is MuJoCo MPC's predictive sampling (perturb the nominal plan, keep the best
+#: candidate); ``"cem"`` is the cross-entropy method (refit a Gaussian over the knots to the elite candidates).
+METHODS = ("sampling", "cem")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """How the planner searches; every field is validated, one line naming it and its range.
+
+    Attributes:
+        method: ``"sampling"`` or ``"cem"`` (``METHODS``).
+        samples: candidate command sequences per episode and iteration (the nominal one included).
+        horizon: planned time [s] from the current state; rounded to whole control steps.
+        knots: points of the piecewise-linear command sequence over the horizon; the perturbations act on them.
+        noise: standard deviation of a knot's perturbation [normalised command, the action's units].
+        replan_every: control steps between two plans; the steps between follow the last plan.
+        iterations: CEM refits per plan (``"sampling"`` uses one).
+        elites: CEM's elite fraction of ``samples``.
+        seed: base seed of the perturbations; episode ``i`` draws from ``numpy.random.default_rng([seed, i])``.
+    """
+
+    method: str = "sampling"
+    # 32 candidates x 1 s: a 200 mm climb takes 2-4 s, so one second sees a tip-back coming while it can still be
+    # avoided; the budget curve in the docs shows what doubling either buys.
+    samples: int = 32
+    horizon: float = 1.0
+    # One knot every 0.2 s: faster than the belt's rate limit lets the command matter (0.6 m/s in ~0.2 s).
+    knots: int = 6
+    noise: float = 0.3
+    # 10 Hz replanning: a fifth of the 50 Hz control rate, the plan is followed open loop in between.
+    replan_every: int = 5
+    iterations: int = 3
+    elites: float = 0.125
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"planner method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        for name, lo, hi in (
+            ("samples", 2, 100_000),
+            ("knots", 2, 100),
+            ("replan_every", 1, 1000),
+            ("iterations", 1, 100),
+        ):
+            count = getattr(self, name)
+            if isinstance(count, bool) or not isinstance(count, int) or not lo <= count <= hi:
+                raise ValueError(f"planner {name} must be an int in [{lo}, {hi}], got {count!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"planner seed must be an int >= 0, got {self.seed!r}")
+        for name, lo, hi in (("horizon", 0.02, 30.0), ("noise", 0.0, 2.0), ("elites", 0.0, 1.0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
+                raise ValueError(f"planner {name} must be a number in [{lo}, {hi}], got {value!r}")
+            object.__setattr__(self, name, float(value))  # an int given for a float field
+        if self.method == "cem" and int(self.elites * self.samples) < 1:
+            raise ValueError(f"planner elites x samples must keep at least 1 elite, got {self.elites} x {self.samples}")
+
+    def horizon_steps(self, control_dt: float) -> int:
+        """The horizon in control steps (at least one knot interval)."""
+        return max(self.knots - 1, round(self.horizon / control_dt))
+
+    @property
+    def rollouts_per_plan(self) -> int:
+        """Candidate sequences simulated per episode and plan."""
+        return self.samples * (self.iterations if self.method == "cem" else 1)
+
+    @classmethod
+    def from_spec(cls, spec: str) -> PlannerConfig:
+        """``"planner"`` or ``"planner:key=value,key=value"`` (keys: the fields) -> a config; one-line errors."""
+        head, _, tail = spec.partition(":")
+        if head != "planner":
+            raise ValueError(f"a planner spec starts with 'planner', got {spec!r}")
+        kinds = {f.name: f.type for f in fields(cls)}
+        values: dict[str, Any] = {}
+        for item in filter(None, (part.strip() for part in tail.split(","))):
+            key, eq, text = item.partition("=")
+            if not eq or key not in kinds:
+                raise ValueError(f"planner spec: expected key=value with key one of {', '.join(kinds)}, got {item!r}")
+            try:
+                values[key] = text if key == "method" else int(text) if kinds[key] == "int" else float(text)
+            except ValueError:
+                raise ValueError(f"planner spec: {key} must be a number, got {text!r}") from None
+        return replace(cls(), **values)
+
+    def spec(self) -> str:
+        """The policy spec of this config (only the fields that differ from the defaults)."""
+        default = PlannerConfig()
+        parts = [
+            f"{f.name}={getattr(self, f.name)}"
+            for f in fields(self)
+            if getattr(self, f.name) != getattr(default, f.name)
+        ]
+        return "planner" + (":" + ",".join(parts) if parts else "")
