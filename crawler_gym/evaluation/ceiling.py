@@ -204,8 +204,17 @@ def summarize(rows: Sequence[dict[str, Any]], settings: dict[str, Any], cost: di
         k, n = sum(int(r["success"]) for r in got), len(got)
         lo, hi = wilson_interval(k, n) if n else (math.nan, math.nan)
         counts = {o: sum(r["outcome"] == o for r in got) for o in OUTCOMES}
-        per_value.append({"value": v, "episodes": n, "successes": k, "rate": k / n if n else math.nan,
-                          "ci_low": lo, "ci_high": hi, **counts})  # fmt: skip
+        per_value.append(
+            {
+                "value": v,
+                "episodes": n,
+                "successes": k,
+                "rate": k / n if n else math.nan,
+                "ci_low": lo,
+                "ci_high": hi,
+                **counts,
+            }
+        )
     vals = np.array([p["value"] for p in per_value])
     rates = np.array([p["rate"] for p in per_value])
     ok = np.isfinite(rates)

@@ -68,8 +68,10 @@ class Rollouts:
         if used > self.rows:
             raise ValueError(f"Rollouts: {len(ids)} episodes x {samples} samples exceed its {self.rows} rows")
         state = source_task.get_state(ids)
-        rep = {k: ([t for t in v for _ in range(samples)] if isinstance(v, list) else np.repeat(v, samples, axis=0))
-               for k, v in state.items()}  # fmt: skip
+        rep = {
+            k: ([t for t in v for _ in range(samples)] if isinstance(v, list) else np.repeat(v, samples, axis=0))
+            for k, v in state.items()
+        }
         self.task.set_state(rep, np.arange(used))
         self._used = used
 
