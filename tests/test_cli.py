@@ -36,22 +36,26 @@ def assert_user_error(res: subprocess.CompletedProcess, *words: str) -> str:
     return lines[0]
 
 
+#: A process per case: every subcommand and kind of check keeps a case in the fast tier, the other cases are slow.
+SLOW = pytest.mark.slow
+
+
 @pytest.mark.parametrize(
     "args, words",
     [
         (["render", "--step-height", "160"], ["crawler-gym render", "--step-height", "(0, 0.4] m", "metres", "160"]),
-        (["render", "--step-height", "abc"], ["--step-height", "(0, 0.4] m"]),
+        pytest.param(["render", "--step-height", "abc"], ["--step-height", "(0, 0.4] m"], marks=SLOW),
         (["render", "--policy", "nope.zip"], ["--policy", "nope.zip", "not found"]),
-        (["render", "--format", "avi"], ["--format", "avi"]),
+        pytest.param(["render", "--format", "avi"], ["--format", "avi"], marks=SLOW),
         (["reproduce", "--dt", "0"], ["crawler-gym reproduce", "--dt", "dt"]),
-        (["reproduce", "--dt", "1"], ["--dt"]),
+        pytest.param(["reproduce", "--dt", "1"], ["--dt"], marks=SLOW),
         (["all", "--episodes", "0"], ["crawler-gym all", "--episodes", ">= 1", "0"]),
         (["frobnicate"], ["crawler-gym", "frobnicate"]),
         (["evaluate", "--heights", "0.3:0.1:0.01"], ["crawler-gym evaluate", "--heights", "LO:HI:STEP"]),
-        (["evaluate", "--episodes", "0"], ["crawler-gym evaluate", "--episodes"]),
-        (["evaluate", "--policy", "nope.zip"], ["--policy", "nope.zip"]),
+        pytest.param(["evaluate", "--episodes", "0"], ["crawler-gym evaluate", "--episodes"], marks=SLOW),
+        pytest.param(["evaluate", "--policy", "nope.zip"], ["--policy", "nope.zip"], marks=SLOW),
         (["evaluate", "--env-kwargs", '{"obs_nosie": 0.1}'], ["--env-kwargs", "obs_nosie"]),
-        (["evaluate", "--env-id", "CartPole-v1"], ["--env-id", "CartPole-v1"]),
+        pytest.param(["evaluate", "--env-id", "CartPole-v1"], ["--env-id", "CartPole-v1"], marks=SLOW),
     ],
 )
 def test_user_errors_are_one_line_exit_2(args, words, tmp_path):
@@ -79,6 +83,7 @@ def test_help_has_units_and_defaults():
     assert "(default: 100)" in out
 
 
+@pytest.mark.slow  # seven --help processes; test_help_has_units_and_defaults is the fast tier's
 def test_help_names_each_command_once_and_each_default_once():
     """Each subcommand's usage names it as ``crawler-gym <sub>``; no option shows a default twice (a hand-written
     "(default: ...)" and the formatter's) or an empty "(default: None)"; no reST markup in the top-level help."""
@@ -139,6 +144,7 @@ def test_evaluate_runs_and_shows_a_progress_bar(tmp_path):
     assert (tmp_path / "success_vs_height.csv").is_file()
 
 
+@pytest.mark.slow  # the shipped policy on 64 crawlers through whole episodes
 def test_readme_examples_run():
     """The README's environment examples (a random agent, the shipped model on 64 crawlers) run as written."""
     text = (ROOT / "README.md").read_text()

@@ -122,6 +122,7 @@ def test_curriculum_callback_logs_the_mean_level_to_the_logger(tmp_path):
     assert float(rows[-1]["curriculum/mean_difficulty"]) == pytest.approx(cb.history[-1][1] / 9)
 
 
+@pytest.mark.slow  # two training runs; the callback test above is the fast tier's
 def test_training_with_a_curriculum_logs_its_levels(tmp_path):
     """training.train on a curriculum env adds the level callback itself: the mean level per rollout goes to
     TensorBoard (curriculum/mean_level) and to the training summary."""

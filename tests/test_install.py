@@ -35,9 +35,10 @@ def wheel(tmp_path_factory) -> Path:
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
     for name in SOURCES:
         p = ROOT / name
+        assert p.exists(), f"{name} is missing from the checkout"  # a missing LICENSE is not skipped silently
         if p.is_dir():
             shutil.copytree(p, src / name, ignore=ignore)
-        elif p.is_file():
+        else:
             shutil.copy2(p, src / name)
     # Build with this interpreter's setuptools when it is new enough for pyproject's build-system (an SPDX license
     # string needs >= 77); otherwise let pip build in isolation, fetching what build-system.requires says.
@@ -63,7 +64,10 @@ def test_wheel_carries_the_models_and_no_generic_top_level_name(wheel):
         assert f"crawler_gym/models/ppo_crawler_step/{f}" in names
     meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
     text = zipfile.ZipFile(wheel).read(meta).decode()
-    assert "License-Expression: MIT" in text
+    assert "License-Expression: MIT" in text and "License-File: LICENSE" in text
+    # The license text itself ships (PEP 639: dist-info/licenses/), the checkout's LICENSE byte for byte.
+    (lic,) = [n for n in names if n.endswith(".dist-info/licenses/LICENSE")]
+    assert zipfile.ZipFile(wheel).read(lic) == (ROOT / "LICENSE").read_bytes()
     assert (
         "crawler-gym = crawler_gym.cli:main"
         in zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/entry_points.txt"))).decode()
@@ -211,7 +215,10 @@ def _model_without_export(tmp_path: Path) -> Path:
             ["render", "--policy", "MODEL"],
             ["--policy", "needs stable-baselines3: pip install 'crawler_gym[train]'", "export_policy"],
         ),
-        (TRAIN_EXTRA, ["evaluate", "--policy", "MODEL"], ["--policy", "crawler_gym[train]"]),
+        # evaluate imports the evaluation stack before it refuses (a few seconds): render-model-sb3 is the fast case.
+        pytest.param(
+            TRAIN_EXTRA, ["evaluate", "--policy", "MODEL"], ["--policy", "crawler_gym[train]"], marks=pytest.mark.slow
+        ),
     ],
     ids=["render-pygame", "render-mp4-moviepy", "render-model-sb3", "evaluate-model-sb3"],
 )
@@ -238,6 +245,7 @@ def test_a_missing_extra_is_one_line_naming_it(installed, tmp_path, blocked, arg
     assert not out.exists()
 
 
+@pytest.mark.slow  # the four runs of the paper's reproduction
 def test_reproduce_without_tqdm_prints_progress_lines(tmp_path):
     """tqdm is optional: without it ``crawler-gym reproduce`` still tells on stderr which stage runs."""
     out = tmp_path / "repro"

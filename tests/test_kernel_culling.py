@@ -85,6 +85,7 @@ def _batch() -> BatchSimulator:
     return sim
 
 
+@pytest.mark.slow  # the unculled copy of the kernel compiles anew in every run (~1 min)
 def test_culled_kernel_equals_the_unculled_one_bytewise(unculled):
     sim = _batch()
     umax = sim.params.motor.max_speed
@@ -107,6 +108,7 @@ def test_culled_kernel_equals_the_unculled_one_bytewise(unculled):
     assert (moved > 0.3).sum() >= 20  # they drove: into and over the steps, not parked
 
 
+@pytest.mark.slow  # the unculled copy of the kernel compiles anew in every run (~1 min)
 def test_culling_holds_for_belts_accelerating_from_rest_at_every_phase(unculled):
     """Belts at rest, commanded to +-max_speed: the travel bound must cover the acceleration (max_accel) within each
     refresh, not just the speed at the refresh. The phases sweep one shoe spacing, so that some shoe of some crawler

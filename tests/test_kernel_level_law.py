@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from crawler_gym.physics.contact_laws import contact_terms, level_contact_terms
+from crawler_gym.physics.contact_laws import contact_terms, level_contact_terms, normal_law
 from crawler_gym.physics.layout import FREE, SLIP, STICK
 from crawler_gym.physics.parameters import CONCRETE, DEFAULT_PARAMS, TILE, ContactLaw, MotorLimits
 
@@ -266,8 +266,9 @@ def test_level_law_equals_general_law_at_negative_zero_normal() -> None:
         "slip_along": Contact(**{**base, "xi": -3e-3, "pvx": 1e-3, "state": SLIP}),
         "slip_along, no sliding speed": Contact(**{**base, "xi": 3e-3, "pvx": -0.0, "state": SLIP}),
     }
-    d = 2.0**-12
-    assert 11_250.0 * d * math.sqrt(d) - 15_000.0 * (d * math.sqrt(d)) * 0.75 == 0.0  # f_n of that case, as the law
+    # The edge case sits on the edge in the law itself (its unclamped f_n is exactly 0), not just in a hand sum.
+    edge = cases["separating, f_n == 0 exactly"]
+    assert normal_law(edge.depth, edge.pvz, edge.pexp, edge.k, edge.bd, edge.nexp, 1.0 / edge.unit)[0] == 0.0
     for name, c in cases.items():
         gen = _general(c, nx)
         assert _branch(c, gen) == name.split(",")[0], f"{name}: took branch {_branch(c, gen)}"

@@ -19,12 +19,13 @@ def test_constant_speed_climbs_160_and_fails_165():
     assert up.cog.shape == up.front_sprocket.shape == up.rear_sprocket.shape == (len(up.t), 2)
 
 
-@pytest.mark.parametrize("dt", [0.001, 0.0005])
+@pytest.mark.parametrize("dt", [0.001, pytest.param(0.0005, marks=pytest.mark.slow)])  # the paper's 1 ms is fast
 def test_bisected_threshold_between_160_and_165(dt):
     thr = climb_threshold(lo=0.12, hi=0.22, dt=dt)
     assert 0.160 <= thr < 0.165
 
 
+@pytest.mark.slow  # two fine bisections
 def test_threshold_converges_in_dt():
     a = climb_threshold(lo=0.15, hi=0.175, dt=0.001, tol=0.0002)
     b = climb_threshold(lo=0.15, hi=0.175, dt=0.0005, tol=0.0002)

@@ -62,7 +62,11 @@ TERRAIN_GUARDS = {
 TERRAIN_TOO_HARD = {"stairs": 0.20, "course": None}
 
 
-@pytest.mark.parametrize("name", sorted(TERRAIN_GUARDS))
+# The course model's 20 episodes on 5 m courses are slow; the stairs model is the fast tier's terrain guard.
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.slow) if n == "ppo_crawler_terrain" else n for n in sorted(TERRAIN_GUARDS)],
+)
 def test_shipped_terrain_model_holds_its_value(name):
     from crawler_gym.evaluation.terrain_sweeps import SWEEPS, run_sweep
 

@@ -50,6 +50,7 @@ def test_profile_interval_bounds_are_where_the_likelihood_ratio_reaches_the_chi2
     assert r.height_50_m == pytest.approx(brute, abs=3e-4)
 
 
+@pytest.mark.slow  # 120 fits of a Monte Carlo coverage estimate
 def test_profile_interval_covers_the_truth_about_95_percent_of_the_time():
     rng = np.random.default_rng(11)
     h = np.repeat(np.arange(0.160, 0.2001, 0.005), 20)

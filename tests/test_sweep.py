@@ -100,6 +100,7 @@ def _rows(sweep_dir: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow  # Ray: a local cluster or trials in it
 def test_sweep_smoke_kill_and_restart(tmp_path):
     pytest.importorskip("ray.tune", reason="Ray Tune is not installed (pip install 'crawler_gym[sweep]')")
     t_ray = time.perf_counter()
@@ -179,6 +180,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow  # Ray: a local cluster or trials in it
 def test_sweep_on_a_ray_cluster_through_address(tmp_path):
     """`--address` against a real cluster: a head node started by `ray start --head` (token authentication, as Ray's
     default), one trial run on it to a complete run folder, the results table printed; then the cluster is stopped."""
@@ -237,6 +239,7 @@ def test_sweep_on_a_ray_cluster_through_address(tmp_path):
         shutil.rmtree(temp_dir, ignore_errors=True)
 
 
+@pytest.mark.slow  # Ray: a local cluster or trials in it
 def test_address_without_a_cluster_is_one_line(tmp_path):
     """Nothing listening at the address (ray.init alone retries for minutes) or a malformed one: exit 2, one line."""
     pytest.importorskip("ray.tune", reason="Ray Tune is not installed (pip install 'crawler_gym[sweep]')")

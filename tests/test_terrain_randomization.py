@@ -271,8 +271,19 @@ def test_registered_variants_have_the_everything_together_ranges(env_id, base):
     assert spec.max_episode_steps == plain.max_episode_steps and spec.kwargs["kind"] == plain.kwargs["kind"]
     r = gym.make(env_id).unwrapped.config.randomization
     assert r == EVERYTHING_TOGETHER_TERRAIN and type(r) is TerrainDomainRandomization
-    for name in (*SCALES, *OFFSETS, "latency_steps"):
-        assert getattr(r, name) == getattr(EVERYTHING_TOGETHER, name), name
+    # The step variant's physics and latency ranges, as numbers (EVERYTHING_TOGETHER_TERRAIN copies them from
+    # EVERYTHING_TOGETHER, so comparing the two constants could not fail).
+    assert {name: getattr(r, name) for name in (*SCALES, *OFFSETS, "latency_steps")} == {
+        "mass_scale": (0.8, 1.2),
+        "inertia_scale": (0.8, 1.2),
+        "contact_k_scale": (0.5, 2.0),
+        "contact_b_scale": (0.5, 2.0),
+        "max_accel_scale": (0.7, 1.3),
+        "max_speed_scale": (1.0, 1.0),
+        "cg_forward_offset": (-0.01, 0.01),
+        "cg_up_offset": (-0.005, 0.005),
+        "latency_steps": (0, 3),
+    }
     assert r.obs_noise_std == {
         "pitch": 0.02,
         "pitch_rate": 0.1,

@@ -71,6 +71,7 @@ def test_smoke_training_saves_a_model_that_reloads_and_predicts(tmp_path):
     assert pol.model.num_timesteps == 2048
 
 
+@pytest.mark.slow  # a training process killed after its first checkpoints, then resumed
 def test_resume_after_a_kill_continues_the_step_count(tmp_path):
     """Kill a long run after its first checkpoints, resume: step count, checkpoint names and logs continue."""
     out = tmp_path / "run"
@@ -366,7 +367,10 @@ def test_a_short_run_says_its_rounding_and_still_evaluates_and_saves(tmp_path, c
 
 
 # -------------------------------------------------------------------------------- algorithms, history, callbacks
-@pytest.mark.parametrize("name", ["recurrent_ppo", "sac", "tqc"])
+# SAC (off-policy: replay buffer checkpointed and resumed) in the fast tier; the other two algorithms' runs are slow.
+@pytest.mark.parametrize(
+    "name", [pytest.param("recurrent_ppo", marks=pytest.mark.slow), "sac", pytest.param("tqc", marks=pytest.mark.slow)]
+)
 def test_smoke_training_of_each_algorithm(name, tmp_path):
     cfg = train.load_config(ROOT / "configs" / f"{name}_smoke.yaml")
     out = tmp_path / name
@@ -467,8 +471,7 @@ def test_config_inheritance_and_fingerprint(tmp_path):
 def test_the_randomized_variant_trains_with_its_registered_randomization(tmp_path):
     import gymnasium as gym
 
-    if "CrawlerStepRandomized-v0" not in gym.registry:
-        pytest.skip("CrawlerStepRandomized-v0 is not registered in this checkout")
+    assert "CrawlerStepRandomized-v0" in gym.registry, "CrawlerStepRandomized-v0 is not registered"
     out = tmp_path / "run"
     argv = ["--config", str(SMOKE), "--out", str(out), "--total-timesteps", "1024"]
     train_cli.main([*argv, "--no-progress-bar", "--set", "env_id=CrawlerStepRandomized-v0"])

@@ -25,6 +25,8 @@ from crawler_gym.training.config import hyperparameter_names
 needs_zoo = pytest.mark.skipif(
     importlib.util.find_spec("rl_zoo3") is None, reason="rl_zoo3 is not installed (pip install 'crawler_gym[zoo]')"
 )
+# The tests that run the Zoo's own processes (python -m rl_zoo3.train / enjoy: a training each, 10-30 s) are marked
+# slow; the entries' agreement with our configs and the episode limit inside the Zoo's Monitor are the fast tier's.
 
 ROOT = Path(__file__).resolve().parent.parent
 #: hyperparams file -> (the Zoo's --algo, our config); the Zoo calls RecurrentPPO ppo_lstm.
@@ -129,11 +131,11 @@ def _load(algo: str, path: Path):
     return train.algo_class(algo).load(path, custom_objects=schedules)
 
 
+@pytest.mark.slow
 @needs_zoo
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_the_zoo_trains_ppo_with_our_entry(env_id, tmp_path):
-    if env_id not in gym.registry:
-        pytest.skip(f"{env_id} is not registered in this checkout")
+    assert env_id in gym.registry, f"{env_id} is not registered (crawler_gym/__init__.py)"
     out = _zoo("ppo", env_id, 4096, tmp_path)
     entry = _entry("ppo", env_id)
     assert "Using 64 environments" in out and "Using 'default' hyperparameters" not in out
@@ -151,6 +153,7 @@ def test_the_zoo_trains_ppo_with_our_entry(env_id, tmp_path):
     assert len(list(run.glob("*.monitor.csv"))) == 64
 
 
+@pytest.mark.slow
 @needs_zoo
 @pytest.mark.parametrize("algo", ["sac", "tqc"])
 def test_the_zoo_reads_our_off_policy_entries(algo, tmp_path):
@@ -161,6 +164,7 @@ def test_the_zoo_reads_our_off_policy_entries(algo, tmp_path):
     assert model.n_envs == 32 and model.gamma == 0.995 and model.batch_size == 256 and model.gradient_steps == 2
 
 
+@pytest.mark.slow
 @needs_zoo
 def test_the_zoo_stacks_frames_with_our_history_entry(tmp_path):
     out = _zoo("ppo", "CrawlerStep-v0", 4096, tmp_path, conf="ppo_history")
@@ -199,6 +203,7 @@ OPTIMIZE_STEPS = 2048
 SMALL = ("-params", "n_envs:2", "n_steps:64", "batch_size:64")
 
 
+@pytest.mark.slow
 @needs_zoo
 def test_the_zoo_evaluates_and_enjoys_our_entry(tmp_path):
     """The Zoo's evaluation on (EvalCallback every 64 steps of the 2 envs, 2 episodes): training finishes, and
@@ -220,6 +225,7 @@ def test_the_zoo_evaluates_and_enjoys_our_entry(tmp_path):
     assert ends and all(0 < n <= 1000 for n in ends), out[-2000:]
 
 
+@pytest.mark.slow
 @needs_zoo
 def test_the_zoo_optimizes_our_entry(tmp_path):
     """Two random trials of a tiny budget, each evaluated once over 2 episodes, finish and are reported."""
