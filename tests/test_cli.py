@@ -14,7 +14,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(*args: str, cwd: Path = ROOT, timeout: float = 120) -> subprocess.CompletedProcess:
+def run(*args: str, cwd: Path = ROOT, timeout: float = 600) -> subprocess.CompletedProcess:
+    # The timeout only catches a hang: on a loaded 2-core machine a fresh process compiling its kernels is slow.
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy"}
     return subprocess.run(
         [sys.executable, "-m", "crawler_gym.cli", *args],

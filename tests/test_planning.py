@@ -182,3 +182,28 @@ def test_ceiling_cli_errors(tmp_path, argv, message):
     )
     assert run.returncode == 2
     assert message in run.stderr and len(run.stderr.strip().splitlines()) == 1, run.stderr
+
+
+def test_prior_rows_are_the_policy_in_closed_loop():
+    """A prior row with no offset applies exactly what the policy commands on the env's own observations."""
+    from crawler_gym.policies import load_policy, shipped_model
+
+    policy = load_policy(shipped_model(), backend="numpy")
+    env = gym.make_vec("CrawlerStep-v0", num_envs=1)
+    obs, _ = env.reset(seed=0, options={"step_height": 0.18, "start_gap": 0.2})
+    task = env.unwrapped.task
+    ro = Rollouts(task, 2)
+    ro.load(task, np.array([0]), 2)
+    _, applied = ro.run(np.zeros((2, 40)), policy, np.array([0]))
+    for h in range(40):
+        act, _ = policy.predict(obs, deterministic=True)
+        assert np.float32(act[0, 0]) == np.float32(applied[0, h]), h
+        obs, *_ = env.step(np.asarray(act, dtype=np.float32))
+    np.testing.assert_array_equal(ro.task.sim.state[0], task.sim.state[0])
+    assert not applied[1].any()  # the open-loop row held its zero command
+    env.close()
+
+
+def test_prior_spec_errors():
+    with pytest.raises(ValueError, match="neither a shipped model nor a model path"):
+        PlannerPolicy.from_spec("planner:prior=no_such_model").bind_env(gym.make("CrawlerStep-v0"))

@@ -116,9 +116,11 @@ def measure_episode_lengths(modes: tuple[AutoresetMode, ...] = (AutoresetMode.SA
         ray.shutdown()
 
 
+@pytest.mark.slow
 def test_rllib_records_whole_episodes_in_next_step_only():
     cmd = [sys.executable, str(Path(__file__).resolve())]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=90)
+    # The timeout is a hang guard: Ray's start takes minutes on a loaded 2-core machine.
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     if proc.returncode == NO_RLLIB:
         pytest.skip(proc.stdout.strip())
     assert proc.returncode == 0, proc.stderr[-3000:]

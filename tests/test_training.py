@@ -19,6 +19,7 @@ from crawler_gym.policies import load_policy, shipped_model
 from crawler_gym.sb3 import make_sb3_vec_env
 from crawler_gym.training import cli as train_cli
 from crawler_gym.training import train
+from crawler_gym.training.config import NOT_IN_FINGERPRINT
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ROOT / "configs" / "ppo_smoke.yaml"
@@ -177,7 +178,10 @@ def test_shipped_policy_files():
     # The shipped config is exactly the last stage's committed config, at the seed the summary names.
     cfg = yaml.safe_load((SHIPPED / "config.yaml").read_text())
     committed = train.load_config(ROOT / stages[-1]["config"], {"seed": js["seed"]})
-    assert cfg == committed
+    # Runtime settings (threads, progress bar) do not change the result and may be newer than the shipped file.
+    runtime = set(NOT_IN_FINGERPRINT)
+    shipped_settings = {k: v for k, v in cfg.items() if k not in runtime}
+    assert shipped_settings == {k: v for k, v in committed.items() if k not in runtime}
     assert cfg["env_kwargs"]["failure_penalty"] == 0.0 and js["env_id"] == cfg["env_id"] == "CrawlerStep-v0"
     for st in stages[:-1]:  # every earlier stage's config still loads (the recipe can be rerun)
         train.load_config(ROOT / st["config"])

@@ -28,6 +28,9 @@ class PlannerConfig:
         replan_every: control steps between two plans; the steps between follow the last plan.
         iterations: CEM refits per plan (``"sampling"`` uses one).
         elites: CEM's elite fraction of ``samples``.
+        prior: a feed-forward policy whose closed-loop rollouts (plus knot offsets) are candidates too: a shipped
+            model's name (``crawler_gym.policies.shipped_model``) or a model path; empty: none.
+        prior_samples: how many of the ``samples`` follow the prior (the first of them with no offset).
         seed: base seed of the perturbations; episode ``i`` draws from ``numpy.random.default_rng([seed, i])``.
     """
 
@@ -43,6 +46,10 @@ class PlannerConfig:
     replan_every: int = 5
     iterations: int = 3
     elites: float = 0.125
+    # No prior by default: the ceiling of the planner alone; a shipped policy as prior makes it at least as good
+    # as that policy wherever the policy's own climb is inside the horizon.
+    prior: str = ""
+    prior_samples: int = 8
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -57,6 +64,8 @@ class PlannerConfig:
             count = getattr(self, name)
             if isinstance(count, bool) or not isinstance(count, int) or not lo <= count <= hi:
                 raise ValueError(f"planner {name} must be an int in [{lo}, {hi}], got {count!r}")
+        if not isinstance(self.prior, str):
+            raise ValueError(f"planner prior must be a shipped model name or a model path, got {self.prior!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ValueError(f"planner seed must be an int >= 0, got {self.seed!r}")
         for name, lo, hi in (("horizon", 0.02, 30.0), ("noise", 0.0, 2.0), ("elites", 0.0, 1.0)):
@@ -89,7 +98,7 @@ class PlannerConfig:
             if not eq or key not in kinds:
                 raise ValueError(f"planner spec: expected key=value with key one of {', '.join(kinds)}, got {item!r}")
             try:
-                values[key] = text if key == "method" else int(text) if kinds[key] == "int" else float(text)
+                values[key] = text if kinds[key] == "str" else int(text) if kinds[key] == "int" else float(text)
             except ValueError:
                 raise ValueError(f"planner spec: {key} must be a number, got {text!r}") from None
         return replace(cls(), **values)

@@ -10,12 +10,29 @@ episode index, the key of its random stream).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .config import PlannerConfig
 from .sampling import SamplingPlanner
+
+
+def load_prior(spec: str) -> Any:
+    """The prior policy of ``PlannerConfig.prior``: a shipped model's name or a model path (feed-forward only: its
+    closed-loop rollouts restart at every plan, with no memory to carry)."""
+    from ..policies import load_policy, shipped_model
+
+    path = Path(spec)
+    if "/" not in spec and not spec.endswith(".zip"):
+        path = shipped_model(spec)  # a name: its folder's model.zip
+    if not (path.exists() or path.with_suffix(".zip").exists()):
+        raise ValueError(f"planner prior: {spec!r} is neither a shipped model nor a model path")
+    policy = load_policy(path)
+    if getattr(policy, "frame_stack", None):
+        raise ValueError(f"planner prior: {spec!r} stacks observations; the prior must be feed-forward")
+    return policy
 
 
 class PlannerPolicy:
@@ -31,6 +48,7 @@ class PlannerPolicy:
         self._keys = np.zeros(0, dtype=int)
         self._since = np.zeros(0, dtype=int)  # control steps since each row's last plan
         self._active: np.ndarray | None = None
+        self._prior: Any = None
 
     @classmethod
     def from_spec(cls, spec: str) -> PlannerPolicy:
@@ -43,7 +61,9 @@ class PlannerPolicy:
         if not hasattr(unwrapped, "task"):
             raise TypeError(f"PlannerPolicy: {type(unwrapped).__name__} is not a crawler_gym env (it has no task)")
         self.env = unwrapped
-        self.planner = SamplingPlanner(self.config, float(unwrapped.dt))
+        if self._prior is None and self.config.prior:
+            self._prior = load_prior(self.config.prior)
+        self.planner = SamplingPlanner(self.config, float(unwrapped.dt), self._prior)
         n = unwrapped.task.num
         self._keys = np.arange(n)
         self._since = np.zeros(n, dtype=int)

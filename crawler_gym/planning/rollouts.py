@@ -75,17 +75,27 @@ class Rollouts:
         self.task.set_state(rep, np.arange(used))
         self._used = used
 
-    def run(self, actions: np.ndarray) -> np.ndarray:
-        """Step the loaded rows through the (used, H) normalised ``actions`` (rounded to float32 and clipped to
-        [-1, 1], as the env receives them) and return their (used,) scores (``score``). A row stops counting at
-        its first episode end."""
+    def run(
+        self,
+        actions: np.ndarray,
+        prior: Any = None,
+        prior_rows: np.ndarray | None = None,
+        obs_rng: np.random.Generator | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Step the loaded rows through the (used, H) normalised ``actions``; returns their (used,) scores
+        (``score``) and the (used, H) commands applied. A row stops counting at its first episode end.
+
+        Rows ``prior_rows`` are closed loop: their command is ``prior``'s (a feed-forward policy with SB3's
+        ``predict``) on the row's observation, plus the row's ``actions`` as an offset; ``obs_rng`` draws the
+        sensor noise of those observations where the env has any. Every command is rounded to float32 and clipped
+        to [-1, 1], as the env receives it."""
         used = self._used
-        # As the env receives them: float32 (its action space's dtype), clipped to [-1, 1].
-        actions = np.clip(np.asarray(actions, dtype=np.float32).astype(np.float64), -1.0, 1.0)
+        actions = np.asarray(actions, dtype=np.float64)
         if actions.ndim != 2 or actions.shape[0] != used:
             raise ValueError(f"Rollouts.run: actions must have the shape ({used}, H), got {actions.shape}")
         horizon = actions.shape[1]
         task, sim = self.task, self.task.sim
+        closed = np.zeros(0, dtype=int) if prior is None or prior_rows is None else np.asarray(prior_rows, dtype=int)
         start = sim.state[:used, :2].copy()
         live = np.zeros(self.rows, dtype=bool)
         live[:used] = True
@@ -94,9 +104,18 @@ class Rollouts:
         end_step = np.full(used, horizon)
         max_pitch = np.abs(sim.state[:used, 2])
         end_xz = np.empty((used, 2))
+        applied = np.zeros((used, horizon))
         act = np.zeros(self.rows)
         for h in range(horizon):
             act[:used] = actions[:, h]
+            rows = closed[live[closed]]
+            if len(rows):
+                rngs = [obs_rng] * len(rows) if task.noisy and obs_rng is not None else None
+                obs = task.observe(rngs, ids=rows)
+                proposal, _ = prior.predict(obs, deterministic=True)
+                act[rows] += np.asarray(proposal, dtype=np.float64).reshape(-1)
+            np.clip(act.astype(np.float32), -1.0, 1.0, out=act)
+            applied[:, h] = act[:used]
             _, terminated, succ, _, _ = task.step(act, active=live)
             pitch = np.abs(sim.state[:used, 2])
             now = terminated[:used] & live[:used]
@@ -113,4 +132,5 @@ class Rollouts:
         end_xz[open_rows] = sim.state[:used, :2][open_rows]
         progress = (end_xz - start).sum(axis=1)
         scale = PROGRESS_SPEED * horizon * self.control_dt
-        return score(success, failed, end_step, horizon, progress, max_pitch, self.pitch_limit, scale)
+        scores = score(success, failed, end_step, horizon, progress, max_pitch, self.pitch_limit, scale)
+        return scores, applied

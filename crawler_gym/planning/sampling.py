@@ -40,8 +40,9 @@ class SamplingPlanner:
     key per episode (its index in the evaluation: the episode's random stream is ``default_rng([seed, key])``,
     so a result does not depend on which other episodes share the batch). ``reset(keys)`` starts episodes anew."""
 
-    def __init__(self, config: PlannerConfig, control_dt: float) -> None:
+    def __init__(self, config: PlannerConfig, control_dt: float, prior: Any = None) -> None:
         self.config = config
+        self.prior = prior  # a feed-forward policy (SB3's predict) proposing closed-loop candidates, or None
         self.horizon = config.horizon_steps(control_dt)
         self.weights = knot_matrix(config.knots, self.horizon)
         self._knot_steps = np.round(np.linspace(0, self.horizon - 1, config.knots)).astype(int)
@@ -86,29 +87,40 @@ class SamplingPlanner:
             return np.zeros(0)
         ro = self._rollouts_for(task, e * k)
         nominal = np.stack([self._nominal[key] for key in keys.tolist()])  # (E, H)
-        # The search is over knot offsets from the nominal sequence: mean 0 and spread ``noise`` at first.
+        # Candidates 0 .. n_prior - 1 of each episode are closed loop (the prior policy plus a knot offset; the
+        # first with none), the others open loop: the nominal sequence plus a knot offset (the first with none).
+        n_prior = min(cfg.prior_samples, k - 1) if self.prior is not None else 0
+        prior_rows = (np.arange(e)[:, None] * k + np.arange(n_prior)[None, :]).reshape(-1)
+        obs_rngs = [self._rng[key] for key in keys.tolist() for _ in range(k)]
+        # The search is over knot offsets: mean 0 and spread ``noise`` at first.
         mean, spread = np.zeros((e, p)), np.full((e, p), cfg.noise)
         best_seq, best_score = nominal.copy(), np.full(e, -np.inf)
-        n_elite = max(1, int(cfg.elites * k))
+        n_open = k - n_prior
+        n_elite = max(1, int(cfg.elites * n_open))
         rows = np.arange(e)
+        n_held = len(HELD_COMMANDS) if n_open > len(HELD_COMMANDS) + 1 else 0
         for it in range(cfg.iterations if cfg.method == "cem" else 1):
             noise = np.stack([self._rng[key].standard_normal((k, p)) for key in keys.tolist()])  # (E, K, P)
-            noise[:, 0] = 0.0  # candidate 0 is the mean itself: the warm start on the first iteration
-            offsets = mean[:, None, :] + spread[:, None, :] * noise
-            seqs = np.clip(nominal[:, None, :] + offsets @ self.weights, -1.0, 1.0)  # (E, K, H)
-            if it == 0 and k > len(HELD_COMMANDS) + 1:  # the committed candidates (HELD_COMMANDS), last rows
+            noise[:, 0] = 0.0
+            noise[:, n_prior] = 0.0  # the mean itself: the warm start on the first iteration
+            offsets = spread[:, None, :] * noise
+            offsets[:, n_prior:] += mean[:, None, :]
+            seqs = offsets @ self.weights  # (E, K, H): the prior's rows take it as an offset
+            seqs[:, n_prior:] = np.clip(seqs[:, n_prior:] + nominal[:, None, :], -1.0, 1.0)
+            if it == 0 and n_held:  # the committed candidates (HELD_COMMANDS), in the last rows
                 held = HELD_COMMANDS[None, :, None]
-                seqs[:, -len(HELD_COMMANDS) :] = held
-                offsets[:, -len(HELD_COMMANDS) :] = held - nominal[:, None, self._knot_steps]  # for CEM's refit
+                seqs[:, -n_held:] = held
+                offsets[:, -n_held:] = held - nominal[:, None, self._knot_steps]  # for CEM's refit
             ro.load(task, ids, k)  # every iteration starts from the true states
-            scores = ro.run(seqs.reshape(e * k, self.horizon)).reshape(e, k)
+            scores, applied = ro.run(seqs.reshape(e * k, self.horizon), self.prior, prior_rows, obs_rngs)
+            scores, applied = scores.reshape(e, k), applied.reshape(e, k, self.horizon)
             self.rollout_steps += e * k * self.horizon
             top = scores.argmax(axis=1)
             better = scores[rows, top] > best_score
-            best_seq[better] = seqs[rows, top][better]
+            best_seq[better] = applied[rows, top][better]
             best_score[better] = scores[rows, top][better]
-            if cfg.method == "cem":
-                elite = np.argsort(-scores, axis=1, kind="stable")[:, :n_elite]
+            if cfg.method == "cem":  # refit to the open-loop elites
+                elite = n_prior + np.argsort(-scores[:, n_prior:], axis=1, kind="stable")[:, :n_elite]
                 chosen = np.take_along_axis(offsets, elite[:, :, None], axis=1)
                 mean = chosen.mean(axis=1)
                 spread = np.maximum(chosen.std(axis=1), CEM_MIN_SPREAD * cfg.noise)
