@@ -207,3 +207,35 @@ def test_prior_rows_are_the_policy_in_closed_loop():
 def test_prior_spec_errors():
     with pytest.raises(ValueError, match="neither a shipped model nor a model path"):
         PlannerPolicy.from_spec("planner:prior=no_such_model").bind_env(gym.make("CrawlerStep-v0"))
+
+
+def test_planner_runs_in_the_terrain_sweep():
+    from crawler_gym.evaluation.terrain_sweeps import parse_policies, run_sweep
+
+    (named,) = parse_policies([TINY])
+    rows = run_sweep("stairs", named.policy, [0.12], episodes=1, seed=0)
+    assert rows[0]["episodes"] == 1 and named.policy.planner.rollout_steps > 0
+
+
+def test_commit_follows_a_climbing_plan_without_replanning():
+    """Once a plan climbs it is followed open loop (bitwise the env, so it climbs); with commit off the planner
+    keeps replanning, at a higher cost, to the same outcome here."""
+    scen = [_scenario(0.12, 0.12)]
+    spec = "planner:samples=8,horizon=2.0,knots=5"
+    committed = PlannerPolicy.from_spec(spec)
+    free = PlannerPolicy.from_spec(spec + ",commit=false")
+    a = run_episodes(committed, scen, num_envs=1)
+    b = run_episodes(free, scen, num_envs=1)
+    assert a["success"][0] and b["success"][0]
+    assert committed.planner.rollout_steps < free.planner.rollout_steps
+    assert PlannerConfig.from_spec("planner:commit=false").spec() == "planner:commit=false"
+    with pytest.raises(ValueError, match="commit must be true or false"):
+        PlannerConfig.from_spec("planner:commit=maybe")
+
+
+def test_prior_under_sensor_noise_is_reproducible():
+    scen = [_scenario(0.17, 0.2)]
+    spec = "planner:samples=6,horizon=0.5,knots=3,prior=crawler_step_robust,prior_samples=2"
+    env_id = "CrawlerStepRandomized-v0"
+    runs = [run_episodes(PlannerPolicy.from_spec(spec), scen, num_envs=1, env_id=env_id) for _ in range(2)]
+    assert runs[0]["steps"][0] == runs[1]["steps"][0] and runs[0]["outcome"][0] == runs[1]["outcome"][0]

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .config import PlannerConfig
+from .rollouts import CLIMB_SCORE
 from .sampling import SamplingPlanner
 
 
@@ -47,6 +48,7 @@ class PlannerPolicy:
         self.planner: SamplingPlanner | None = None
         self._keys = np.zeros(0, dtype=int)
         self._since = np.zeros(0, dtype=int)  # control steps since each row's last plan
+        self._committed = np.zeros(0, dtype=bool)  # rows following a plan that climbs (``commit``)
         self._active: np.ndarray | None = None
         self._prior: Any = None
 
@@ -67,6 +69,7 @@ class PlannerPolicy:
         n = unwrapped.task.num
         self._keys = np.arange(n)
         self._since = np.zeros(n, dtype=int)
+        self._committed = np.zeros(n, dtype=bool)
         self._active = None
         self.planner.reset(self._keys)
 
@@ -96,8 +99,11 @@ class PlannerPolicy:
             if len(starts):
                 planner.reset(self._keys[starts])
                 self._since[starts] = 0
+                self._committed[starts] = False
         active = np.ones(n, dtype=bool) if self._active is None else self._active[:n]
-        due = active & (self._since % self.config.replan_every == 0)
+        # A committed plan is followed to its end (its climb lies inside it); past the end, planning resumes.
+        self._committed &= self._since < planner.horizon
+        due = active & ~self._committed & (self._since % self.config.replan_every == 0)
         act = np.zeros(n)
         rows = np.flatnonzero(due)
         if len(rows):
@@ -105,6 +111,8 @@ class PlannerPolicy:
                 planner.shift(self._keys[i : i + 1], int(self._since[i]))
             act[rows] = planner.plan(task, rows, self._keys[rows])
             self._since[rows] = 0
+            if self.config.commit:
+                self._committed[rows] = planner.last_scores >= CLIMB_SCORE
         for i in np.flatnonzero(active & ~due).tolist():
             act[i] = planner.sequence(int(self._keys[i]))[min(self._since[i], planner.horizon - 1)]
         self._since[active] += 1

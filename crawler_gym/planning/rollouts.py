@@ -14,6 +14,7 @@ failure (later is better). It is not the training reward: no shaping weights, no
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,8 @@ import numpy as np
 #: Mean speed [m/s] of forward plus upward CG travel over the horizon at which the progress term is
 #: 0.5 + 0.5 tanh(1): half the 0.6 m/s belt speed.
 PROGRESS_SPEED = 0.3
+#: Scores at or above this are climbs (``score``'s band (2, 3]).
+CLIMB_SCORE = 2.0
 #: Share of the no-end band [1, 2) given to the pitch reserve; the rest goes to progress. Small: a climb beyond
 #: the static limit needs most of the 80 deg reserve, so the reserve only breaks near ties.
 MARGIN_WEIGHT = 0.05
@@ -80,15 +83,15 @@ class Rollouts:
         actions: np.ndarray,
         prior: Any = None,
         prior_rows: np.ndarray | None = None,
-        obs_rng: np.random.Generator | None = None,
+        obs_rngs: Sequence[np.random.Generator] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Step the loaded rows through the (used, H) normalised ``actions``; returns their (used,) scores
         (``score``) and the (used, H) commands applied. A row stops counting at its first episode end.
 
         Rows ``prior_rows`` are closed loop: their command is ``prior``'s (a feed-forward policy with SB3's
-        ``predict``) on the row's observation, plus the row's ``actions`` as an offset; ``obs_rng`` draws the
-        sensor noise of those observations where the env has any. Every command is rounded to float32 and clipped
-        to [-1, 1], as the env receives it."""
+        ``predict``) on the row's observation, plus the row's ``actions`` as an offset; ``obs_rngs[r]`` (one per
+        used row) draws the sensor noise of row r's observations where the env has any. Every command is rounded
+        to float32 and clipped to [-1, 1], as the env receives it."""
         used = self._used
         actions = np.asarray(actions, dtype=np.float64)
         if actions.ndim != 2 or actions.shape[0] != used:
@@ -110,7 +113,7 @@ class Rollouts:
             act[:used] = actions[:, h]
             rows = closed[live[closed]]
             if len(rows):
-                rngs = [obs_rng] * len(rows) if task.noisy and obs_rng is not None else None
+                rngs = [obs_rngs[r] for r in rows.tolist()] if task.noisy and obs_rngs is not None else None
                 obs = task.observe(rngs, ids=rows)
                 proposal, _ = prior.predict(obs, deterministic=True)
                 act[rows] += np.asarray(proposal, dtype=np.float64).reshape(-1)

@@ -50,6 +50,7 @@ class SamplingPlanner:
         self._nominal: dict[int, np.ndarray] = {}  # key -> (horizon,) nominal command sequence
         self._rng: dict[int, np.random.Generator] = {}
         self.rollout_steps = 0  # candidate control steps simulated so far (the planner's cost)
+        self.last_scores = np.zeros(0)  # the best score of each episode of the last ``plan``
 
     def reset(self, keys: np.ndarray) -> None:
         """Forget the plans of episodes ``keys`` and restart their random streams (a new episode)."""
