@@ -1,6 +1,6 @@
 # Stage 3 of the nominal recipe: continue each seed's stage-2 policy (configs/ppo_tall_stage2.yaml) without the
 # failure penalty, on the heights around the 190 mm goal. The task's rules (80 deg tip cut-off, success criterion)
-# are unchanged. Results: docs/results/README.md section 4.
+# are unchanged. Results: docs/measurements/training.md.
 #   python -m training.recipes train --config configs/ppo_tall_stage3.yaml --out runs/ppo_tall_stage3 \
 #       --seed 1 --minutes 60 --init runs/ppo_tall_stage2
 base: ppo_tall_stage2.yaml

@@ -239,3 +239,11 @@ def test_prior_under_sensor_noise_is_reproducible():
     env_id = "CrawlerStepRandomized-v0"
     runs = [run_episodes(PlannerPolicy.from_spec(spec), scen, num_envs=1, env_id=env_id) for _ in range(2)]
     assert runs[0]["steps"][0] == runs[1]["steps"][0] and runs[0]["outcome"][0] == runs[1]["outcome"][0]
+
+
+def test_ceiling_runs_a_policy_on_the_same_episodes(tmp_path):
+    summary = ceiling.main(
+        ["--step-height", "0.17", "--start-gaps", "0.2", "0.3", "--planner", "constant:0.45", "--out", str(tmp_path)]
+    )
+    assert summary["planner"] == "constant:0.45" and summary["per_value"][0]["episodes"] == 2
+    assert summary["cost"]["rollout_steps"] == 0

@@ -10,6 +10,8 @@ Episodes are the product of the swept values (``--step-height`` for the step env
 episode's seed draws it, as for the terrain envs) and ``--seeds`` reset seeds (``seed``, ``seed + 1``, ...): episode
 ``j`` of every value and gap has the same seed, so a randomized crawler, a stair flight or a course layout is the same
 at every value (common random numbers). The step envs run on the paper's frictions (concrete step, tile ground).
+``--planner`` also takes any other policy spec (``baseline``, ``constant:<m/s>``, a model path): the same episodes
+for the comparison rows of a ceiling table.
 
 Writes ``DIR/ceiling.csv`` (one row per episode, ``CEILING_COLUMNS``), appended batch by batch, so a killed run
 started again with the same arguments resumes where it stopped; ``DIR/ceiling_config.json`` (the settings; another
@@ -96,7 +98,12 @@ def run_ceiling(
     import crawler_gym  # noqa: F401  (registers the ids)
     from crawler_gym.planning import PlannerConfig, PlannerPolicy
 
-    planner_config = PlannerConfig.from_spec(planner_spec)
+    from .terrain_sweeps import parse_policies
+
+    is_planner = planner_spec == "planner" or planner_spec.startswith("planner:")
+    planner_config = PlannerConfig.from_spec(planner_spec) if is_planner else None
+    # Any other policy spec runs the same episodes (a comparison row): its model is loaded once, here.
+    other = None if is_planner else parse_policies([planner_spec])[0].policy
     probe: Any = gym.make(env_id, **dict(env_kwargs or {}))
     config, dt = probe.unwrapped.config, float(probe.unwrapped.dt)
     probe.close()
@@ -110,8 +117,8 @@ def run_ceiling(
         "values": [float(v) for v in values],
         "start_gaps": None if gaps is None else [float(g) for g in gaps],
         "seeds": [int(s) for s in seeds],
-        "planner": asdict(planner_config),
-        "planner_spec": planner_config.spec(),
+        "planner": asdict(planner_config) if planner_config else None,
+        "planner_spec": planner_config.spec() if planner_config else planner_spec,
     }
     out.mkdir(parents=True, exist_ok=True)
     config_path, csv_path = out / "ceiling_config.json", out / "ceiling.csv"
@@ -138,7 +145,7 @@ def run_ceiling(
             writer.writerow(CEILING_COLUMNS)
         bar.update(len(table) - len(todo))
         env: Any = gym.make_vec(env_id, num_envs=batch, **dict(env_kwargs or {})) if todo else None
-        policy = PlannerPolicy(planner_config)
+        policy: Any = PlannerPolicy(planner_config) if planner_config else other
         try:
             for start in range(0, len(todo), batch):
                 chunk = todo[start : start + batch]
@@ -147,13 +154,14 @@ def run_ceiling(
                 opts = [episode_options(kind, v, g) for v, g, _ in padded]
                 t0 = time.perf_counter()
                 obs, _ = env.reset(seed=[s for _, _, s in padded], options=opts)
-                policy.bind_env(env)
-                # The key of an episode's planner stream: its place in the full table (independent of resuming).
-                policy.bind_batch(np.array([place[_key(*e)] for e in padded]))
+                if planner_config:
+                    policy.bind_env(env)
+                    # The key of an episode's planner stream: its place in the full table (not of resuming).
+                    policy.bind_batch(np.array([place[_key(*e)] for e in padded]))
                 outcome, steps = _run_batch(env, policy, obs, k)
                 cost["wall_s"] += time.perf_counter() - t0
                 cost["steps"] += int(steps.sum())
-                cost["rollout_steps"] += int(policy.planner.rollout_steps) if policy.planner else 0
+                cost["rollout_steps"] += int(policy.planner.rollout_steps) if planner_config else 0
                 for (v, g, s), o, n in zip(chunk, outcome[:k], steps[:k], strict=True):
                     writer.writerow([env_id, SWEPT[kind], v, g, s, int(o == "success"), o, int(n)])
                 f.flush()
@@ -178,7 +186,8 @@ def _run_batch(env: Any, policy: Any, obs: np.ndarray, k: int) -> tuple[np.ndarr
     starts = np.ones(n, dtype=bool)
     t = 0
     while (outcome == "").any():
-        policy.set_active(outcome == "")
+        if hasattr(policy, "set_active"):
+            policy.set_active(outcome == "")
         act, _ = policy.predict(obs, episode_start=starts, deterministic=True)
         starts[:] = False
         obs, _, term, trunc, infos = env.step(np.asarray(act, dtype=np.float32).reshape(n, 1))
@@ -250,12 +259,13 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(f"| {p['value']:g} | {p['episodes']} | {p['rate']:.1%} | {p['ci_low']:.1%}-{p['ci_high']:.1%} |")
     fifty = summary["value_at_50"]
     c = summary["cost"]
-    lines += [
-        "",
-        f"50 % {name}: {'not crossed' if fifty is None else f'{fifty:.4g}'}; planner cost: "
-        f"{c['rollout_steps_per_control_step']:.0f} simulated candidate steps per control step, "
-        f"{c['wall_per_planned_s']:.2f} s wall per planned second",
-    ]
+    planner_cost = (
+        f"planner cost: {c['rollout_steps_per_control_step']:.0f} simulated candidate steps per control step, "
+        f"{c['wall_per_planned_s']:.2f} s wall per planned second"
+        if c["rollout_steps"]
+        else f"{c['wall_per_planned_s']:.3f} s wall per simulated second"
+    )
+    lines += ["", f"50 % {name}: {'not crossed' if fifty is None else f'{fifty:.4g}'}; {planner_cost}"]
     return "\n".join(lines)
 
 
@@ -297,7 +307,8 @@ def build_parser() -> ArgumentParser:
     p.add_argument(
         "--planner",
         default="planner",
-        help="planner spec, e.g. planner:samples=64,horizon=1.5 (keys: crawler_gym.planning.PlannerConfig's fields)",
+        help="planner spec, e.g. planner:samples=64,prior=ppo_crawler_step (keys: crawler_gym.planning.PlannerConfig's "
+        "fields); any other policy spec (baseline, constant:<m/s>, a model path) runs the same episodes for comparison",
     )
     p.add_argument("--num-envs", type=positive_int("--num-envs"), default=CEILING_NUM_ENVS, help="episodes at once")
     p.add_argument("--out", type=Path, required=True, help="output folder (an unfinished run in it resumes)")
