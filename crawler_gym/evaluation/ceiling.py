@@ -289,7 +289,7 @@ def _values(tokens: Sequence[str], option: str, limits: tuple[float, float]) -> 
 def build_parser() -> ArgumentParser:
     p = ArgumentParser(
         prog=PROG,
-        description=__doc__.split("\n\n", 1)[0] + "\n\n" + __doc__.split("\n\n", 2)[1],
+        description="\n\n".join(__doc__.split("\n\n")[:2]).replace("``", ""),
     )
     p.add_argument("--env", default=DEFAULT_ENV_ID, help="registered env id")
     p.add_argument("--step-height", nargs="+", metavar="H", help="step heights [m] or LO:HI:STEP (step envs)")
