@@ -152,3 +152,21 @@ def test_printed_table_has_a_line_per_world(suite):
     assert lines[0] == "| perturbation | baseline 155 mm | baseline 165 mm | constant-speed reference |"
     assert [ln.split(" | ")[0] for ln in lines[2:]] == ["| none", "| mass_x0.8", "| latency_60ms", "| rand_max_accel"]
     assert lines[2].startswith("| none | 100 % (51-100) | 0 % (0-49) | 16")  # 4 episodes: Wilson 51-100 %
+
+
+def test_delayed_policy_keeps_the_runner_hooks():
+    """A latency world wraps the policy: the runner's hooks (a planner's binding to the env) reach the inner one."""
+    seen = []
+
+    class Hooked(ConstantSpeedPolicy):
+        def bind_env(self, env):
+            seen.append(("bind_env", env))
+
+        def set_active(self, active):
+            seen.append(("set_active", active))
+
+    wrapped = robustness._delayed(Hooked(0.3), 2)
+    wrapped.bind_env("env")
+    wrapped.set_active("rows")
+    assert seen == [("bind_env", "env"), ("set_active", "rows")]
+    assert not hasattr(robustness._delayed(ConstantSpeedPolicy(0.3), 2), "bind_env")

@@ -95,8 +95,11 @@ def _delayed(policy: Any, steps: int) -> Any:
     from ..policies import DelayedActionPolicy
 
     inner = DelayedActionPolicy(policy, steps)
-    if hasattr(policy, "bind_batch"):
-        inner.bind_batch = policy.bind_batch  # type: ignore[attr-defined]
+    # The runner's hooks reach the wrapped policy (a planner plans from the env's state; its rollouts do not see
+    # this delay, which acts outside the env).
+    for hook in ("bind_batch", "bind_env", "set_active"):
+        if hasattr(policy, hook):
+            setattr(inner, hook, getattr(policy, hook))
     return inner
 
 
