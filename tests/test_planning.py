@@ -172,6 +172,9 @@ def test_ceiling_writes_resumes_and_refuses_other_settings(tmp_path):
         (["--env", "CrawlerStairs-v0"], "--rise is required"),
         (["--step-height", "0.1", "--planner", "planner:samples=0"], "planner samples must be an int"),
         (["--env", "CrawlerTerrain-v0", "--difficulty", "0.5", "--start-gaps", "0.2"], "does not apply"),
+        (["--step-height", "0.1", "--env-kwargs", "[1]"], "--env-kwargs must be a JSON object"),
+        (["--step-height", "0.1", "--env-kwargs", '{"privileged_obs": 3}'], "privileged_obs must be True or False"),
+        (["--step-height", "0.1", "--env-kwargs", '{"nope": 1}'], "unknown argument 'nope'"),
     ],
 )
 def test_ceiling_cli_errors(tmp_path, argv, message):
@@ -247,3 +250,24 @@ def test_ceiling_runs_a_policy_on_the_same_episodes(tmp_path):
     )
     assert summary["planner"] == "constant:0.45" and summary["per_value"][0]["episodes"] == 2
     assert summary["cost"]["rollout_steps"] == 0
+
+
+def test_ceiling_env_kwargs_reach_the_episodes(tmp_path):
+    """A policy on the privileged observation (33 columns) runs where the env is built with it."""
+    summary = ceiling.main(
+        [
+            "--step-height",
+            "0.17",
+            "--start-gaps",
+            "0.2",
+            "--planner",
+            "constant:0.45",
+            "--out",
+            str(tmp_path),
+            "--env-kwargs",
+            '{"privileged_obs": true}',
+            "--no-progress",
+        ]
+    )
+    assert summary["per_value"][0]["episodes"] == 1
+    assert json.loads((tmp_path / "ceiling_config.json").read_text())["env_kwargs"] == {"privileged_obs": True}

@@ -54,6 +54,61 @@ def test_frame_stacked_copy_acts_as_the_original_on_env_rollouts(tmp_path):
         o_new, *_ = env_new.step(a_old)
 
 
+def test_extended_copy_acts_as_the_original_on_privileged_rollouts(tmp_path):
+    """The copy sees the privileged observation (9 sensed columns, then 24 more) and must act and value as the
+    original does on the 9 alone; weights on the wrong columns would not (the privileged columns are nonzero)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    def venv(privileged):
+        return DummyVecEnv([lambda: gym.make("CrawlerStepRandomized-v0", privileged_obs=privileged)])
+
+    old = PPO("MlpPolicy", venv(False), seed=3, device="cpu")
+    with torch.no_grad():
+        for p in old.policy.parameters():
+            p.mul_(4.0)
+    old.save(tmp_path / "model.zip")
+    new = PPO("MlpPolicy", venv(True), seed=5, device="cpu")
+    with pytest.raises(ValueError, match="neither equal nor a frame stack"):
+        recipes.load_weights(new, tmp_path / "model.zip")  # 33 is no stack of 9
+    assert "first 9 of 33" in recipes.load_weights(new, tmp_path / "model.zip", extended=True)
+    env_old, env_new = venv(False), venv(True)
+    env_old.seed(11)
+    env_new.seed(11)
+    o_old, o_new = env_old.reset(), env_new.reset()
+    for _ in range(30):
+        np.testing.assert_array_equal(o_new[:, :9], o_old)
+        assert np.any(o_new[:, 9:] != 0)
+        a_old, _ = old.predict(o_old, deterministic=True)
+        a_new, _ = new.predict(o_new, deterministic=True)
+        np.testing.assert_allclose(a_new, a_old, rtol=0, atol=1e-6)
+        v_old = old.policy.predict_values(torch.as_tensor(o_old)).item()
+        v_new = new.policy.predict_values(torch.as_tensor(o_new)).item()
+        assert v_new == pytest.approx(v_old, abs=1e-5)
+        o_old, *_ = env_old.step(a_old)
+        o_new, *_ = env_new.step(a_old)
+    small = PPO("MlpPolicy", venv(False), device="cpu")
+    PPO("MlpPolicy", venv(True), device="cpu").save(tmp_path / "big.zip")
+    with pytest.raises(ValueError, match="fewer"):
+        recipes.load_weights(small, tmp_path / "big.zip", extended=True)
+
+
+def test_extended_statistics_keep_the_saved_columns():
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    from crawler_gym.training.weights import extend_statistics
+
+    src, fresh = RunningMeanStd(shape=(3,)), RunningMeanStd(shape=(5,))
+    src.update(np.array([[1.0, 2.0, 3.0], [3.0, 6.0, 9.0]]))
+    fresh.update(np.full((4, 5), 7.0))
+    out = extend_statistics(src, fresh)
+    np.testing.assert_array_equal(out.mean, [*src.mean, 0.0, 0.0])
+    np.testing.assert_allclose(src.mean, [2.0, 4.0, 6.0], rtol=1e-3)
+    np.testing.assert_array_equal(out.var, [*src.var, 1.0, 1.0])
+    assert out.count == src.count and out is not fresh
+
+
 def test_init_from_an_incompatible_observation_is_refused(tmp_path):
     from stable_baselines3 import PPO
 

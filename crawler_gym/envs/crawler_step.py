@@ -127,6 +127,7 @@ Parameter                  Type           Default         Description
 ``randomization``          dataclass      None (off)      per-episode domain randomization (below):
                                                           ``DomainRandomization``, a dict of its fields or None
 ``smooth_step_corners``    bool           False           step-edge contact rules: v0's, or continuous (below)
+``privileged_obs``         bool           False           append what only the simulator knows (below)
 ``render_mode``            str or None    None            "rgb_array" (640x400x3 uint8 frames) or "human"
                                                           (pygame)
 ``width``, ``height``      int            640, 400        frame size [px]
@@ -154,6 +155,32 @@ every randomization at once; the table is in that module's docstring):
 >>> obs, info = env.reset(seed=0, options={"mass_scale": 1.2, "latency_steps": 3})
 >>> info["rand_contact_k_scale"]  # drawn from 0.5-2
 
+Privileged observation
+----------------------
+
+``privileged_obs=True`` appends 24 columns to the 9 sensed ones (``Box(low, high, (33,), float32)``), what the
+simulator knows and a real crawler does not: the input of a teacher policy or of an asymmetric critic, whose
+student acts on the first 9 columns alone (they stay bitwise the observation without the option, noise
+included). In order (``step_task.PRIVILEGED_OBS_NAMES``):
+
+=======  ==================================================================  =========================
+Num      Privileged observation                                              Range
+=======  ==================================================================  =========================
+9-16     the true (noise- and bias-free) components 0-3 and 5-8 above        as above
+17-24    the episode's draws ``mass_scale``, ``inertia_scale``,              scales 0.05-20,
+         ``cg_forward_offset``, ``cg_up_offset``, ``contact_k_scale``,       offsets -0.1-0.1 m
+         ``contact_b_scale``, ``max_accel_scale``, ``max_speed_scale``
+         (nominal 1 and 0 when the randomization is off)
+25       ``latency_steps``: the actuation latency [control steps]            0-50
+26-28    commands sent and not yet applied, due in 1, 2, 3 steps             -1-1
+         (0 where none; a latency above 3 shows its next three)
+29-32    step mu_s, step mu_d, ground mu_s, ground mu_d of the scenario      0-5
+=======  ==================================================================  =========================
+
+>>> env = gym.make("crawler_gym:CrawlerStepRandomized-v0", privileged_obs=True)
+>>> obs, info = env.reset(seed=0)
+>>> sensed, privileged = obs[:9], obs[9:]
+
 Copies and states
 -----------------
 
@@ -178,7 +205,8 @@ Version History
   is a ``Terrain``) with the step's v0 contact rules kept; ``smooth_step_corners=True`` selects the continuous
   corner rules that general terrains use (continuous normals and depths at the rounded edge, tangential
   displacement projected when a contact's surface turns): the constant-speed threshold is 162.65 mm with both,
-  climb trajectories differ by a few mm. A future -v1 may make them the default.
+  climb trajectories differ by a few mm. A future -v1 may make them the default. ``privileged_obs`` (off by
+  default) appends the privileged observation.
 """
 
 from __future__ import annotations
@@ -197,6 +225,7 @@ from .step_task import (
     MU_S_PER_MU_D,
     OBS_HIGH,
     OBS_LOW,
+    PRIVILEGED_OBS_NAMES,
     RESET_OPTIONS,
     SCENARIO_KEYS,
     START_GAP_LIMITS,
@@ -220,6 +249,7 @@ __all__ = [
     "OBS_HIGH",
     "OBS_LOW",
     "OBS_NAMES",
+    "PRIVILEGED_OBS_NAMES",
     "RESET_OPTIONS",
     "REWARD_TERMS",
     "SCENARIO_KEYS",
@@ -251,7 +281,7 @@ class CrawlerStepEnv(CrawlerEnv):
 
     # ----------------------------------------------------------------------------------------------- hooks
     def _make_spaces(self) -> tuple[Any, Any]:
-        return make_spaces()
+        return make_spaces(self.config.privileged_obs)
 
     def _make_task(self) -> CrawlerStepTask:
         return CrawlerStepTask(1, self.config)

@@ -103,7 +103,7 @@ class CrawlerStepVectorEnv(BatchedVectorEnv):
 
     # ----------------------------------------------------------------------------------------------- hooks
     def _make_spaces(self) -> tuple[Any, Any]:
-        return make_spaces()
+        return make_spaces(self.config.privileged_obs)
 
     def _make_task(self) -> CrawlerStepTask:
         return CrawlerStepTask(self.num_envs, self.config)

@@ -25,7 +25,16 @@ from ..physics.geometry import wheels
 from ..physics.parameters import MU_MAX, check_range
 from ..protocol import START_GAP_RANGE
 from .config import REWARD_TERMS, EnvConfigMixin, EpisodeRules, coerce_dataclass, range_pair
-from .randomization import DRAW_ORDER, OBS_NAMES, DomainRandomization, parse_draw_option
+from .randomization import (
+    DRAW_ORDER,
+    LATENCY_LIMITS,
+    OBS_NAMES,
+    OFFSET_LIMITS,
+    OFFSETS,
+    SCALE_LIMITS,
+    DomainRandomization,
+    parse_draw_option,
+)
 from .task import BatchTask
 
 #: The registered time limit of ``CrawlerStep-v0`` [steps]: 30 s at the default 50 Hz control, enough for the
@@ -60,6 +69,37 @@ _FRICTION_COLUMNS = np.array(
 #: a millimetre outside that sample, so "exact belt beyond the face minus this margin [m]" is a safe pre-check.
 _BEYOND_MARGIN = 0.01
 
+#: The privileged observation (``privileged_obs=True``), appended after the 9 sensor columns: what the simulator
+#: knows and a real crawler does not (a teacher's input; see ``crawler_step.py``'s docstring). The true state of the
+#: sensed components (the command is known already), the episode's physics draws and latency, the commands already
+#: sent and still in the latency queue, and the frictions of the scenario.
+PRIVILEGED_STATE = tuple(f"true_{n}" for n in OBS_NAMES if n != "belt_command")
+#: Queued commands shown: the registered latency range's longest delay (0-3 steps, ``EVERYTHING_TOGETHER``); a
+#: longer latency's later commands are not shown.
+PRIVILEGED_QUEUE = 3
+PRIVILEGED_OBS_NAMES = (
+    *PRIVILEGED_STATE,
+    *DRAW_ORDER[: DRAW_ORDER.index("latency_steps") + 1],
+    *(f"queued_command_{k}" for k in range(1, PRIVILEGED_QUEUE + 1)),
+    "step_mu_s",
+    "step_mu_d",
+    "ground_mu_s",
+    "ground_mu_d",
+)
+_TRUE_COLUMNS = np.array([OBS_NAMES.index(n[5:]) for n in PRIVILEGED_STATE])
+_N_DRAWS = DRAW_ORDER.index("latency_steps") + 1
+_FRICTION_SCENARIO = np.array([SC_STEP_MU_S, SC_STEP_MU_D, SC_GROUND_MU_S, SC_GROUND_MU_D])
+_DRAW_LIMITS = [OFFSET_LIMITS if n in OFFSETS else SCALE_LIMITS for n in DRAW_ORDER[: _N_DRAWS - 1]] + [LATENCY_LIMITS]
+#: Bounds of the privileged columns: the sensed bounds for the true state, the draws' allowed ranges, a command's
+#: [-1, 1], friction's [0, MU_MAX].
+PRIVILEGED_LOW = np.concatenate(
+    [OBS_LOW[_TRUE_COLUMNS], [lo for lo, _ in _DRAW_LIMITS], -np.ones(PRIVILEGED_QUEUE), np.zeros(4)]
+)
+PRIVILEGED_HIGH = np.concatenate(
+    [OBS_HIGH[_TRUE_COLUMNS], [hi for _, hi in _DRAW_LIMITS], np.ones(PRIVILEGED_QUEUE), np.full(4, MU_MAX)]
+)
+_ALL_LOW, _ALL_HIGH = np.concatenate([OBS_LOW, PRIVILEGED_LOW]), np.concatenate([OBS_HIGH, PRIVILEGED_HIGH])
+
 
 @dataclass(frozen=True)
 class CrawlerStepConfig(EpisodeRules, EnvConfigMixin):
@@ -82,6 +122,9 @@ class CrawlerStepConfig(EpisodeRules, EnvConfigMixin):
     # trained on); on: the continuous corner rules of general terrains (``Terrain.smooth_corners``), with the same
     # 162.65 mm constant-speed threshold.
     smooth_step_corners: bool = False
+    # Off: the 9 sensed components. On: ``PRIVILEGED_OBS_NAMES`` appended (a teacher's or an asymmetric critic's
+    # input); the first 9 columns stay bitwise what the env observes without it.
+    privileged_obs: bool = False
 
     def __post_init__(self) -> None:
         fs = self.frame_skip
@@ -105,11 +148,16 @@ class CrawlerStepConfig(EpisodeRules, EnvConfigMixin):
         if not isinstance(self.smooth_step_corners, (bool, np.bool_)):
             raise ValueError(f"smooth_step_corners must be True or False, got {self.smooth_step_corners!r}")
         object.__setattr__(self, "smooth_step_corners", bool(self.smooth_step_corners))
+        if not isinstance(self.privileged_obs, (bool, np.bool_)):
+            raise ValueError(f"privileged_obs must be True or False, got {self.privileged_obs!r}")
+        object.__setattr__(self, "privileged_obs", bool(self.privileged_obs))
 
 
-def make_spaces() -> tuple[spaces.Box, spaces.Box]:
-    """The single env's (observation_space, action_space)."""
-    obs = spaces.Box(OBS_LOW.astype(np.float32), OBS_HIGH.astype(np.float32), dtype=np.float32)
+def make_spaces(privileged_obs: bool = False) -> tuple[spaces.Box, spaces.Box]:
+    """The single env's (observation_space, action_space): 9 sensed components, ``PRIVILEGED_OBS_NAMES`` after
+    them if ``privileged_obs``."""
+    low, high = (OBS_LOW, OBS_HIGH) if not privileged_obs else (_ALL_LOW, _ALL_HIGH)
+    obs = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
     return obs, act
 
@@ -307,6 +355,7 @@ class CrawlerStepTask(BatchTask):
         rnd = config.randomization
         self._init_randomization(rnd, self.max_speed, OBS_NAMES, config.obs_noise * OBS_NOISY)
         self._noise_legacy = not rnd.noise_std.any()
+        self._true = np.zeros((self.num, len(PRIVILEGED_STATE)))  # the true state of the last observe
 
     # ------------------------------------------------------------------------------------------------ reset
     def draw(self, rng: np.random.Generator, options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -358,9 +407,33 @@ class CrawlerStepTask(BatchTask):
     def observe(self, rngs: Sequence[np.random.Generator] | None = None, ids: np.ndarray | None = None) -> np.ndarray:
         """(B, 9) float32 observations, or (len(ids), 9) of crawlers ``ids``; ``rngs[j]`` draws the sensor noise
         of the j-th returned row (needed if ``noisy``: 9 normals per row, one per component). The episode's bias
-        is added too; both before the clip to the observation bounds."""
+        is added too; both before the clip to the observation bounds. With ``privileged_obs`` the
+        ``PRIVILEGED_OBS_NAMES`` columns follow (``privileged``)."""
+        if self.config.privileged_obs:
+            sensed = self._observe_sensors(rngs, ids)  # fills self._raw with the true state first
+            return np.concatenate([sensed, self.privileged(ids)], axis=1)
+        return self._observe_sensors(rngs, ids)
+
+    def privileged(self, ids: np.ndarray | None = None) -> np.ndarray:
+        """(B, len(PRIVILEGED_OBS_NAMES)) float32 privileged columns (or of crawlers ``ids``), from the true state
+        of the last ``observe`` (``_raw`` before the sensor errors) and the episode's draws, queue and scenario."""
+        sel = slice(None) if ids is None else ids
+        cols = np.concatenate(
+            [
+                self._true[sel],
+                self.draws[sel, :_N_DRAWS],
+                self._queue[sel, :PRIVILEGED_QUEUE],
+                self.scenario[sel][:, _FRICTION_SCENARIO],
+            ],
+            axis=1,
+        )
+        out = np.empty(cols.shape, dtype=np.float32)
+        _clip32(cols, PRIVILEGED_LOW, PRIVILEGED_HIGH, out)
+        return out
+
+    def _observe_sensors(self, rngs: Sequence[np.random.Generator] | None, ids: np.ndarray | None) -> np.ndarray:
         sim = self.sim
-        if ids is None and not self.noisy and not self.randomized:  # nothing to add before the clip: one call
+        if ids is None and not self.noisy and not self.randomized and not self.config.privileged_obs:  # one call
             out = np.empty(self._raw.shape, dtype=np.float32)
             _observe_clip32(
                 sim.state,
@@ -378,6 +451,8 @@ class CrawlerStepTask(BatchTask):
             return out
         # sim.scen: the simulator's step face x and height (the task's own per-episode values are ``scenario``)
         _observe(sim.state, sim.belt, self._cmd, sim.scen, self.wheels, self.offset, 1.0 / self.max_speed, self._raw)
+        if self.config.privileged_obs:
+            self._true = self._raw[:, _TRUE_COLUMNS]  # before the sensor errors, which ``ids is None`` adds in place
         raw = self._raw if ids is None else self._raw[ids]
         self._sensor_errors(raw, rngs, ids)
         out = np.empty(raw.shape, dtype=np.float32)

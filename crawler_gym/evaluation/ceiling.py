@@ -311,6 +311,11 @@ def build_parser() -> ArgumentParser:
         "fields); any other policy spec (baseline, constant:<m/s>, a model path) runs the same episodes for comparison",
     )
     p.add_argument("--num-envs", type=positive_int("--num-envs"), default=CEILING_NUM_ENVS, help="episodes at once")
+    p.add_argument(
+        "--env-kwargs",
+        metavar="JSON",
+        help="env constructor kwargs as a JSON object, e.g. '{\"privileged_obs\": true}' for a teacher policy",
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder (an unfinished run in it resumes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     return p
@@ -326,8 +331,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         spec = gym.spec(args.env)
     except Exception:
         fail(PROG, f"--env: {args.env!r} is not a registered env id")
+    env_kwargs: dict[str, Any] = {}
+    if args.env_kwargs:
+        try:
+            env_kwargs = json.loads(args.env_kwargs)
+        except json.JSONDecodeError as exc:
+            fail(PROG, f"--env-kwargs must be a JSON object, e.g. '{{\"privileged_obs\": true}}': {exc}")
+        if not isinstance(env_kwargs, dict):
+            fail(PROG, f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
     try:
-        probe: Any = gym.make(spec.id)
+        probe: Any = gym.make(spec.id, **env_kwargs)
+    except (TypeError, ValueError) as exc:  # an unknown keyword argument or an out-of-range value
+        fail(PROG, f"--env-kwargs: {exc}")
+    try:
         kind = _kind(probe.unwrapped.config)
         probe.close()
     except Exception as exc:  # an env that is not a crawler env
@@ -352,7 +368,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             gaps = _values(args.start_gaps, "--start-gaps", (0.0, 1.0))
         seeds = list(range(args.seed, args.seed + args.seeds))
         summary = run_ceiling(
-            spec.id, values, gaps, seeds, args.out, args.planner, args.num_envs, progress=not args.no_progress
+            spec.id,
+            values,
+            gaps,
+            seeds,
+            args.out,
+            args.planner,
+            args.num_envs,
+            env_kwargs=env_kwargs,
+            progress=not args.no_progress,
         )
     except ValueError as exc:
         fail(PROG, str(exc))

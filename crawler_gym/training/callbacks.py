@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import VecFrameStack, unwrap_vec_wrapper
 
 from .run_folder import PROGRESS_FILE, VECNORMALIZE_FILE, atomic, save_model, write_text
-from .weights import init_model_path, load_weights
+from .weights import extend_statistics, init_model_path, load_weights
 
 
 class AtomicCheckpointCallback(CheckpointCallback):
@@ -150,13 +151,19 @@ class WarmStartCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         zip_path = init_model_path(self.init)
-        what = load_weights(self.model, zip_path)
+        # Without a frame stack a larger observation extends the saved one (e.g. privileged_obs appended).
+        env = self.model.get_env()
+        extended = env is not None and unwrap_vec_wrapper(env, VecFrameStack) is None
+        what = load_weights(self.model, zip_path, extended=extended)
         with open(zip_path.parent / VECNORMALIZE_FILE, "rb") as fh:
             src = pickle.load(fh)
         vn = self.model.get_vec_normalize_env()
         if vn is None:
             raise RuntimeError("WarmStartCallback: the trained model's env has no VecNormalize to load statistics into")
-        vn.obs_rms = src.obs_rms
+        if extended and src.obs_rms.mean.shape != vn.obs_rms.mean.shape:  # type: ignore[attr-defined]
+            vn.obs_rms = extend_statistics(src.obs_rms, vn.obs_rms)
+        else:
+            vn.obs_rms = src.obs_rms
         vn.ret_rms = src.ret_rms
         print(f"initialised from {zip_path} ({what}, VecNormalize statistics)", flush=True)
 
