@@ -103,10 +103,12 @@ def test_extended_statistics_keep_the_saved_columns():
     src.update(np.array([[1.0, 2.0, 3.0], [3.0, 6.0, 9.0]]))
     fresh.update(np.full((4, 5), 7.0))
     out = extend_statistics(src, fresh)
-    np.testing.assert_array_equal(out.mean, [*src.mean, 0.0, 0.0])
-    np.testing.assert_allclose(src.mean, [2.0, 4.0, 6.0], rtol=1e-3)
-    np.testing.assert_array_equal(out.var, [*src.var, 1.0, 1.0])
+    np.testing.assert_array_equal(out.mean, [*src.mean, *fresh.mean[3:]])
+    np.testing.assert_allclose(out.mean, [2.0, 4.0, 6.0, 7.0, 7.0], rtol=1e-3)
+    np.testing.assert_array_equal(out.var, [*src.var, *fresh.var[3:]])
     assert out.count == src.count and out is not fresh
+    assert extend_statistics(src, fresh, count=1.0).count == 1.0
+    assert extend_statistics(src, fresh, count=1e9).count == src.count
 
 
 def test_init_from_an_incompatible_observation_is_refused(tmp_path):

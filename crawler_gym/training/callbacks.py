@@ -161,7 +161,8 @@ class WarmStartCallback(BaseCallback):
         if vn is None:
             raise RuntimeError("WarmStartCallback: the trained model's env has no VecNormalize to load statistics into")
         if extended and src.obs_rms.mean.shape != vn.obs_rms.mean.shape:  # type: ignore[attr-defined]
-            vn.obs_rms = extend_statistics(src.obs_rms, vn.obs_rms)
+            rollout = getattr(self.model, "n_steps", 1) * self.model.n_envs  # one rollout's samples
+            vn.obs_rms = extend_statistics(src.obs_rms, vn.obs_rms, count=rollout)
         else:
             vn.obs_rms = src.obs_rms
         vn.ret_rms = src.ret_rms

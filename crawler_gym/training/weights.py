@@ -56,16 +56,18 @@ def load_weights(model: Any, zip_path: str | Path, extended: bool = False) -> st
     return f"weights onto the newest of {n_new // n_old} frames, a fresh optimizer"
 
 
-def extend_statistics(src: Any, fresh: Any) -> Any:
+def extend_statistics(src: Any, fresh: Any, count: float | None = None) -> Any:
     """The saved ``RunningMeanStd`` ``src`` extended to the shape of ``fresh`` (a warm start on an extended
-    observation): ``src``'s mean and variance on its columns, mean 0 and variance 1 on the appended ones (they start
-    unnormalised, which suits O(1) values such as the privileged observation's scales, latency and frictions), and
-    ``src``'s count, so the saved columns keep their weight."""
+    observation): ``src``'s mean and variance on its columns, ``fresh``'s on the appended ones (what the new env's
+    first observations showed), and the count capped at ``count`` (default: ``src``'s). One count weighs every column
+    alike: capped at a rollout's samples, the next rollouts bring the appended columns to their data's statistics
+    within a few updates (a whole training run's count would hold them where the first observations put them),
+    while the saved columns, measured on the same world, move little."""
     n_old = int(np.prod(src.mean.shape))
     out = fresh.__class__(shape=fresh.mean.shape)
     out.mean[:n_old], out.var[:n_old] = src.mean, src.var
-    out.mean[n_old:], out.var[n_old:] = 0.0, 1.0
-    out.count = src.count
+    out.mean[n_old:], out.var[n_old:] = fresh.mean[n_old:], fresh.var[n_old:]
+    out.count = src.count if count is None else min(float(src.count), float(count))
     return out
 
 
