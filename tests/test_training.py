@@ -500,3 +500,37 @@ def test_thread_settings_are_validated_and_recorded(tmp_path):
     summary = train(load_config("configs/ppo_smoke.yaml", {"total_timesteps": 512}), tmp_path / "run")
     assert summary["threads"]["numba_threads"] == 1 and summary["threads"]["OMP_WAIT_POLICY"]
     assert numba.get_num_threads() == before
+
+
+def test_warm_start_log_std_is_checked_and_applied(tmp_path):
+    """The config key is validated; the warm start sets the policy's log std to it (and keeps the saved one
+    without it)."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from crawler_gym.training.callbacks import WarmStartCallback
+
+    raw = yaml.safe_load((ROOT / "configs" / "ppo_smoke.yaml").read_text())
+    for bad in ("x", True, 5.0):
+        with pytest.raises(ValueError, match=r"warm_start_log_std must be null or a number in \[-20, 2\]"):
+            train.resolve_config({**raw, "warm_start_log_std": bad})
+    assert train.resolve_config({**raw, "warm_start_log_std": -2.3})["warm_start_log_std"] == -2.3
+
+    def model():
+        venv = VecNormalize(DummyVecEnv([lambda: gym.make("CrawlerStep-v0")]))
+        return PPO("MlpPolicy", venv, device="cpu", seed=0)
+
+    src = model()
+    with torch.no_grad():
+        src.policy.log_std.fill_(-4.0)
+    src.save(tmp_path / "model.zip")
+    src.get_vec_normalize_env().save(str(tmp_path / "vecnormalize.pkl"))
+    for log_std, expect in ((None, -4.0), (-2.3, -2.3)):
+        new = model()
+        new._setup_learn(1)
+        cb = WarmStartCallback(tmp_path, log_std=log_std)
+        cb.init_callback(new)
+        cb.on_training_start({}, {})
+        assert new.policy.log_std.detach().numpy() == pytest.approx([expect])

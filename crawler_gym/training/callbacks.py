@@ -145,9 +145,10 @@ class WarmStartCallback(BaseCallback):
     learn(). ``VecNormalize`` normalizes each frame before any ``VecFrameStack``, so its statistics carry over as
     they are."""
 
-    def __init__(self, init: Path) -> None:
+    def __init__(self, init: Path, log_std: float | None = None) -> None:
         super().__init__()
         self.init = Path(init)
+        self.log_std = log_std
 
     def _on_training_start(self) -> None:
         zip_path = init_model_path(self.init)
@@ -166,6 +167,12 @@ class WarmStartCallback(BaseCallback):
         else:
             vn.obs_rms = src.obs_rms
         vn.ret_rms = src.ret_rms
+        if self.log_std is not None:
+            import torch
+
+            with torch.no_grad():
+                self.model.policy.log_std.fill_(float(self.log_std))  # type: ignore[operator]
+            what += f", log std {self.log_std:g}"
         print(f"initialised from {zip_path} ({what}, VecNormalize statistics)", flush=True)
 
     def _on_step(self) -> bool:

@@ -69,6 +69,9 @@ DEFAULTS: dict[str, Any] = {
     "policy": None,  # None: the algorithm's MLP policy (ALGOS)
     "policy_kwargs": {},
     "frame_stack": None,  # None or an int >= 2: observation history through SB3's VecFrameStack
+    # A warm start's action noise: None keeps the initial policy's; a number resets its log std to it (a converged
+    # policy explores little, too little to learn what a new observation column is worth).
+    "warm_start_log_std": None,
     "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0},
     "eval": {
         "n_envs": 32,
@@ -362,6 +365,9 @@ def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, 
         _positive_int(cfg["frame_stack"], "frame_stack", source, minimum=2)
     if isinstance(cfg["seed"], bool) or not isinstance(cfg["seed"], int) or cfg["seed"] < 0:
         raise ValueError(f"{source}: seed must be an int >= 0, got {cfg['seed']!r}")
+    ls = cfg["warm_start_log_std"]
+    if ls is not None and (isinstance(ls, bool) or not isinstance(ls, (int, float)) or not -20.0 <= ls <= 2.0):
+        raise ValueError(f"{source}: warm_start_log_std must be null or a number in [-20, 2], got {ls!r}")
     ev = cfg["eval"]
     for key in ("n_envs", "n_eval_episodes", "eval_freq"):
         _positive_int(ev[key], f"eval.{key}", source)

@@ -86,7 +86,7 @@ def train_stage(
     if minutes is not None:
         cbs.append(WallClockBudget(minutes, t0))
     if init:
-        cbs.append(WarmStartCallback(Path(init)))
+        cbs.append(WarmStartCallback(Path(init), log_std=cfg.get("warm_start_log_std")))
     summary = train(cfg, out, callbacks=cbs)
     summary["budget_minutes"] = minutes
     summary["process_cpu_s"] = time.process_time()

@@ -174,7 +174,7 @@ def _train_stage(
     if init is not None and not checkpoints:  # a resumed stage continues its own checkpoint, not the warm start
         from .callbacks import WarmStartCallback
 
-        cbs.append(WarmStartCallback(init))
+        cbs.append(WarmStartCallback(init, log_std=cfg.get("warm_start_log_std")))
     if stage.max_wall_minutes is not None:
         from .callbacks import WallClockBudget
 
