@@ -46,6 +46,7 @@ def test_student_loads_and_acts_as_in_training(teacher, tmp_path):
     assert summary["rounds"] == 2 and summary["labels"] == 2 * 4 * 8 and summary["privileged_columns"] == 33
     run_cfg = yaml.safe_load((tmp_path / "s" / "config.yaml").read_text())
     assert run_cfg["frame_stack"] == 5 and "privileged_obs" not in run_cfg["env_kwargs"]
+    assert run_cfg["policy_kwargs"] == {"net_arch": {"pi": [256, 256], "vf": [64, 64]}, "activation_fn": "tanh"}
     student = load_policy(tmp_path / "s")
     # The same actions by hand: the teacher's statistics of the 9 sensed columns, a 5-frame stack, the actor's mean.
     with open(teacher / "vecnormalize.pkl", "rb") as fh:

@@ -185,6 +185,7 @@ def distill(teacher: str | Path, out: str | Path, config: DistillConfig, resume:
         "MlpPolicy",
         DummyVecEnv([lambda: _Spaces(stacked_space, env.single_action_space)]),  # SB3 builds its nets from an env
         policy_kwargs={"net_arch": {"pi": list(config.net_arch), "vf": [64, 64]}, "activation_fn": torch.nn.Tanh},
+        # The value net is not distilled: a PPO fine-tune (--init) trains it.
         seed=config.seed,
         device="cpu",
     )
@@ -255,7 +256,14 @@ def distill(teacher: str | Path, out: str | Path, config: DistillConfig, resume:
 
     atomic(dump, out / VECNORMALIZE_FILE)
     sensed_kwargs = {k: v for k, v in env_kwargs.items() if k != "privileged_obs"}
-    run_cfg = {**tcfg, "env_kwargs": sensed_kwargs, "frame_stack": config.frame_stack, "algo": "PPO"}
+    student_net = {"net_arch": {"pi": list(config.net_arch), "vf": [64, 64]}, "activation_fn": "tanh"}
+    run_cfg = {
+        **tcfg,
+        "env_kwargs": sensed_kwargs,
+        "frame_stack": config.frame_stack,
+        "algo": "PPO",
+        "policy_kwargs": student_net,
+    }
     write_text(out / CONFIG_FILE, yaml.safe_dump(json.loads(json.dumps(run_cfg)), sort_keys=False))
     summary = {
         "teacher": str(zip_path),
