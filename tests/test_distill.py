@@ -43,7 +43,7 @@ def test_student_loads_and_acts_as_in_training(teacher, tmp_path):
 
     cfg = distill.DistillConfig(rounds=2, frame_stack=5, **SMALL)
     summary = distill.distill(teacher, tmp_path / "s", cfg)
-    assert summary["rounds"] == 2 and summary["labels"] == 2 * 4 * 8 and summary["privileged_columns"] == 33
+    assert summary["rounds"] == 2 and summary["num_timesteps"] == 2 * 4 * 8 and summary["privileged_columns"] == 33
     run_cfg = yaml.safe_load((tmp_path / "s" / "config.yaml").read_text())
     assert run_cfg["frame_stack"] == 5 and "privileged_obs" not in run_cfg["env_kwargs"]
     assert run_cfg["policy_kwargs"] == {"net_arch": {"pi": [256, 256], "vf": [64, 64]}, "activation_fn": "tanh"}
@@ -77,7 +77,7 @@ def test_killed_run_resumes_and_refuses_other_settings(teacher, tmp_path):
         distill.distill(teacher, out, distill.DistillConfig(rounds=2, **SMALL))
     with pytest.raises(ValueError, match="other settings"):
         distill.distill(teacher, out, distill.DistillConfig(rounds=2, **{**SMALL, "n_envs": 5}), resume=True)
-    first = json.loads((out / "distill_summary.json").read_text())["history"]
+    first = json.loads((out / "training_summary.json").read_text())["history"]
     summary = distill.distill(teacher, out, distill.DistillConfig(rounds=2, **SMALL), resume=True)
     assert [h["round"] for h in summary["history"]] == [1, 2] and summary["history"][0] == first[0]
 

@@ -30,13 +30,11 @@ import yaml
 
 from ..cli_args import fail
 from ..inference import FrameStack
-from .run_folder import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, atomic, save_model, write_text
+from .run_folder import CONFIG_FILE, MODEL_FILE, SUMMARY_FILE, VECNORMALIZE_FILE, atomic, save_model, write_text
 
 #: The sensed observation's columns: the first ones of the privileged observation (``step_task.PRIVILEGED_OBS_NAMES``
 #: follow them).
 N_SENSED = 9
-#: The distillation's record beside the student (rounds, labels, losses, success, wall time).
-DISTILL_FILE = "distill_summary.json"
 #: The round the student has reached, for a resume (written with the student, atomically, each round).
 STATE_FILE = "distill_state.json"
 
@@ -138,9 +136,12 @@ def _student_vecnormalize(teacher_vn: Any, n_stack_env: Any) -> Any:
     return vn
 
 
-def distill(teacher: str | Path, out: str | Path, config: DistillConfig, resume: bool = False) -> dict[str, Any]:
-    """Train a student of ``teacher`` (a run folder or model zip of a policy on the privileged observation) into the
-    run folder ``out``; returns the summary (also ``out/distill_summary.json``). ``resume`` continues a killed run
+def distill(
+    teacher: str | Path, out: str | Path, config: DistillConfig, resume: bool = False, command: str | None = None
+) -> dict[str, Any]:
+    """Train a student of ``teacher`` (a run folder or model zip of a policy on the privileged observation) into
+    the run folder ``out``; returns the summary (also ``out/training_summary.json``: ``num_timesteps`` are the env
+    steps the student's batch took, each one labelled; ``command`` the command line that ran it). ``resume`` continues a killed run
     of the same settings from its last round (the label buffer starts empty: it refills within a few rounds)."""
     import torch
     from stable_baselines3 import PPO
@@ -270,12 +271,12 @@ def distill(teacher: str | Path, out: str | Path, config: DistillConfig, resume:
         "privileged_columns": n_priv,
         "settings": settings,
         "rounds": len(history),
-        "labels": history[-1]["labels"] if history else 0,
+        "num_timesteps": history[-1]["labels"] if history else 0,
         "wall_time_s": history[-1]["wall_s"] if history else 0.0,
         "history": history,
-        "command": " ".join(["python -m training.distill", *sys.argv[1:]]) if sys.argv[1:] else None,
+        "command": command,
     }
-    write_text(out / DISTILL_FILE, json.dumps(summary, indent=1))
+    write_text(out / SUMMARY_FILE, json.dumps(summary, indent=1))
     return summary
 
 
@@ -318,7 +319,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
         if not isinstance(env_kwargs, dict):
             raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
-        return distill(args.teacher, args.out, DistillConfig(env_kwargs=env_kwargs, **kw), resume=args.resume)
+        command = " ".join(["python -m training.distill", *(sys.argv[1:] if argv is None else argv)])
+        cfg = DistillConfig(env_kwargs=env_kwargs, **kw)
+        return distill(args.teacher, args.out, cfg, resume=args.resume, command=command)
     except (ValueError, json.JSONDecodeError) as exc:
         fail("python -m training.distill", str(exc))
     raise AssertionError("unreachable")
