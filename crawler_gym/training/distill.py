@@ -141,8 +141,9 @@ def distill(
 ) -> dict[str, Any]:
     """Train a student of ``teacher`` (a run folder or model zip of a policy on the privileged observation) into
     the run folder ``out``; returns the summary (also ``out/training_summary.json``: ``num_timesteps`` are the env
-    steps the student's batch took, each one labelled; ``command`` the command line that ran it). ``resume`` continues a killed run
-    of the same settings from its last round (the label buffer starts empty: it refills within a few rounds)."""
+    steps the student's batch took, each one labelled; ``command`` the command line that ran it). ``resume``
+    continues a killed run of the same settings (``rounds`` may grow) from its last round (the label buffer starts
+    empty: it refills within a few rounds)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
