@@ -60,13 +60,14 @@ def _config(name: str) -> dict:
 def test_each_shipped_model_has_an_export_of_its_own_zip(name):
     zp = MODELS_DIR / name / "model.zip"
     npz = export_path(zp)
-    assert npz == MODELS_DIR / name / "model.npz" and npz.is_file() and npz.stat().st_size < 200_000
+    # The student's 256 x 256 actor on a 25-frame stack is the largest export (about 0.5 MB of float32 weights).
+    assert npz == MODELS_DIR / name / "model.npz" and npz.is_file() and npz.stat().st_size < 600_000
     pol = NumpyPolicy.load(npz)  # verify=True: the recorded SHA-256 of model.zip and vecnormalize.pkl match
     cfg = _config(name)
     h = pol.header
     assert h["algo"] == cfg["algo"] == "PPO" and h["frame_stack"] == (cfg.get("frame_stack") or 1)
     arch = cfg["policy_kwargs"]["net_arch"]["pi"]
-    assert h["layer_sizes"] == [h["obs_dim"], *arch, 1]
+    assert h["layer_sizes"] == [h["obs_dim"] * h["frame_stack"], *arch, 1]  # the input is the frame stack
     act = {"tanh": "Tanh", "relu": "ReLU"}[cfg["policy_kwargs"]["activation_fn"]]
     assert [a["name"] for a in h["activations"]] == [act] * len(arch) + ["Identity"]
     assert h["norm_obs"] and h["clip_obs"] == cfg["normalize"]["clip_obs"]

@@ -79,7 +79,7 @@ def test_wheel_carries_a_numpy_export_of_every_shipped_model(wheel):
 
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = sorted(d.name for d in MODELS_DIR.iterdir() if (d / "model.zip").is_file())
-    assert len(shipped) == 4, shipped
+    assert len(shipped) == 6, shipped  # the four policies of the step, stairs and course, the teacher and its student
     for name in shipped:
         assert f"crawler_gym/models/{name}/model.npz" in names, name
 
@@ -178,7 +178,7 @@ def test_plain_install_runs_every_shipped_policy_in_numpy(installed, tmp_path):
     res = run_installed(installed, code, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     lines = res.stdout.strip().splitlines()
-    assert len(lines) == 5 and all(r.endswith(" NumpyPolicy (3, 1) (1,) True") for r in lines[:4]), lines
+    assert len(lines) == 7 and all(r.endswith(" NumpyPolicy (3, 1) (1,) True") for r in lines[:6]), lines
     assert lines[-1] == "[]", lines  # neither was imported
 
 

@@ -26,6 +26,10 @@ GUARDS = [
     # of the goal "each perturbation alone >= 80 % at 170 mm" (seed 0: the same 26 draws every run).
     ("crawler_step_robust", "CrawlerStep-v0", 0.185, 23, "26/26 (docs/results/grid/crawler_step_robust_nominal.json)"),
     ("crawler_step_robust", "CrawlerStepRandomized-v0", 0.17, 19, "21/26 (seed 0)"),
+    # The student (25-frame history, distilled from crawler_step_teacher) on the randomized world at its 175 mm goal
+    # and on the nominal world at 185 mm (its evaluation_summary.json: 81.1 % of 512 crawlers, 23/26 on the grid).
+    ("crawler_step_student", "CrawlerStepRandomized-v0", 0.175, 21, "24/26 (seed 0)"),
+    ("crawler_step_student", "CrawlerStep-v0", 0.185, 20, "23/26 (evaluation_summary.json, nominal_gap_grid)"),
 ]
 
 
@@ -38,7 +42,7 @@ def test_shipped_model_holds_its_height_on_the_gap_grid(name, env_id, height, le
         assert (folder / f).is_file() and (folder / f).stat().st_size < 2_000_000, f
     cfg = yaml.safe_load((folder / "config.yaml").read_text())
     assert cfg["env_id"] in ("CrawlerStep-v0", "CrawlerStepRandomized-v0"), cfg["env_id"]
-    assert not cfg.get("frame_stack"), "load_policy needs a plain MLP policy (no observation history)"
+    assert (cfg.get("frame_stack") or 1) == (25 if name == "crawler_step_student" else 1)  # the student's history
     assert json.loads((folder / "training_summary.json").read_text())["num_timesteps"] > 0
     pol = load_policy(folder / "model.zip")
     scen = [Scenario(height, PAPER_STEP, PAPER_GROUND, float(g)) for g in GAPS]
