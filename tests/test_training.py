@@ -19,7 +19,6 @@ from crawler_gym.policies import load_policy, shipped_model
 from crawler_gym.sb3 import make_sb3_vec_env
 from crawler_gym.training import cli as train_cli
 from crawler_gym.training import train
-from crawler_gym.training.config import NOT_IN_FINGERPRINT
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ROOT / "configs" / "ppo_smoke.yaml"
@@ -179,9 +178,10 @@ def test_shipped_policy_files():
     cfg = yaml.safe_load((SHIPPED / "config.yaml").read_text())
     committed = train.load_config(ROOT / stages[-1]["config"], {"seed": js["seed"]})
     # Runtime settings (threads, progress bar) do not change the result and may be newer than the shipped file.
-    runtime = set(NOT_IN_FINGERPRINT)
-    shipped_settings = {k: v for k, v in cfg.items() if k not in runtime}
-    assert shipped_settings == {k: v for k, v in committed.items() if k not in runtime}
+    # Keys newer than the file at their neutral default (config.NEUTRAL_DEFAULTS) do not define it either.
+    from crawler_gym.training.config import defining
+
+    assert defining(cfg) == defining(committed)
     assert cfg["env_kwargs"]["failure_penalty"] == 0.0 and js["env_id"] == cfg["env_id"] == "CrawlerStep-v0"
     for st in stages[:-1]:  # every earlier stage's config still loads (the recipe can be rerun)
         train.load_config(ROOT / st["config"])
@@ -517,6 +517,12 @@ def test_warm_start_log_std_is_checked_and_applied(tmp_path):
         with pytest.raises(ValueError, match=r"warm_start_log_std must be null or a number in \[-20, 2\]"):
             train.resolve_config({**raw, "warm_start_log_std": bad})
     assert train.resolve_config({**raw, "warm_start_log_std": -2.3})["warm_start_log_std"] == -2.3
+    # Its default leaves the fingerprint of a config from before the key (runs made then still resume).
+    from crawler_gym.training.config import fingerprint
+
+    cfg = train.resolve_config(raw)
+    older = {k: v for k, v in cfg.items() if k != "warm_start_log_std"}
+    assert fingerprint(cfg) == fingerprint(older) != fingerprint({**cfg, "warm_start_log_std": -2.3})
 
     def model():
         venv = VecNormalize(DummyVecEnv([lambda: gym.make("CrawlerStep-v0")]))

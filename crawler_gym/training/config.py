@@ -387,9 +387,23 @@ def resolve_config(raw: Mapping[str, Any], source: str = "config") -> dict[str, 
 
 
 # --------------------------------------------------------------------------------------------- derived numbers
+#: Keys added after runs were made, at the value that leaves a run as it was before them: left out of the
+#: fingerprint at that value, so that those runs still resume and shipped configs still compare equal.
+NEUTRAL_DEFAULTS: dict[str, Any] = {"warm_start_log_std": None}
+
+
+def defining(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """What defines the run: ``cfg`` without ``NOT_IN_FINGERPRINT`` and without ``NEUTRAL_DEFAULTS`` at their value."""
+    return {
+        k: v
+        for k, v in cfg.items()
+        if k not in NOT_IN_FINGERPRINT and not (k in NEUTRAL_DEFAULTS and v == NEUTRAL_DEFAULTS[k])
+    }
+
+
 def fingerprint(cfg: Mapping[str, Any]) -> str:
-    """A hash of what defines the run (``cfg`` without ``NOT_IN_FINGERPRINT``): equal configs, equal runs."""
-    core = {k: v for k, v in cfg.items() if k not in NOT_IN_FINGERPRINT}
+    """A hash of what defines the run (``defining``): equal configs, equal runs."""
+    core = defining(cfg)
     blob = json.dumps(core, sort_keys=True, default=repr, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
