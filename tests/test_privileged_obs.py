@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import crawler_gym  # noqa: F401  (registers the env ids)
-from crawler_gym.envs.step_task import PRIVILEGED_OBS_NAMES
+from crawler_gym.envs.privileged import PRIVILEGED_OBS_NAMES
 
 N = len(PRIVILEGED_OBS_NAMES)
 COL = {name: 9 + k for k, name in enumerate(PRIVILEGED_OBS_NAMES)}

@@ -161,7 +161,7 @@ Privileged observation
 ``privileged_obs=True`` appends 24 columns to the 9 sensed ones (``Box(low, high, (33,), float32)``), what the
 simulator knows and a real crawler does not: the input of a teacher policy or of an asymmetric critic, whose
 student acts on the first 9 columns alone (they stay bitwise the observation without the option, noise
-included). In order (``step_task.PRIVILEGED_OBS_NAMES``):
+included). In order (``privileged.PRIVILEGED_OBS_NAMES``):
 
 =======  ==================================================================  =========================
 Num      Privileged observation                                              Range
@@ -218,6 +218,7 @@ import numpy as np
 
 from .base import CrawlerEnv
 from .config import FAIL_FLAGS, REWARD_TERMS
+from .privileged import PRIVILEGED_OBS_NAMES
 from .randomization import OBS_NAMES
 from .step_task import (
     CRAWLER_STEP_MAX_EPISODE_STEPS,
@@ -225,7 +226,6 @@ from .step_task import (
     MU_S_PER_MU_D,
     OBS_HIGH,
     OBS_LOW,
-    PRIVILEGED_OBS_NAMES,
     RESET_OPTIONS,
     SCENARIO_KEYS,
     START_GAP_LIMITS,

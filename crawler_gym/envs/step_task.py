@@ -25,16 +25,8 @@ from ..physics.geometry import wheels
 from ..physics.parameters import MU_MAX, check_range
 from ..protocol import START_GAP_RANGE
 from .config import REWARD_TERMS, EnvConfigMixin, EpisodeRules, coerce_dataclass, range_pair
-from .randomization import (
-    DRAW_ORDER,
-    LATENCY_LIMITS,
-    OBS_NAMES,
-    OFFSET_LIMITS,
-    OFFSETS,
-    SCALE_LIMITS,
-    DomainRandomization,
-    parse_draw_option,
-)
+from .privileged import PRIVILEGED_STATE, TRUE_COLUMNS, privileged_bounds, privileged_columns
+from .randomization import DRAW_ORDER, OBS_NAMES, DomainRandomization, parse_draw_option
 from .task import BatchTask
 
 #: The registered time limit of ``CrawlerStep-v0`` [steps]: 30 s at the default 50 Hz control, enough for the
@@ -69,35 +61,9 @@ _FRICTION_COLUMNS = np.array(
 #: a millimetre outside that sample, so "exact belt beyond the face minus this margin [m]" is a safe pre-check.
 _BEYOND_MARGIN = 0.01
 
-#: The privileged observation (``privileged_obs=True``), appended after the 9 sensor columns: what the simulator
-#: knows and a real crawler does not (a teacher's input; see ``crawler_step.py``'s docstring). The true state of the
-#: sensed components (the command is known already), the episode's physics draws and latency, the commands already
-#: sent and still in the latency queue, and the frictions of the scenario.
-PRIVILEGED_STATE = tuple(f"true_{n}" for n in OBS_NAMES if n != "belt_command")
-#: Queued commands shown: the registered latency range's longest delay (0-3 steps, ``EVERYTHING_TOGETHER``); a
-#: longer latency's later commands are not shown.
-PRIVILEGED_QUEUE = 3
-PRIVILEGED_OBS_NAMES = (
-    *PRIVILEGED_STATE,
-    *DRAW_ORDER[: DRAW_ORDER.index("latency_steps") + 1],
-    *(f"queued_command_{k}" for k in range(1, PRIVILEGED_QUEUE + 1)),
-    "step_mu_s",
-    "step_mu_d",
-    "ground_mu_s",
-    "ground_mu_d",
-)
-_TRUE_COLUMNS = np.array([OBS_NAMES.index(n[5:]) for n in PRIVILEGED_STATE])
-_N_DRAWS = DRAW_ORDER.index("latency_steps") + 1
+#: The scenario columns of the privileged observation's frictions (``privileged.PRIVILEGED_FRICTIONS``).
 _FRICTION_SCENARIO = np.array([SC_STEP_MU_S, SC_STEP_MU_D, SC_GROUND_MU_S, SC_GROUND_MU_D])
-_DRAW_LIMITS = [OFFSET_LIMITS if n in OFFSETS else SCALE_LIMITS for n in DRAW_ORDER[: _N_DRAWS - 1]] + [LATENCY_LIMITS]
-#: Bounds of the privileged columns: the sensed bounds for the true state, the draws' allowed ranges, a command's
-#: [-1, 1], friction's [0, MU_MAX].
-PRIVILEGED_LOW = np.concatenate(
-    [OBS_LOW[_TRUE_COLUMNS], [lo for lo, _ in _DRAW_LIMITS], -np.ones(PRIVILEGED_QUEUE), np.zeros(4)]
-)
-PRIVILEGED_HIGH = np.concatenate(
-    [OBS_HIGH[_TRUE_COLUMNS], [hi for _, hi in _DRAW_LIMITS], np.ones(PRIVILEGED_QUEUE), np.full(4, MU_MAX)]
-)
+PRIVILEGED_LOW, PRIVILEGED_HIGH = privileged_bounds(OBS_LOW, OBS_HIGH)
 _ALL_LOW, _ALL_HIGH = np.concatenate([OBS_LOW, PRIVILEGED_LOW]), np.concatenate([OBS_HIGH, PRIVILEGED_HIGH])
 
 
@@ -122,8 +88,8 @@ class CrawlerStepConfig(EpisodeRules, EnvConfigMixin):
     # trained on); on: the continuous corner rules of general terrains (``Terrain.smooth_corners``), with the same
     # 162.65 mm constant-speed threshold.
     smooth_step_corners: bool = False
-    # Off: the 9 sensed components. On: ``PRIVILEGED_OBS_NAMES`` appended (a teacher's or an asymmetric critic's
-    # input); the first 9 columns stay bitwise what the env observes without it.
+    # Off: the 9 sensed components. On: ``privileged.PRIVILEGED_OBS_NAMES`` appended (a teacher's or an asymmetric
+    # critic's input); the first 9 columns stay bitwise what the env observes without it.
     privileged_obs: bool = False
 
     def __post_init__(self) -> None:
@@ -418,18 +384,10 @@ class CrawlerStepTask(BatchTask):
         """(B, len(PRIVILEGED_OBS_NAMES)) float32 privileged columns (or of crawlers ``ids``), from the true state
         of the last ``observe`` (``_raw`` before the sensor errors) and the episode's draws, queue and scenario."""
         sel = slice(None) if ids is None else ids
-        cols = np.concatenate(
-            [
-                self._true[sel],
-                self.draws[sel, :_N_DRAWS],
-                self._queue[sel, :PRIVILEGED_QUEUE],
-                self.scenario[sel][:, _FRICTION_SCENARIO],
-            ],
-            axis=1,
+        frictions = self.scenario[sel][:, _FRICTION_SCENARIO]
+        return privileged_columns(
+            self._true[sel], self.draws[sel], self._queue[sel], frictions, PRIVILEGED_LOW, PRIVILEGED_HIGH
         )
-        out = np.empty(cols.shape, dtype=np.float32)
-        _clip32(cols, PRIVILEGED_LOW, PRIVILEGED_HIGH, out)
-        return out
 
     def _observe_sensors(self, rngs: Sequence[np.random.Generator] | None, ids: np.ndarray | None) -> np.ndarray:
         sim = self.sim
@@ -452,7 +410,7 @@ class CrawlerStepTask(BatchTask):
         # sim.scen: the simulator's step face x and height (the task's own per-episode values are ``scenario``)
         _observe(sim.state, sim.belt, self._cmd, sim.scen, self.wheels, self.offset, 1.0 / self.max_speed, self._raw)
         if self.config.privileged_obs:
-            self._true = self._raw[:, _TRUE_COLUMNS]  # before the sensor errors, which ``ids is None`` adds in place
+            self._true = self._raw[:, TRUE_COLUMNS]  # before the sensor errors, which ``ids is None`` adds in place
         raw = self._raw if ids is None else self._raw[ids]
         self._sensor_errors(raw, rngs, ids)
         out = np.empty(raw.shape, dtype=np.float32)

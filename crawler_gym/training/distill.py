@@ -32,7 +32,7 @@ from ..cli_args import fail
 from ..inference import FrameStack
 from .run_folder import CONFIG_FILE, MODEL_FILE, SUMMARY_FILE, VECNORMALIZE_FILE, atomic, save_model, write_text
 
-#: The sensed observation's columns: the first ones of the privileged observation (``step_task.PRIVILEGED_OBS_NAMES``
+#: The sensed observation's columns: the first ones of the privileged observation (``privileged.PRIVILEGED_OBS_NAMES``
 #: follow them).
 N_SENSED = 9
 #: The round the student has reached, for a resume (written with the student, atomically, each round).
