@@ -20,29 +20,29 @@ def _venv(n_stack: int | None):
     return VecFrameStack(venv, n_stack=n_stack) if n_stack else venv
 
 
-def test_frame_stacked_copy_acts_as_the_original_on_env_rollouts(tmp_path):
-    """The copy sees a 4-frame stack (zeros before the first frame, then real history) and must act and value as
-    the original does on the newest frame alone; a copy on the wrong frame or with nonzero history weights would
-    not (the first step's older frames are zeros, the later ones are not)."""
+def _sharp_policy(venv, path):
+    """A saved PPO whose actions depend strongly on the observation (its weights x 4)."""
     import torch
     from stable_baselines3 import PPO
 
-    old = PPO("MlpPolicy", _venv(None), seed=3, device="cpu")
-    with torch.no_grad():  # a policy whose actions depend strongly on the observation
+    old = PPO("MlpPolicy", venv, seed=3, device="cpu")
+    with torch.no_grad():
         for p in old.policy.parameters():
             p.mul_(4.0)
-    old.save(tmp_path / "model.zip")
-    new = PPO("MlpPolicy", _venv(4), seed=5, device="cpu")
-    what = recipes.load_weights(new, tmp_path / "model.zip")
-    assert "newest of 4 frames" in what
-    env_old, env_new = _venv(None), _venv(4)
+    old.save(path)
+    return old
+
+
+def _assert_acts_alike(old, new, env_old, env_new, check_obs) -> None:
+    """30 steps of both envs (seed 11) under the old policy's actions: ``check_obs(t, o_old, o_new)`` on each
+    pair of observations, and the new policy's actions and values equal the old one's."""
+    import torch
+
     env_old.seed(11)
     env_new.seed(11)
     o_old, o_new = env_old.reset(), env_new.reset()
     for t in range(30):
-        np.testing.assert_array_equal(o_new[:, -9:], o_old)
-        if t:
-            assert np.any(o_new[:, :-9] != 0)  # real history from the second step on
+        check_obs(t, o_old, o_new)
         a_old, _ = old.predict(o_old, deterministic=True)
         a_new, _ = new.predict(o_new, deterministic=True)
         np.testing.assert_allclose(a_new, a_old, rtol=0, atol=1e-6)
@@ -54,40 +54,45 @@ def test_frame_stacked_copy_acts_as_the_original_on_env_rollouts(tmp_path):
         o_new, *_ = env_new.step(a_old)
 
 
+def test_frame_stacked_copy_acts_as_the_original_on_env_rollouts(tmp_path):
+    """The copy sees a 4-frame stack (zeros before the first frame, then real history) and must act and value as
+    the original does on the newest frame alone; a copy on the wrong frame or with nonzero history weights would
+    not (the first step's older frames are zeros, the later ones are not)."""
+    from stable_baselines3 import PPO
+
+    old = _sharp_policy(_venv(None), tmp_path / "model.zip")
+    new = PPO("MlpPolicy", _venv(4), seed=5, device="cpu")
+    what = recipes.load_weights(new, tmp_path / "model.zip")
+    assert "newest of 4 frames" in what
+
+    def check(t, o_old, o_new):
+        np.testing.assert_array_equal(o_new[:, -9:], o_old)
+        if t:
+            assert np.any(o_new[:, :-9] != 0)  # real history from the second step on
+
+    _assert_acts_alike(old, new, _venv(None), _venv(4), check)
+
+
 def test_extended_copy_acts_as_the_original_on_privileged_rollouts(tmp_path):
     """The copy sees the privileged observation (9 sensed columns, then 24 more) and must act and value as the
     original does on the 9 alone; weights on the wrong columns would not (the privileged columns are nonzero)."""
-    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     def venv(privileged):
         return DummyVecEnv([lambda: gym.make("CrawlerStepRandomized-v0", privileged_obs=privileged)])
 
-    old = PPO("MlpPolicy", venv(False), seed=3, device="cpu")
-    with torch.no_grad():
-        for p in old.policy.parameters():
-            p.mul_(4.0)
-    old.save(tmp_path / "model.zip")
+    old = _sharp_policy(venv(False), tmp_path / "model.zip")
     new = PPO("MlpPolicy", venv(True), seed=5, device="cpu")
     with pytest.raises(ValueError, match="neither equal nor a frame stack"):
         recipes.load_weights(new, tmp_path / "model.zip")  # 33 is no stack of 9
     assert "first 9 of 33" in recipes.load_weights(new, tmp_path / "model.zip", extended=True)
-    env_old, env_new = venv(False), venv(True)
-    env_old.seed(11)
-    env_new.seed(11)
-    o_old, o_new = env_old.reset(), env_new.reset()
-    for _ in range(30):
+
+    def check(t, o_old, o_new):
         np.testing.assert_array_equal(o_new[:, :9], o_old)
         assert np.any(o_new[:, 9:] != 0)
-        a_old, _ = old.predict(o_old, deterministic=True)
-        a_new, _ = new.predict(o_new, deterministic=True)
-        np.testing.assert_allclose(a_new, a_old, rtol=0, atol=1e-6)
-        v_old = old.policy.predict_values(torch.as_tensor(o_old)).item()
-        v_new = new.policy.predict_values(torch.as_tensor(o_new)).item()
-        assert v_new == pytest.approx(v_old, abs=1e-5)
-        o_old, *_ = env_old.step(a_old)
-        o_new, *_ = env_new.step(a_old)
+
+    _assert_acts_alike(old, new, venv(False), venv(True), check)
     small = PPO("MlpPolicy", venv(False), device="cpu")
     PPO("MlpPolicy", venv(True), device="cpu").save(tmp_path / "big.zip")
     with pytest.raises(ValueError, match="fewer"):
