@@ -2,6 +2,7 @@
 # continuing a nominal stage-3 policy for much longer on the randomized world (results: docs/results/robustness/final).
 #   python -m training.recipes train --config configs/ppo_robust_stage3.yaml --out runs/ppo_robust_stage3 \
 #       --minutes 70 --init <a selected nominal stage-3 policy>
+# From scratch, the nominal stages included: configs/crawler_step_robust.yaml.
 # Its checkpoint is selected on both worlds (one chosen on the randomized world alone climbs less without noise):
 #   python -m training.recipes select --run runs/ppo_robust_stage3 --out runs/ppo_robust_stage3_selected \
 #       --heights 0.17,0.175,0.18 --env-id CrawlerStepRandomized-v0 --env-id CrawlerStep-v0

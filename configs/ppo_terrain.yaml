@@ -1,7 +1,7 @@
 # PPO on CrawlerTerrain-v0 (5 m procedural courses: steps, slopes up to 30 deg, ditches, slippery patches).
 #   python -m training.train --config configs/ppo_terrain.yaml --out runs/ppo_terrain
 # The shipped crawler_gym/models/ppo_crawler_terrain: this config, seed 0, its 8M-step checkpoint (the evaluation
-# success had levelled off near 1.0 well before it).
+# success had levelled off near 1.0 well before it); from scratch with configs/ppo_crawler_terrain.yaml.
 # Values not commented are ppo.yaml's (the CrawlerStep-v0 recipe), kept for comparability.
 algo: PPO
 env_id: CrawlerTerrain-v0

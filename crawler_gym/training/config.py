@@ -241,10 +241,15 @@ def _positive_int(value: Any, where: str, source: str, minimum: int = 1) -> int:
 
 
 # ------------------------------------------------------------------------------------------------------ resolve
+#: A ``stages`` item that stands for the base recipe's stages (in order), so a recipe can continue another.
+BASE_STAGES = "base"
+
+
 def read_config(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The raw mapping of the YAML config at ``path``. A ``base: other.yaml`` key (relative to ``path``) loads that
     config first and merges this one over it, mappings key by key (legged_gym-style inheritance: a variant
-    writes only what differs)."""
+    writes only what differs). Lists are replaced, except that the item ``base`` in a recipe's ``stages`` stands for
+    the base recipe's stages: ``stages: [base, {name: more, ...}]`` continues it."""
     path = Path(path)
     with open(path) as fh:
         raw = yaml.safe_load(fh) or {}
@@ -258,7 +263,14 @@ def read_config(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any
     base_path = (path.parent / base).resolve()
     if base_path in _seen:
         raise ValueError(f"config {path}: base {base} includes itself")
-    return merge(read_config(base_path, (*_seen, path.resolve())), raw)
+    parent = read_config(base_path, (*_seen, path.resolve()))
+    stages = raw.get("stages")
+    if isinstance(stages, list) and BASE_STAGES in stages:
+        # A recipe that goes on from its base recipe: ``stages: [base, {...}, ...]`` runs the base's stages first.
+        if not isinstance(parent.get("stages"), list):
+            raise ValueError(f"config {path}: stages names {BASE_STAGES!r}, but its base {base} has no stages")
+        raw["stages"] = [item for s in stages for item in (parent["stages"] if s == BASE_STAGES else [s])]
+    return merge(parent, raw)
 
 
 def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
