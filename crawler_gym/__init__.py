@@ -67,6 +67,7 @@ def _register_envs() -> None:
     for env_id, kind, extra in (
         ("CrawlerStairs-v0", "stairs", {}),
         ("CrawlerTerrain-v0", "course", {}),
+        ("CrawlerTerrain-v1", "course", {"course_scale": "extended"}),
         ("CrawlerStairsRandomized-v0", "stairs", {"randomization": EVERYTHING_TOGETHER_TERRAIN}),
         ("CrawlerTerrainRandomized-v0", "course", {"randomization": EVERYTHING_TOGETHER_TERRAIN}),
     ):

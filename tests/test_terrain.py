@@ -150,6 +150,35 @@ def test_procedural_course_is_seeded_and_graded():
     assert hard > 2 * easy
 
 
+def test_the_extended_scale_lays_out_the_same_features_bigger():
+    """CrawlerTerrain-v1's scale: the same draws (a seed's features and flat gaps), magnitudes from the extended
+    ranges, slopes on concrete; its top level passes the standard one's in every feature."""
+    for seed in range(6):
+        std, ext = T.procedural_course(seed, 1.0), T.procedural_course(seed, 1.0, scale="extended")
+        assert ext.name == f"course(seed={seed}, difficulty=1, scale=extended)"
+        # the first feature starts at the same x (same flat run-up), the course ends no earlier
+        assert ext.vertices[1, 0] == std.vertices[1, 0] and ext.vertices[-1, 0] >= 1.0 + 8.0
+    rises = []
+    for seed in range(40):
+        v = T.procedural_course(seed, 1.0, scale="extended").vertices
+        dz, dx = np.diff(v[:, 1]), np.diff(v[:, 0])
+        rises += list(dz[(dx == 0) & (dz > 0)])
+    lo, hi = T.COURSE_RANGES_EXTENDED["step_up"][1] * 0.5, T.COURSE_RANGES_EXTENDED["step_up"][1]
+    steps_up = [r for r in rises if r >= lo - 1e-12]  # ditch exits are at most ditch_depth (0.25 m) too
+    assert steps_up and max(rises) <= max(hi, T.COURSE_RANGES_EXTENDED["ditch_depth"][1]) + 1e-12
+    assert max(rises) > T.COURSE_RANGES["step_up"][1] + 0.03  # steps past the standard scale's 0.16 m
+    for scale, surface in (("standard", T.TILE), ("extended", T.CONCRETE)):
+        mus = set()
+        for seed in range(10):
+            course = T.procedural_course(seed, 0.5, scale=scale)
+            seg = np.diff(course.vertices, axis=0)
+            mus |= {course.surfaces[i].mu_d for i in np.flatnonzero((seg[:, 0] > 0) & (seg[:, 1] != 0))}
+        assert mus == {surface.mu_d}  # the slopes' surface
+    with pytest.raises(ValueError, match="scale must be one of") as exc:
+        T.procedural_course(1, 0.5, scale="steep")
+    assert "\n" not in str(exc.value)
+
+
 # ------------------------------------------------------------------------ compiled == NumPy reference, index
 def _all_builders():
     return [
@@ -163,6 +192,7 @@ def _all_builders():
         T.friction_patch(1.0, 0.5, (0.3, 0.2)),
         T.procedural_course(3, 0.7),
         T.procedural_course(4, 1.0, length=30.0),
+        T.procedural_course(5, 1.0, scale="extended"),
     ]
 
 

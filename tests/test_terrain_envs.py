@@ -19,7 +19,7 @@ from crawler_gym.envs.crawler_terrain import CrawlerTerrainEnv, CrawlerTerrainVe
 from crawler_gym.envs.terrain_task import TerrainTaskConfig
 from crawler_gym.physics import terrain as terrain_mod
 
-IDS = ("CrawlerStairs-v0", "CrawlerTerrain-v0")
+IDS = ("CrawlerStairs-v0", "CrawlerTerrain-v0", "CrawlerTerrain-v1")
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -191,6 +191,7 @@ def test_reset_options_are_applied_and_validated():
         ({"difficulty": 1.5}, "difficulty"),
         ({"scan_points": 0}, "scan_points"),
         ({"max_init_level": 10}, "max_init_level"),
+        ({"kind": "course", "course_scale": "steep"}, "course_scale"),
         ({"warp": 1}, "unknown argument 'warp'"),
     ],
 )

@@ -1,4 +1,4 @@
-"""CrawlerStairs-v0 and CrawlerTerrain-v0: the crawler of ``CrawlerStep-v0`` on general terrain.
+"""CrawlerStairs-v0, CrawlerTerrain-v0 and CrawlerTerrain-v1: the crawler of ``CrawlerStep-v0`` on general terrain.
 
 Description
 -----------
@@ -13,8 +13,13 @@ on a terrain of its own per episode (``crawler_gym.physics.terrain``):
   ``course_length`` (5 m) of steps up and down, slopes up to 30 deg, ditches and friction patches at a drawn
   (uniform in ``difficulty_range``) or fixed ``difficulty``. Success: the CG reaches the goal, the course's end
   (``course_start + course_length`` = 6 m from the start); progress reward.
+- ``CrawlerTerrain-v1``: the same course on the extended difficulty scale (``course_scale="extended"``,
+  ``terrain.COURSE_RANGES_EXTENDED``): at the top level steps up to 0.24 m (past the 200 mm a privileged planner
+  climbs on one step), drops to 0.35 m, concrete slopes to 40 deg, ditches 0.45 m wide and 0.25 m deep, patches
+  down to mu_d 0.15. ``-v0`` saturates (a constant 0.45 m/s finishes 19 of 20 courses at difficulty 1); ``-v1``
+  grades climbing controllers (docs: the ceilings page).
 
-Both are registered from the entry points of this module with the ``kind`` keyword (as gymnasium registers
+All are registered from the entry points of this module with the ``kind`` keyword (as gymnasium registers
 ``BipedalWalkerHardcore-v3``). The task is ``TerrainTask`` (``terrain_task.py``, with its config
 ``TerrainTaskConfig``), batch-first: this single env is its batch of one (a ``CrawlerEnv``, ``base.py``) and
 ``CrawlerTerrainVectorEnv`` its batch of ``num_envs`` (a ``BatchedVectorEnv``, one physics call), as for
@@ -106,6 +111,7 @@ Parameter             Default         Description
 ``difficulty``        None            fixed course difficulty in [0, 1]; None: drawn from ``difficulty_range``
 ``difficulty_range``  (0.0, 1.0)      course difficulty draw
 ``course_length``     5.0             course length [m] after ``course_start`` (1 m)
+``course_scale``      "standard"      difficulty scale: "standard" (-v0) or "extended" (-v1, set by the id)
 ``curriculum``        False           terrain levels (see Curriculum), ``n_levels`` 10, ``max_init_level`` 0
 ``scan_points``       16              height-scan samples; ``scan_start`` 0.1 m, ``scan_length`` 1.4 m
 ``scan_noise``        0.0             std of the scan noise [m]; ``obs_noise``: proprioception noise std
@@ -160,6 +166,7 @@ Version History
   (tested bitwise against a recording): ``randomization`` and the ``*Randomized-v0`` variants, the randomization
   names as reset options, ``get_state`` / ``set_state``. The generator draws nothing more while the
   randomization is off.
+* ``CrawlerTerrain-v1``: the course's extended difficulty scale (``course_scale``); ``-v0`` unchanged.
 """
 
 from __future__ import annotations

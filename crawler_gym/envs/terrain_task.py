@@ -87,6 +87,7 @@ class TerrainTaskConfig(EpisodeRules, EnvConfigMixin):
     difficulty_range: tuple[float, float] = (0.0, 1.0)
     course_length: float = 5.0
     course_start: float = 1.0
+    course_scale: str = "standard"  # terrain.COURSE_SCALES: "standard" (CrawlerTerrain-v0) or "extended" (-v1)
     # Curriculum (curriculum.py): levels 0 .. n_levels - 1 map linearly onto rise_range / difficulty_range.
     curriculum: bool = False
     n_levels: int = 10
@@ -138,6 +139,9 @@ class TerrainTaskConfig(EpisodeRules, EnvConfigMixin):
             object.__setattr__(self, "difficulty", check_range("difficulty", self.difficulty, 0.0, 1.0))
         object.__setattr__(self, "course_length", check_range("course_length", self.course_length, 1.0, 100.0))
         object.__setattr__(self, "course_start", check_range("course_start", self.course_start, 0.5, 10.0))
+        if self.course_scale not in terrain_mod.COURSE_SCALES:
+            scales = list(terrain_mod.COURSE_SCALES)
+            raise ValueError(f"course_scale must be one of {scales}, got {self.course_scale!r}")
         object.__setattr__(self, "scan_start", check_range("scan_start", self.scan_start, -1.0, 2.0))
         object.__setattr__(self, "scan_length", check_range("scan_length", self.scan_length, 0.0, 3.0))
         for name in ("scan_noise", "obs_noise"):
@@ -329,7 +333,9 @@ class TerrainTask(BatchTask):
         if c.kind == "stairs":
             n, rise, run, gap = int(row[0]), float(row[1]), float(row[2]), float(row[3])
             return terrain_mod.stairs(START_X + (self.front if front is None else front) + gap, n, rise, run)
-        return terrain_mod.procedural_course(int(row[0]), float(row[1]), c.course_length, start=c.course_start)
+        return terrain_mod.procedural_course(
+            int(row[0]), float(row[1]), c.course_length, start=c.course_start, scale=c.course_scale
+        )
 
     def _fronts(self, ids: np.ndarray) -> np.ndarray:
         """(len(ids),) front-most belt point ahead of the CG at rest on flat ground [m]: ``self.front`` for nominal

@@ -340,6 +340,23 @@ COURSE_RANGES = {
     "ditch_depth": (0.02, 0.15),  # [m]
     "patch_mu_d": (0.5, 0.25),  # dynamic friction of a slippery patch (mu_s = 1.2 mu_d)
 }
+#: The extended scale of ``CrawlerTerrain-v1`` (open: its top level passes what the planner climbs on one step, so a
+#: course grades controllers instead of saturating): from ``COURSE_RANGES``' easy end to steps past the planner's
+#: 200 mm single-step ceiling, drops of 0.35 m, 40 deg slopes (on concrete: tile holds only 31 deg), ditches wider
+#: than half the 660 mm crawler and deeper than its wheels, patches as slippery as wet tile.
+COURSE_RANGES_EXTENDED = {
+    "step_up": (0.02, 0.24),  # rise [m]; drawn in [0.5, 1] of the level: 0.12-0.24 m at the top
+    "step_down": (0.02, 0.35),  # drop [m]
+    "slope": (math.radians(5.0), math.radians(40.0)),  # angle [rad]
+    "ditch_width": (0.05, 0.45),  # [m]
+    "ditch_depth": (0.02, 0.25),  # [m]
+    "patch_mu_d": (0.5, 0.15),  # dynamic friction of a slippery patch (mu_s = 1.2 mu_d)
+}
+#: ``procedural_course``'s ``scale``: the magnitudes and the slopes' surface of each difficulty scale.
+COURSE_SCALES: dict[str, tuple[dict[str, tuple[float, float]], Friction]] = {
+    "standard": (COURSE_RANGES, TILE),
+    "extended": (COURSE_RANGES_EXTENDED, CONCRETE),
+}
 COURSE_FEATURES = ("step_up", "step_down", "slope_up", "slope_down", "ditch", "patch")
 
 
@@ -351,20 +368,25 @@ def procedural_course(
     start: float = 1.0,
     corner_radius: float = DEFAULT_CORNER_RADIUS,
     law: ContactLaw | None = None,
+    scale: str = "standard",
 ) -> Terrain:
     """A seeded random course: flat from x = ``-1`` to ``start`` [m], then features drawn uniformly from
     ``COURSE_FEATURES`` with flat gaps of 0.4-1.2 m, until ``length`` [m] of course; magnitudes scale linearly with
-    ``difficulty`` in [0, 1] between the ``COURSE_RANGES`` bounds (each drawn in [0.5, 1] of the level's value).
-    The same ``seed`` and ``difficulty`` give the same course."""
+    ``difficulty`` in [0, 1] between the bounds of ``scale`` (``COURSE_SCALES``: ``COURSE_RANGES`` or
+    ``COURSE_RANGES_EXTENDED``; each drawn in [0.5, 1] of the level's value). The same ``seed``, ``difficulty`` and
+    ``scale`` give the same course; the scales draw the same numbers, so a seed lays out the same features on both."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"procedural_course seed must be an int >= 0, got {seed!r}")
+    if scale not in COURSE_SCALES:
+        raise ValueError(f"procedural_course scale must be one of {list(COURSE_SCALES)}, got {scale!r}")
+    ranges, slope_surface = COURSE_SCALES[scale]
     d = check_range("procedural_course difficulty", difficulty, 0.0, 1.0)
     total = check_range("procedural_course length", length, 1.0, 500.0)
     start = check_range("procedural_course start", start, -1.0, 100.0, low_open=True)
     rng = np.random.default_rng(int(seed))
 
     def level(key: str) -> float:
-        lo, hi = COURSE_RANGES[key]
+        lo, hi = ranges[key]
         return (lo + d * (hi - lo)) * rng.uniform(0.5, 1.0)
 
     p = _Profile(-1.0, 0.0, law).to(start, 0.0, TILE)
@@ -381,7 +403,7 @@ def procedural_course(
             a = level("slope") * (1.0 if kind == "slope_up" else -1.0)
             run = rng.uniform(0.5, 1.5)
             x, z = x + run * math.cos(a), z + run * math.sin(a)
-            p.to(x, z, TILE)
+            p.to(x, z, slope_surface)
         elif kind == "ditch":
             w, dd = level("ditch_width"), level("ditch_depth")
             p.to(x, z - dd, TILE).to(x + w, z - dd, TILE).to(x + w, z, TILE)
@@ -393,4 +415,5 @@ def procedural_course(
             p.to(x, z, (1.2 * mu, mu))
         x += rng.uniform(0.4, 1.2)
         p.to(x, z, TILE)
-    return p.build(f"course(seed={int(seed)}, difficulty={d:g})", corner_radius)
+    name = f"course(seed={int(seed)}, difficulty={d:g}" + ("" if scale == "standard" else f", scale={scale}") + ")"
+    return p.build(name, corner_radius)
