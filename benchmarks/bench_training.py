@@ -34,6 +34,8 @@ VARIANTS: dict[str, dict] = {
     "envs256x64_2threads": {"n_envs": 256, "n_steps": 64, "batch_size": 4096, "n_epochs": 5, "numba": 2, "torch": 2},
     "envs1024x16": {"n_envs": 1024, "n_steps": 16, "batch_size": 4096, "n_epochs": 5, "numba": 1, "torch": 1},
     "envs1024x16_2threads": {"n_envs": 1024, "n_steps": 16, "batch_size": 4096, "n_epochs": 5, "numba": 2, "torch": 2},
+    "envs256x64_3epochs": {"n_envs": 256, "n_steps": 64, "batch_size": 4096, "n_epochs": 3, "numba": 1, "torch": 1},
+    "envs256x64_2epochs": {"n_envs": 256, "n_steps": 64, "batch_size": 4096, "n_epochs": 2, "numba": 1, "torch": 1},
 }
 
 _CHILD = r"""

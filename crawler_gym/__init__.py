@@ -1,5 +1,6 @@
 """crawler_gym: a physically validated Gymnasium environment for a tracked crawler climbing a step."""
 
+import warnings as _warnings
 from importlib import metadata as _metadata
 
 from .envs import CrawlerStepEnv, CrawlerStepVectorEnv
@@ -82,6 +83,9 @@ def _register_envs() -> None:
 
 
 _register_envs()
+# CrawlerTerrain-v1 is a harder difficulty scale beside -v0, not its replacement: gymnasium's "out of date, consider
+# upgrading" note on every gym.make("CrawlerTerrain-v0") would tell users to leave a maintained benchmark.
+_warnings.filterwarnings("ignore", message=r".*The environment CrawlerTerrain-v0 is out of date")
 
 __all__ = [
     "BatchSimulator",
