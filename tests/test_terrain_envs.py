@@ -289,6 +289,19 @@ def test_terrain_sweep_writes_csv_and_png_and_separates_easy_from_hard(tmp_path)
     assert (tmp_path / "success_vs_rise.png").stat().st_size > 1000
 
 
+def test_the_v1_sweep_runs_the_extended_courses_of_the_same_seeds():
+    """``course_v1`` sweeps CrawlerTerrain-v1: the course seeds of ``course``, laid out on the extended scale, where
+    full speed tips on courses it finishes on -v0."""
+    from crawler_gym.evaluation import terrain_sweeps as ts
+
+    assert ts.SWEEPS["course_v1"][0] == "CrawlerTerrain-v1"
+    assert gym.spec("CrawlerTerrain-v1").kwargs == {"kind": "course", "course_scale": "extended"}
+    (fast,) = ts.parse_policies(["constant:0.45"])
+    (v0,) = ts.run_sweep("course", fast.policy, [1.0], 12, seed=0)
+    (v1,) = ts.run_sweep("course_v1", fast.policy, [1.0], 12, seed=0)
+    assert v1["successes"] <= v0["successes"] - 2 and v1["tipped"] >= 2, (v0, v1)  # measured: 11 vs 8, 4 tipped
+
+
 def test_terrain_sweep_cli_bad_input_exits_2(tmp_path, capsys):
     from crawler_gym.evaluation import terrain_sweeps as ts
 

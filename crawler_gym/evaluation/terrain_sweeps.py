@@ -52,6 +52,14 @@ SWEEPS = {
         "success_vs_difficulty",
         "course difficulty",
     ),
+    "course_v1": (
+        "CrawlerTerrain-v1",
+        "difficulty",
+        "difficulty",
+        (0.0, 0.25, 0.5, 0.75, 0.875, 1.0),
+        "v1_success_vs_difficulty",
+        "course difficulty (extended scale)",
+    ),
 }
 #: Episodes per grid value and policy of a terrain sweep (its own count, not the step protocol's DEFAULT_EPISODES).
 TERRAIN_EPISODES = 50
@@ -114,7 +122,7 @@ def run_sweep(
     for v in vals:
         for j in range(episodes):
             o: dict[str, Any] = {option: v}
-            if kind == "course":
+            if option == "difficulty":  # the course seeds are the episode seeds, on both scales
                 o["course_seed"] = seed + j
             options.append(o)
             seeds.append(seed + j)
@@ -235,7 +243,7 @@ def format_table(rows: Sequence[dict[str, Any]], value_name: str) -> str:
 def build_parser() -> ArgumentParser:
     """The parser of ``python -m crawler_gym.evaluation.terrain_sweeps``."""
     ap = ArgumentParser(prog="python -m crawler_gym.evaluation.terrain_sweeps", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--env", choices=sorted(SWEEPS), required=True, help="stairs (success vs rise) or course")
+    ap.add_argument("--env", choices=sorted(SWEEPS), required=True, help="stairs (success vs rise), course or course_v1 (success vs difficulty)")
     ap.add_argument(
         "--policy",
         action="append",
