@@ -243,7 +243,12 @@ def format_table(rows: Sequence[dict[str, Any]], value_name: str) -> str:
 def build_parser() -> ArgumentParser:
     """The parser of ``python -m crawler_gym.evaluation.terrain_sweeps``."""
     ap = ArgumentParser(prog="python -m crawler_gym.evaluation.terrain_sweeps", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--env", choices=sorted(SWEEPS), required=True, help="stairs (success vs rise), course or course_v1 (success vs difficulty)")
+    ap.add_argument(
+        "--env",
+        choices=sorted(SWEEPS),
+        required=True,
+        help="stairs (success vs rise), course or course_v1 (success vs difficulty)",
+    )
     ap.add_argument(
         "--policy",
         action="append",
