@@ -175,6 +175,8 @@ def test_ceiling_writes_resumes_and_refuses_other_settings(tmp_path):
         (["--step-height", "0.1", "--env-kwargs", "[1]"], "--env-kwargs must be a JSON object"),
         (["--step-height", "0.1", "--env-kwargs", '{"privileged_obs": 3}'], "privileged_obs must be True or False"),
         (["--step-height", "0.1", "--env-kwargs", '{"nope": 1}'], "unknown argument 'nope'"),
+        (["--step-height", "0.1", "--start-gaps", "0.2", "--planner", "nope.zip"], "policy file not found: nope.zip"),
+        (["--env", "CrawlerTerrain-v1", "--difficulty", "1.5"], "--difficulty must be in [0, 1]"),
     ],
 )
 def test_ceiling_cli_errors(tmp_path, argv, message):

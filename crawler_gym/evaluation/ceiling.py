@@ -378,7 +378,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             env_kwargs=env_kwargs,
             progress=not args.no_progress,
         )
-    except ValueError as exc:
+    except (ValueError, FileNotFoundError) as exc:  # a bad value, or a policy spec naming no file
         fail(PROG, str(exc))
     print(format_summary(summary))
     return summary
