@@ -1,6 +1,6 @@
 """Training throughput: env steps per wall second of PPO variants on CrawlerStep-v0, against plain SB3 in one run.
 
-    python benchmarks/bench_training.py [--steps 400000] [--repeats 2] [--variants reference,stack] [--side-by-side]
+    python benchmarks/bench_training.py [--steps 400000] [--repeats 2] [--variants reference,envs256x64] [--side-by-side]
 
 Each variant trains a fresh PPO (the default recipe's network, 64x64 tanh) in its own subprocess, so that thread
 settings apply as a user's run would get them; after one warm-up update (JIT-compiled kernel, torch graphs) it
@@ -9,8 +9,8 @@ median env steps per second and its ratio to ``reference`` measured in the same 
 
 - ``reference``: plain SB3 as a user would set it up: ``CrawlerVecEnv`` (64 envs) -> ``VecMonitor`` ->
   ``VecNormalize``, PPO with 64 envs x 256 steps, batch 4096, 5 epochs, one torch and one numba thread.
-- ``stack``: what ``crawler-gym train`` runs by default (its thread choice and the default config's rollout shape).
-- the others vary one thing each (rollout shape, threads), to show where the time goes.
+- the others vary one thing each (rollout shape, threads, epochs per update), to show where the time goes; the
+  recipes run ``reference``'s shape and threads.
 
 ``--side-by-side`` runs two copies of each variant at once (two seeds on a 2-core machine, the common case) and
 prints their mean rate: the check that the thread choice does not collapse when the cores are shared.
