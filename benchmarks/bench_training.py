@@ -1,6 +1,7 @@
 """Training throughput: env steps per wall second of PPO variants on CrawlerStep-v0, against plain SB3 in one run.
 
-    python benchmarks/bench_training.py [--steps 400000] [--repeats 2] [--variants reference,envs256x64] [--side-by-side]
+    python benchmarks/bench_training.py [--steps 400000] [--repeats 2] [--variants reference,envs256x64]
+        [--side-by-side]
 
 Each variant trains a fresh PPO (the default recipe's network, 64x64 tanh) in its own subprocess, so that thread
 settings apply as a user's run would get them; after one warm-up update (JIT-compiled kernel, torch graphs) it
