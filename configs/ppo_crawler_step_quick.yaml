@@ -1,6 +1,6 @@
-# The default policy's task in two stages and 17.8M env steps (about a quarter of an hour on 2 cores): the quick
+# The default policy's task in two stages and 17.8M env steps (about 20 minutes on 2 cores): the two-stage
 # recipe measured against the shipped five-stage one (docs/measurements/training.md).
-#   crawler-gym train --config configs/ppo_crawler_step_quick.yaml --out runs/ppo_crawler_step_quick  (--resume: after a kill)
+#   crawler-gym train --config configs/ppo_crawler_step_quick.yaml --out runs/ppo_crawler_step_quick
 base: ppo.yaml  # network, rollouts (64 envs x 256 steps), gamma, normalization, the env's frictions and gaps
 progress_bar: false  # unattended stages: the log lines, not a bar
 eval:  # cheap and dense: one batch of 128 crawlers, one episode each, every 2M steps
