@@ -1,6 +1,7 @@
 # PPO on CrawlerStairs-v0 (flights of 3-5 steps, rise 0.10-0.20 m, run 0.25-0.45 m).
 #   python -m training.train --config configs/ppo_stairs.yaml --out runs/ppo_stairs
-# Shipped as crawler_gym/models/ppo_crawler_stairs (this config, seed 0); from scratch: configs/ppo_crawler_stairs.yaml.
+# The first stairs policy (seed 0, 19.5M steps; docs/results/ceilings/stairs_prior, the planner's prior); it stopped at
+# 168 mm, and the shipped ppo_crawler_stairs trains without the curriculum: configs/ppo_stairs_uniform.yaml.
 # Values not commented are ppo.yaml's (the CrawlerStep-v0 recipe), kept for comparability.
 algo: PPO
 env_id: CrawlerStairs-v0
