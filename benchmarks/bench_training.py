@@ -12,7 +12,6 @@ median env steps per second and its ratio to ``reference`` measured in the same 
   ``VecNormalize``, PPO with 64 envs x 256 steps, batch 4096, 5 epochs, one torch and one numba thread.
 - the others vary one thing each (rollout shape, threads, epochs per update), to show where the time goes; the
   recipes run ``reference``'s shape and threads.
-
 - ``sbx_*``: SBX (``sbx-rl``, SB3's JAX twin: the same ``VecNormalize`` env and PPO settings, the update and the
   rollout's forward pass jit-compiled by XLA, one XLA thread); ``rsl_*``: rsl-rl-lib's PPO (legged_gym's, made for
   massively parallel envs; the native vector env behind its ``VecEnv`` interface, its own observation
@@ -52,8 +51,13 @@ VARIANTS: dict[str, dict] = {
     "rsl_256x64": {"n_envs": 256, "n_steps": 64, "batch_size": 4096, "n_epochs": 5, "numba": 1, "torch": 1},
     "rsl_1024x16": {"n_envs": 1024, "n_steps": 16, "batch_size": 4096, "n_epochs": 5, "numba": 1, "torch": 1},
 }
-for _name, _v in VARIANTS.items():
-    _v["backend"] = _name.split("_")[0] if _name.startswith(("sbx_", "rsl_")) else "sb3"
+
+
+def _backend(name: str) -> str:
+    """``sbx`` / ``rsl`` for the variants named after them, else ``sb3``."""
+    prefix = name.split("_")[0]
+    return prefix if prefix in ("sbx", "rsl") else "sb3"
+
 
 #: The PPO settings every backend shares (the bench's; the recipes' gamma is theirs).
 _GAMMA = 0.995
@@ -87,10 +91,9 @@ def _child_sb3(spec: dict) -> dict[str, float]:
         import flax.linen as nn
         from sbx import PPO as SbxPPO
 
-        algo, act = SbxPPO, nn.tanh
+        algo, act, kwargs = SbxPPO, nn.tanh, {}
     else:
-        algo, act = PPO, torch.nn.Tanh
-    kwargs = {} if spec["backend"] == "sbx" else {"device": "cpu"}
+        algo, act, kwargs = PPO, torch.nn.Tanh, {"device": "cpu"}
     model = algo(
         "MlpPolicy",
         venv,
@@ -185,7 +188,7 @@ def _child_rsl(spec: dict) -> dict[str, float]:
 
 
 def _start(name: str, steps: int) -> subprocess.Popen:
-    spec = dict(VARIANTS[name], steps=steps)
+    spec = dict(VARIANTS[name], steps=steps, backend=_backend(name))
     env = dict(
         os.environ,
         NUMBA_NUM_THREADS=str(spec["numba"]),
@@ -223,7 +226,7 @@ def main(argv: list[str] | None = None) -> None:
     if bad or "reference" not in names:
         ap.error(f"--variants must include reference and only names from {', '.join(VARIANTS)}, got {args.variants}")
     for backend, module in (("sbx", "sbx"), ("rsl", "rsl_rl")):
-        if any(VARIANTS[n]["backend"] == backend for n in names) and importlib.util.find_spec(module) is None:
+        if any(_backend(n) == backend for n in names) and importlib.util.find_spec(module) is None:
             ap.error(f"--variants {backend}_*: install {'sbx-rl' if backend == 'sbx' else 'rsl-rl-lib'} to run them")
     rates: dict[str, list[float]] = {n: [] for n in names}
     t0 = time.perf_counter()
